@@ -56,7 +56,9 @@ def as_covariance(name: str, x, size: int | None = None, *, definite: bool = Fal
     if a.size:
         lo = float(np.linalg.eigvalsh(a)[0])
         if definite and lo <= 0.0:
-            raise NotPSDError(name, f"covariance is not positive definite (min eigenvalue {lo:.3g})")
+            raise NotPSDError(
+                name, f"covariance is not positive definite (min eigenvalue {lo:.3g})"
+            )
         if lo < -PSD_RTOL * scale:
             raise NotPSDError(
                 name, f"covariance is not positive semi-definite (min eigenvalue {lo:.3g})"
@@ -73,6 +75,7 @@ def as_positive(name: str, x, *, allow_zero: bool = False) -> float:
     if not np.isfinite(v):
         raise NonFiniteError(name, f"expected a finite number, got {v}")
     if v < 0.0 or (v == 0.0 and not allow_zero):
-        raise InvalidInputError(name, f"expected a {'non-negative' if allow_zero else 'positive'} "
-                                f"number, got {v}")
+        raise InvalidInputError(
+            name, f"expected a {'non-negative' if allow_zero else 'positive'} number, got {v}"
+        )
     return v

@@ -1,0 +1,58 @@
+"""Solvers for task-priority control, behind one interface.
+
+A :class:`Problem` holds a prior over the joint accelerations ``qdd`` and an ordered list of
+:class:`TaskTerm` s, each modelling ``xdd = J qdd + bias`` with a Gaussian target over
+``xdd``. A solver, chosen by name, turns it into a :class:`Solution`::
+
+    from wbc.solvers import Gaussian, TaskTerm, Problem, get_solver
+    problem = Problem(Gaussian(mu_q, Sigma_q), [TaskTerm("ee", J, Jdot_qd, Gaussian(mu, S))])
+    sol = get_solver("bayesian").solve(problem)      # sol.qdd (n,), sol.cov (n, n)
+
+========== =======================================================================
+name       what it computes
+========== =======================================================================
+bayesian   closed-form Bayesian combination (paper Sec. III), one-step or recursive
+qp         the same objective as a QP with :class:`Limits` on any qpsolvers backend
+nullspace  strict null-space hierarchy, weighted by the prior covariance ``Σ_q``
+damped     λI-regularised least squares on the task means ("standard approach")
+========== =======================================================================
+
+Failures raise :class:`wbc.errors.SolverError` (or :class:`~wbc.errors.InfeasibleError`);
+a solver never returns an unchecked vector. To add a solver, subclass :class:`Solver`, set
+``name``, implement ``solve`` and decorate the class with :func:`register_solver`.
+"""
+
+# Importing the solver modules registers them.
+from wbc.solvers._bayesian import BayesianSolver
+from wbc.solvers._damped import DampedSolver
+from wbc.solvers._nullspace import NullspaceSolver
+from wbc.solvers._qp import QPSolver, available_backends
+from wbc.solvers._registry import Solver, available_solvers, get_solver, register_solver
+from wbc.solvers._types import (
+    Gaussian,
+    Limits,
+    Problem,
+    Solution,
+    TaskTerm,
+    joint_limits,
+    torque_limits,
+)
+
+__all__ = [
+    "BayesianSolver",
+    "DampedSolver",
+    "Gaussian",
+    "Limits",
+    "NullspaceSolver",
+    "Problem",
+    "QPSolver",
+    "Solution",
+    "Solver",
+    "TaskTerm",
+    "available_backends",
+    "available_solvers",
+    "get_solver",
+    "joint_limits",
+    "register_solver",
+    "torque_limits",
+]

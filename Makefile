@@ -1,0 +1,39 @@
+# Everything a fresh clone needs: `make demo` runs the main job, `make test` the tests.
+# Both create the virtual environment in .venv (pinned by requirements.lock) when needed.
+
+PYTHON ?= python3.11
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+
+export MUJOCO_GL ?= egl
+export PYTHONDONTWRITEBYTECODE =
+
+.PHONY: demo test lint bench venv clean
+
+venv: $(STAMP)
+
+$(STAMP): requirements.lock pyproject.toml
+	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) (Python 3.11) on PATH, or PYTHON=/path/to/python3.11"; exit 1; }
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade "pip==26.3"
+	$(PY) -m pip install --quiet -r requirements.lock
+	$(PY) -m pip install --quiet --no-deps -e .
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(PY) -m experiments.lasa_demo
+
+test: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(PY) -m pytest -q --durations=15
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check wbc tests experiments benchmarks
+
+bench: $(STAMP)
+	$(PY) benchmarks/bench_solvers.py
+
+clean:
+	rm -rf $(VENV) results .pytest_cache .ruff_cache

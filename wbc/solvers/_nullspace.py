@@ -1,0 +1,73 @@
+"""``nullspace``: the strict null-space hierarchy (Siciliano–Slotine; math.md §6)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wbc._validation import as_positive
+from wbc.errors import InvalidInputError
+from wbc.solvers._registry import Solver, check_no_limits, register_solver
+from wbc.solvers._types import Problem, Solution
+
+_WEIGHTINGS = ("prior", "identity")
+
+
+@register_solver
+class NullspaceSolver(Solver):
+    """Each task exactly, each lower one only in the null space of those above it.
+
+    Tasks are taken in the order of the problem (first = highest priority); the task
+    covariances are ignored. Starting from the prior mean, task ``i`` adds the minimum-norm
+    correction ``N_{i-1} J̄_i^{W#} (b_i − J_i qdd)`` with ``J̄_i = J_i N_{i-1}``, the weighted
+    pseudo-inverse ``J^{W#} = W⁻¹ Jᵀ (J W⁻¹ Jᵀ)⁺`` and ``N_i = N_{i-1} − J̄_i^{W#} J̄_i``.
+
+    The weight is ``W⁻¹ = Σ_q``, the prior covariance: build the prior with ``Σ_q = I`` for
+    the plain pseudo-inverse, ``Σ_q = M⁻¹`` for the dynamically consistent inverse (Gauss'
+    principle). The pseudo-inverses are undamped, so near a singularity the command grows
+    without bound: that is the behaviour this baseline exists to show; ``info`` reports
+    the smallest singular value met at each level.
+
+    Parameters
+    ----------
+    weighting : "prior" | "identity"
+        ``prior`` (default) uses ``Σ_q`` of the problem's prior as ``W⁻¹``; ``identity``
+        uses ``I`` whatever the prior covariance.
+    rcond : float
+        Eigenvalues of ``J̄_i W⁻¹ J̄_iᵀ`` below ``rcond × trace(J_i W⁻¹ J_iᵀ)`` are treated as
+        zero (rank used up by the levels above, or lost at a singularity).
+    """
+
+    name = "nullspace"
+
+    def __init__(self, weighting: str = "prior", rcond: float = 1e-12):
+        if weighting not in _WEIGHTINGS:
+            raise InvalidInputError(
+                "weighting", f"expected one of {list(_WEIGHTINGS)}, got {weighting!r}"
+            )
+        self.weighting = weighting
+        self.rcond = as_positive("rcond", rcond)
+
+    def solve(self, problem: Problem) -> Solution:
+        check_no_limits(self, problem)
+        n = problem.n
+        Winv = problem.prior.cov if self.weighting == "prior" else np.eye(n)
+        qdd = problem.prior.mean.copy()
+        N = np.eye(n)
+        smin = {}
+        for t, o0, o1 in zip(problem.tasks, problem.offsets[:-1], problem.offsets[1:]):
+            J = problem.J[o0:o1]
+            Jb = J @ N  # (m, n)
+            A = Jb @ Winv @ Jb.T  # (m, m)
+            U, s, _ = np.linalg.svd(A, hermitian=True)
+            # Rank is judged against the task's own, unprojected scale: a direction that the
+            # levels above have used up leaves only rounding noise in J̄ W⁻¹ J̄ᵀ.
+            ref = max(float(np.trace(J @ Winv @ J.T)), 1e-300)
+            keep = s > self.rcond * ref
+            A_pinv = (U[:, keep] / s[keep]) @ U[:, keep].T
+            Jpinv = Winv @ Jb.T @ A_pinv  # (n, m)
+            qdd += N @ (Jpinv @ (problem.b[o0:o1] - J @ qdd))
+            N = N - N @ Jpinv @ Jb
+            smin[t.name] = float(np.sqrt(s[-1])) if s.size else 0.0
+        return Solution(
+            qdd, None, "optimal", {"min_singular_values": smin, "weighting": self.weighting}
+        )

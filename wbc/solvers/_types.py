@@ -1,0 +1,385 @@
+"""The data types of the solver contract: Gaussian, TaskTerm, Limits, Problem, Solution.
+
+Everything is validated once, when it is built; solvers trust what they are given. That keeps
+validation out of the hot path of a control loop (build a Problem per tick, solve it once).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from wbc._validation import as_covariance, as_matrix, as_vector
+from wbc.errors import InvalidInputError, ShapeError
+
+
+class Gaussian:
+    """A multivariate normal distribution ``N(mean, cov)``.
+
+    Parameters
+    ----------
+    mean : array_like, shape (k,)
+        Mean; finite.
+    cov : array_like, shape (k, k)
+        Covariance; finite, symmetric positive semi-definite (checked on construction).
+    """
+
+    __slots__ = ("cov", "mean")
+
+    mean: np.ndarray  # (k,)
+    cov: np.ndarray  # (k, k)
+
+    def __init__(self, mean, cov, *, name: str = "gaussian"):
+        self.mean = as_vector(f"{name}.mean", mean)
+        self.cov = as_covariance(f"{name}.cov", cov, self.mean.shape[0])
+
+    @classmethod
+    def trusted(cls, mean: np.ndarray, cov: np.ndarray) -> Gaussian:
+        """Build without checks, for producers that guarantee a finite mean and a symmetric
+        PSD covariance of matching shape (the library's own controllers). Not for user input."""
+        g = object.__new__(cls)
+        g.mean = mean
+        g.cov = cov
+        return g
+
+    @property
+    def dim(self) -> int:
+        """Dimension k."""
+        return self.mean.shape[0]
+
+    def __repr__(self) -> str:
+        return f"Gaussian(dim={self.dim})"
+
+
+class TaskTerm:
+    """What one task contributes at one instant.
+
+    The task acceleration is modelled as ``xdd = J @ qdd + bias`` and the task's controller
+    asks for ``xdd ~ target``.
+
+    Parameters
+    ----------
+    name : str
+        Unique within a Problem.
+    J : array_like, shape (m, n)
+        Task Jacobian.
+    bias : array_like, shape (m,)
+        Drift ``Jdot @ qd`` [task units / s²].
+    target : Gaussian
+        Distribution over the task acceleration, dimension m.
+    """
+
+    __slots__ = ("J", "bias", "name", "target")
+
+    def __init__(self, name: str, J, bias, target: Gaussian):
+        if not isinstance(name, str) or not name:
+            raise InvalidInputError("name", f"expected a non-empty string, got {name!r}")
+        if not isinstance(target, Gaussian):
+            raise InvalidInputError(
+                f"{name}.target", f"expected a Gaussian, got {type(target).__name__}"
+            )
+        self.name = name
+        self.J = np.ascontiguousarray(as_matrix(f"{name}.J", J, rows=target.dim))
+        self.bias = as_vector(f"{name}.bias", bias, target.dim)
+        self.target = target
+
+    @property
+    def dim(self) -> int:
+        """Task dimension m."""
+        return self.J.shape[0]
+
+    def __repr__(self) -> str:
+        return f"TaskTerm({self.name!r}, m={self.J.shape[0]}, n={self.J.shape[1]})"
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Linear limits on the joint accelerations ``qdd`` (n,).
+
+    ``qdd_min <= qdd <= qdd_max`` (either may be None; entries may be ±inf),
+    ``G @ qdd <= h`` and ``A @ qdd == b`` (hard equalities). Build joint-position, velocity
+    and torque limits with :func:`joint_limits` and :func:`torque_limits`, combine with ``&``.
+    """
+
+    qdd_min: np.ndarray | None = None  # (n,)
+    qdd_max: np.ndarray | None = None  # (n,)
+    G: np.ndarray | None = None  # (p, n)
+    h: np.ndarray | None = None  # (p,)
+    A: np.ndarray | None = None  # (r, n)
+    b: np.ndarray | None = None  # (r,)
+
+    def __post_init__(self):
+        def vec(name, v):
+            if v is None:
+                return None
+            a = np.asarray(v, dtype=float)
+            if a.ndim != 1:
+                raise ShapeError(f"limits.{name}", f"expected a 1-D array, got shape {a.shape}")
+            if np.any(np.isnan(a)):
+                raise InvalidInputError(f"limits.{name}", "contains NaN")
+            return a
+
+        lo, hi = vec("qdd_min", self.qdd_min), vec("qdd_max", self.qdd_max)
+        if lo is not None and np.any(lo == np.inf):
+            raise InvalidInputError("limits.qdd_min", "contains +inf")
+        if hi is not None and np.any(hi == -np.inf):
+            raise InvalidInputError("limits.qdd_max", "contains -inf")
+        if lo is not None and hi is not None:
+            if lo.shape != hi.shape:
+                raise ShapeError("limits.qdd_max", f"shape {hi.shape} != qdd_min {lo.shape}")
+            bad = np.flatnonzero(lo > hi)
+            if bad.size:
+                raise InvalidInputError(
+                    "limits.qdd_min", f"qdd_min > qdd_max at indices {bad.tolist()}"
+                )
+        object.__setattr__(self, "qdd_min", lo)
+        object.__setattr__(self, "qdd_max", hi)
+        for mat, rhs in (("G", "h"), ("A", "b")):
+            M, v = getattr(self, mat), getattr(self, rhs)
+            if (M is None) != (v is None):
+                raise InvalidInputError(f"limits.{mat}", f"{mat} and {rhs} must be given together")
+            if M is None:
+                continue
+            M = as_matrix(f"limits.{mat}", M)
+            v = as_vector(f"limits.{rhs}", v, M.shape[0])
+            object.__setattr__(self, mat, M)
+            object.__setattr__(self, rhs, v)
+        sizes = {a.shape[-1] for a in (lo, hi, self.G, self.A) if a is not None}
+        if len(sizes) > 1:
+            raise ShapeError("limits", f"inconsistent numbers of joints {sorted(sizes)}")
+
+    @property
+    def n(self) -> int | None:
+        """Number of joints the limits are for (None when empty)."""
+        for a in (self.qdd_min, self.qdd_max, self.G, self.A):
+            if a is not None:
+                return a.shape[-1]
+        return None
+
+    @property
+    def is_empty(self) -> bool:
+        return self.n is None
+
+    def __and__(self, other: Limits) -> Limits:
+        """Both sets of limits at once (bounds intersected, rows stacked)."""
+        if not isinstance(other, Limits):
+            return NotImplemented
+
+        def pick(a, b, fn):
+            if a is None:
+                return b
+            if b is None:
+                return a
+            return fn(a, b)
+
+        def stack(a, b):
+            return np.concatenate([a, b], axis=0)
+
+        return Limits(
+            qdd_min=pick(self.qdd_min, other.qdd_min, np.maximum),
+            qdd_max=pick(self.qdd_max, other.qdd_max, np.minimum),
+            G=pick(self.G, other.G, stack),
+            h=pick(self.h, other.h, stack),
+            A=pick(self.A, other.A, stack),
+            b=pick(self.b, other.b, stack),
+        )
+
+    def violation(self, qdd: np.ndarray) -> float:
+        """Largest violation of any limit by ``qdd`` (0 when all hold)."""
+        v = 0.0
+        if self.qdd_min is not None:
+            v = max(v, float(np.max(self.qdd_min - qdd, initial=0.0)))
+        if self.qdd_max is not None:
+            v = max(v, float(np.max(qdd - self.qdd_max, initial=0.0)))
+        if self.G is not None:
+            v = max(v, float(np.max(self.G @ qdd - self.h, initial=0.0)))
+        if self.A is not None:
+            v = max(v, float(np.max(np.abs(self.A @ qdd - self.b), initial=0.0)))
+        return v
+
+
+def joint_limits(
+    q,
+    qd,
+    dt: float,
+    *,
+    q_min=None,
+    q_max=None,
+    qd_max=None,
+    qdd_max=None,
+) -> Limits:
+    """Acceleration bounds that keep position and velocity within limits over one step.
+
+    With ``qd' = qd + qdd dt`` and ``q' = q + qd dt + ½ qdd dt²`` (math.md §5):
+    ``|qd'| <= qd_max``, ``q_min <= q' <= q_max`` and ``|qdd| <= qdd_max``.
+
+    Parameters
+    ----------
+    q, qd : (n,) joint positions [rad] and velocities [rad/s].
+    dt : control step [s].
+    q_min, q_max, qd_max, qdd_max : (n,) or None; ±inf entries mean no limit.
+    """
+    q = as_vector("q", q)
+    n = q.shape[0]
+    qd = as_vector("qd", qd, n)
+    if not dt > 0:
+        raise InvalidInputError("dt", f"expected a positive step [s], got {dt}")
+    lo = np.full(n, -np.inf)
+    hi = np.full(n, np.inf)
+
+    def arr(name, v):
+        a = np.broadcast_to(np.asarray(v, dtype=float), (n,))
+        if np.any(np.isnan(a)):
+            raise InvalidInputError(name, "contains NaN")
+        return a
+
+    if qdd_max is not None:
+        a = arr("qdd_max", qdd_max)
+        lo, hi = np.maximum(lo, -a), np.minimum(hi, a)
+    if qd_max is not None:
+        a = arr("qd_max", qd_max)
+        lo, hi = np.maximum(lo, (-a - qd) / dt), np.minimum(hi, (a - qd) / dt)
+    with np.errstate(invalid="ignore"):
+        if q_min is not None:
+            lo = np.maximum(lo, 2.0 * (arr("q_min", q_min) - q - qd * dt) / dt**2)
+        if q_max is not None:
+            hi = np.minimum(hi, 2.0 * (arr("q_max", q_max) - q - qd * dt) / dt**2)
+    return Limits(qdd_min=lo, qdd_max=hi)
+
+
+def torque_limits(M, h, tau_min, tau_max) -> Limits:
+    """``tau_min <= M qdd + h <= tau_max`` as ``G qdd <= h`` rows (math.md §5).
+
+    Parameters
+    ----------
+    M : (n, n) mass matrix [kg m²]; h : (n,) nonlinear effects [N m];
+    tau_min, tau_max : (n,) torque bounds [N m] (±inf entries are dropped).
+    """
+    M = as_matrix("M", M)
+    n = M.shape[0]
+    if M.shape != (n, n):
+        raise ShapeError("M", f"expected a square matrix, got {M.shape}")
+    h = as_vector("h", h, n)
+    lo = np.broadcast_to(np.asarray(tau_min, dtype=float), (n,))
+    hi = np.broadcast_to(np.asarray(tau_max, dtype=float), (n,))
+    up, dn = np.isfinite(hi), np.isfinite(lo)
+    G = np.concatenate([M[up], -M[dn]], axis=0)
+    rhs = np.concatenate([hi[up] - h[up], h[dn] - lo[dn]])
+    if G.shape[0] == 0:
+        return Limits()
+    return Limits(G=G, h=rhs)
+
+
+class Problem:
+    """One instant of task-priority control: a prior over ``qdd`` and an ordered task list.
+
+    Parameters
+    ----------
+    prior : Gaussian, dimension n
+        The joint-space controller's distribution over ``qdd`` (``N(μ_q, Σ_q)``).
+    tasks : sequence of TaskTerm
+        Ordered, first = highest priority (the order matters to ``nullspace`` and to the
+        condition-number cut-off of ``bayesian``; not to the Bayesian mean).
+    limits : Limits, optional
+        Only the ``qp`` solver can enforce them; the others raise if limits are given.
+
+    The stacked arrays the solvers use are built once here:
+    ``J`` (M, n), ``b`` (M,) = target means − biases, ``S`` (M, M) block-diagonal task
+    covariances, ``offsets`` (k+1,) row ranges of the tasks.
+    """
+
+    __slots__ = ("J", "S", "b", "limits", "offsets", "prior", "tasks")
+
+    def __init__(
+        self, prior: Gaussian, tasks: Sequence[TaskTerm] = (), limits: Limits | None = None
+    ):
+        if not isinstance(prior, Gaussian):
+            raise InvalidInputError("prior", f"expected a Gaussian, got {type(prior).__name__}")
+        n = prior.dim
+        if isinstance(tasks, TaskTerm):
+            tasks = [tasks]
+        tasks = list(tasks)
+        names = set()
+        for i, t in enumerate(tasks):
+            if not isinstance(t, TaskTerm):
+                raise InvalidInputError(
+                    f"tasks[{i}]", f"expected a TaskTerm, got {type(t).__name__}"
+                )
+            if t.J.shape[1] != n:
+                raise ShapeError(
+                    f"tasks[{i}].J", f"has {t.J.shape[1]} columns, the prior has n = {n}"
+                )
+            if t.name in names:
+                raise InvalidInputError(f"tasks[{i}].name", f"duplicate task name {t.name!r}")
+            names.add(t.name)
+        if limits is not None:
+            if not isinstance(limits, Limits):
+                raise InvalidInputError("limits", f"expected Limits, got {type(limits).__name__}")
+            if limits.is_empty:
+                limits = None
+            elif limits.n != n:
+                raise ShapeError("limits", f"limits are for {limits.n} joints, the prior has {n}")
+        self.prior = prior
+        self.tasks = tuple(tasks)
+        self.limits = limits
+        sizes = [t.dim for t in tasks]
+        self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        m = int(self.offsets[-1])
+        if tasks:
+            self.J = np.concatenate([t.J for t in tasks], axis=0)
+            self.b = np.concatenate([t.target.mean - t.bias for t in tasks])
+        else:
+            self.J = np.zeros((0, n))
+            self.b = np.zeros(0)
+        S = np.zeros((m, m))
+        for t, o0, o1 in zip(tasks, self.offsets[:-1], self.offsets[1:]):
+            S[o0:o1, o0:o1] = t.target.cov
+        self.S = S
+
+    @property
+    def n(self) -> int:
+        """Number of joints (dimension of qdd)."""
+        return self.prior.dim
+
+    @property
+    def task_names(self) -> list[str]:
+        return [t.name for t in self.tasks]
+
+    def task_errors(self, qdd) -> dict[str, np.ndarray]:
+        """Per task, ``J qdd + bias − target.mean`` (the task-acceleration error)."""
+        r = self.J @ np.asarray(qdd, dtype=float) - self.b
+        return {
+            t.name: r[o0:o1] for t, o0, o1 in zip(self.tasks, self.offsets[:-1], self.offsets[1:])
+        }
+
+    def objective(self, qdd) -> float:
+        """The Bayesian / QP objective of math.md §5 at ``qdd`` (needs invertible covariances)."""
+        qdd = np.asarray(qdd, dtype=float)
+        d = qdd - self.prior.mean
+        r = self.J @ qdd - self.b
+        return 0.5 * float(d @ np.linalg.solve(self.prior.cov, d) + r @ np.linalg.solve(self.S, r))
+
+    def __repr__(self) -> str:
+        lim = "" if self.limits is None else ", limits"
+        return f"Problem(n={self.n}, tasks={self.task_names}{lim})"
+
+
+@dataclass
+class Solution:
+    """What a solver returns.
+
+    Attributes
+    ----------
+    qdd : (n,) commanded joint accelerations [rad/s²].
+    cov : (n, n) covariance of the command where the solver has one, else None.
+    status : "optimal" (failures raise :class:`wbc.errors.SolverError` instead).
+    info : solver-specific diagnostics: per-task condition numbers, residuals, the backend.
+    """
+
+    qdd: np.ndarray
+    cov: np.ndarray | None = None
+    status: str = "optimal"
+    info: dict[str, Any] = field(default_factory=dict)
