@@ -31,7 +31,8 @@ class BayesianSolver(Solver):
     covariance : "posterior" | "sampled" | None
         ``posterior`` (default): ``(Σ_q⁻¹ + Σ J_iᵀ Σ_i⁻¹ J_i)⁻¹``. ``sampled``: the spread of
         the command when every task controller is sampled (posterior + ``K S Kᵀ``, math.md §4).
-        None: no covariance (slightly faster).
+        None: no covariance. In the one-step form the covariance is computed on first
+        access of ``Solution.cov``, so a loop that reads only ``qdd`` does not pay for it.
     max_condition : float, optional
         Stop adding tasks, in priority order, at the first whose condition number exceeds it
         (implies ``form="recursive"``); ``info["tasks_used"]`` names the tasks that were added.
@@ -62,30 +63,37 @@ class BayesianSolver(Solver):
         self._recursive = form == "recursive" or max_condition is not None
 
     def solve(self, problem: Problem) -> Solution:
-        check_no_limits(self, problem)
         p = problem
+        if p.limits is not None:
+            check_no_limits(self, p)
         if not self._recursive:
-            ok, qdd, cov = _kernels.bayes_one_step(
-                p.prior.mean, p.prior.cov, p.J, p.b, p.S, self._mode
-            )
+            ok, qdd, L, JS = _kernels.bayes_one_step(p.mu_q, p.Sq, p.J, p.b, p.S)
             if not ok:
                 raise SolverError(
-                    "bayesian: S + J Σ_q Jᵀ is not positive definite (a task covariance and the "
-                    "prior give a task no spread at all); make Σ_i or Σ_q positive definite",
+                    "bayesian: S + J Σ_q Jᵀ is not positive definite (the tasks and the prior "
+                    "leave some task direction with no spread at all); make Σ_i or Σ_q "
+                    "positive definite",
                     problem=p,
                     status="singular",
                     backend="one_step",
                 )
-            return Solution(qdd, cov if self._mode else None, "optimal", {"form": "one_step"})
+            if self._mode:
+                sampled = self._mode == 2
+
+                def cov():
+                    return _kernels.posterior_cov(p.Sq, JS, L, p.S, sampled)
+            else:
+                cov = None
+            return Solution(qdd, cov, "optimal", {"form": "one_step"})
         ok, n_used, qdd, cov, cond = _kernels.bayes_recursive(
-            p.prior.mean,
-            p.prior.cov,
+            p.mu_q,
+            p.Sq,
             p.J,
             p.b,
             p.S,
             p.offsets,
-            self.max_condition or 0.0,
-            self._mode,
+            float(self.max_condition or 0.0),
+            self._mode == 2,
             True,
         )
         names = p.task_names

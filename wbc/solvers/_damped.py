@@ -30,7 +30,7 @@ class DampedSolver(Solver):
 
     def solve(self, problem: Problem) -> Solution:
         check_no_limits(self, problem)
-        ok, qdd = _kernels.damped_least_squares(problem.prior.mean, problem.J, problem.b, self.lam)
+        ok, qdd = _kernels.damped_least_squares(problem.mu_q, problem.J, problem.b, self.lam)
         if not ok:  # pragma: no cover - JᵀJ + λI with λ > 0 is positive definite
             raise SolverError(
                 "damped: JᵀJ + λI is not positive definite", problem=problem, status="singular"

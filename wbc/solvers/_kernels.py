@@ -2,14 +2,67 @@
 
 At the sizes of whole-body control (n ≲ 40, a few tasks of m ≲ 6) the time of a numpy
 implementation is Python overhead, not arithmetic; these kernels do one solve in one call.
-They trust their input (validated when the Problem was built) and report a failed Cholesky
-factorisation (a covariance that is not positive definite) by a return flag, never by garbage.
+
+The kernels are compiled for one signature (float64, C-contiguous; see ``Problem``, which
+guarantees that layout) and called through their compiled entry points, which skips numba's
+per-call type dispatch (about 1 µs of the few µs a solve takes). They trust their input
+(validated when the Problem was built) and report a failed Cholesky factorisation (a matrix
+that is not positive definite) by a return flag, never by garbage.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+
+_V = types.float64[::1]  # (k,) C-contiguous
+_M = types.float64[:, ::1]  # (r, c) C-contiguous
+_I = types.int64[::1]
+
+#: Below this many multiply-adds a product is done in plain loops (a BLAS call costs more).
+_BLAS_MIN = 4000
+
+
+def _entry(dispatcher):
+    """The compiled entry point of a kernel compiled for exactly one signature."""
+    (sig,) = dispatcher.signatures
+    return dispatcher.overloads[sig].entry_point
+
+
+@njit(cache=True)
+def _matmul(A, B):
+    """A @ B for C-contiguous A (r, k), B (k, c)."""
+    r, k = A.shape
+    c = B.shape[1]
+    if r * k * c >= _BLAS_MIN:
+        return A @ B
+    out = np.zeros((r, c))
+    for i in range(r):
+        for p in range(k):
+            a = A[i, p]
+            for j in range(c):
+                out[i, j] += a * B[p, j]
+    return out
+
+
+@njit(cache=True)
+def _matmul_bt_sym(A, B, S):
+    """S + A @ Bᵀ for a result known to be symmetric (A, B (r, k) C-contiguous); only the
+    lower triangle is exact (the BLAS branch leaves rounding-level asymmetry above it)."""
+    r, k = A.shape
+    if r * r * k >= _BLAS_MIN:
+        out = A @ B.T
+        out += S
+        return out
+    out = np.empty((r, r))
+    for i in range(r):
+        for j in range(i + 1):
+            s = S[i, j]
+            for p in range(k):
+                s += A[i, p] * B[j, p]
+            out[i, j] = s
+            out[j, i] = s
+    return out
 
 
 @njit(cache=True)
@@ -35,68 +88,102 @@ def _cholesky(A, L):
 
 
 @njit(cache=True)
-def _cho_solve_inplace(L, X):
-    """Solve (L Lᵀ) X = X in place; X (n, k)."""
-    n, k = X.shape
-    for c in range(k):
-        for i in range(n):
-            s = X[i, c]
-            for j in range(i):
-                s -= L[i, j] * X[j, c]
-            X[i, c] = s / L[i, i]
-        for i in range(n - 1, -1, -1):
-            s = X[i, c]
-            for j in range(i + 1, n):
-                s -= L[j, i] * X[j, c]
-            X[i, c] = s / L[i, i]
+def _cho_solve_vec(L, x):
+    """Solve (L Lᵀ) y = x in place; x (n,)."""
+    n = x.shape[0]
+    for i in range(n):
+        s = x[i]
+        for j in range(i):
+            s -= L[i, j] * x[j]
+        x[i] = s / L[i, i]
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for j in range(i + 1, n):
+            s -= L[j, i] * x[j]
+        x[i] = s / L[i, i]
 
 
 @njit(cache=True)
-def _condition(Sm):
+def _cho_solve_rows(L, X):
+    """Solve (L Lᵀ) Y = X in place, row-oriented; X (n, k) C-contiguous."""
+    n, k = X.shape
+    for i in range(n):
+        for j in range(i):
+            a = L[i, j]
+            for c in range(k):
+                X[i, c] -= a * X[j, c]
+        d = 1.0 / L[i, i]
+        for c in range(k):
+            X[i, c] *= d
+    for i in range(n - 1, -1, -1):
+        for j in range(i + 1, n):
+            a = L[j, i]
+            for c in range(k):
+                X[i, c] -= a * X[j, c]
+        d = 1.0 / L[i, i]
+        for c in range(k):
+            X[i, c] *= d
+
+
+@njit(cache=True)
+def _condition(A):
     """Condition number (2-norm) of a symmetric positive definite matrix."""
-    w = np.linalg.eigvalsh(Sm)
+    w = np.linalg.eigvalsh(A)
     if w[0] <= 0.0:
         return np.inf
     return w[-1] / w[0]
 
 
-@njit(cache=True)
-def bayes_one_step(mu_q, Sq, J, b, S, cov_mode):
-    """All tasks at once, covariance form: gain ``K = Σ_q Jᵀ (S + J Σ_q Jᵀ)⁻¹``.
-
-    cov_mode: 0 none, 1 posterior ``Σ_q − K J Σ_q``, 2 posterior + ``K S Kᵀ`` (tasks sampled).
-    Returns (ok, qdd (n,), cov (n, n)).
-    """
-    n = mu_q.shape[0]
-    m = J.shape[0]
-    JS = J @ Sq  # (m, n)
-    A = S + JS @ np.ascontiguousarray(J.T)  # (m, m)
-    r = np.empty((m, 1))
-    r[:, 0] = b - J @ mu_q
+@njit(types.Tuple((types.boolean, _V, _M, _M))(_V, _M, _M, _V, _M), cache=True)
+def _bayes_one_step(mu_q, Sq, J, b, S):
+    """All tasks at once, covariance form: ``qdd = μ_q + Σ_q Jᵀ A⁻¹ (b − J μ_q)`` with
+    ``A = S + J Σ_q Jᵀ``. Returns (ok, qdd (n,), L = chol(A) (M, M), J Σ_q (M, n)); the
+    last two let :func:`posterior_cov` build the covariance only when it is asked for."""
+    m, n = J.shape
+    JS = _matmul(J, Sq)  # (M, n)
+    A = _matmul_bt_sym(JS, J, S)  # (M, M)
     L = np.empty((m, m))
-    cov = np.empty((n, n))
     if not _cholesky(A, L):
-        return False, mu_q.copy(), cov
-    _cho_solve_inplace(L, r)
-    qdd = mu_q + r.reshape(m) @ JS
-    if cov_mode > 0:
-        Y = JS.copy()
-        _cho_solve_inplace(L, Y)  # (m, n) = A⁻¹ J Σ_q, so K = Yᵀ
-        cov = Sq - np.ascontiguousarray(JS.T) @ Y
-        if cov_mode == 2:
-            cov += np.ascontiguousarray(Y.T) @ (S @ Y)
-        cov = 0.5 * (cov + cov.T)
-    return True, qdd, cov
+        return False, mu_q, L, JS
+    r = b.copy()
+    for i in range(m):
+        s = 0.0
+        for j in range(n):
+            s += J[i, j] * mu_q[j]
+        r[i] -= s
+    _cho_solve_vec(L, r)
+    qdd = mu_q.copy()
+    for i in range(m):
+        ri = r[i]
+        for j in range(n):
+            qdd[j] += ri * JS[i, j]
+    return True, qdd, L, JS
 
 
-@njit(cache=True)
-def bayes_recursive(mu_q, Sq, J, b, S, offsets, max_cond, cov_mode, want_cond):
+@njit(_M(_M, _M, _M, _M, types.boolean), cache=True)
+def _posterior_cov(Sq, JS, L, S, sampled):
+    """``Σ_q − (JΣ_q)ᵀ A⁻¹ (JΣ_q)``, plus ``K S Kᵀ`` with ``K = (A⁻¹ J Σ_q)ᵀ`` if sampled."""
+    Y = JS.copy()
+    _cho_solve_rows(L, Y)  # (M, n) = A⁻¹ J Σ_q
+    cov = Sq - np.ascontiguousarray(JS.T) @ Y
+    if sampled:
+        cov += np.ascontiguousarray(Y.T) @ (S @ Y)
+    return 0.5 * (cov + cov.T)
+
+
+@njit(
+    types.Tuple((types.boolean, types.int64, _V, _M, _V))(
+        _V, _M, _M, _V, _M, _I, types.float64, types.boolean, types.boolean
+    ),
+    cache=True,
+)
+def _bayes_recursive(mu_q, Sq, J, b, S, offsets, max_cond, sampled, want_cond):
     """Condition on the tasks one after another (paper Sec. III-C), in the given order.
 
     Each step uses the posterior of the previous one as its prior. With ``max_cond > 0`` the
     recursion stops before the first task whose ``Σ_i + J_i Σ J_iᵀ`` has a larger condition
-    number. cov_mode as in :func:`bayes_one_step`; with 2 the spread added by sampling each
-    task is propagated through the later updates.
+    number. With ``sampled`` the spread that sampling each task adds is propagated through
+    the later updates: ``V ← (I − K J) V (I − K J)ᵀ + K Σ_i Kᵀ``.
     Returns (ok, n_used, qdd (n,), cov (n, n), cond (k,)).
     """
     n = mu_q.shape[0]
@@ -110,46 +197,49 @@ def bayes_recursive(mu_q, Sq, J, b, S, offsets, max_cond, cov_mode, want_cond):
         o1 = offsets[t + 1]
         m = o1 - o0
         Ji = np.ascontiguousarray(J[o0:o1])
-        JS = Ji @ Sig  # (m, n)
-        A = S[o0:o1, o0:o1] + JS @ np.ascontiguousarray(Ji.T)
+        Si = np.ascontiguousarray(S[o0:o1, o0:o1])
+        JS = _matmul(Ji, Sig)  # (m, n)
+        A = _matmul_bt_sym(JS, Ji, Si)
         if want_cond or max_cond > 0.0:
             cond[t] = _condition(A)
             if max_cond > 0.0 and not cond[t] <= max_cond:
                 return True, t, mu, Sig + V, cond
-        r = np.empty((m, 1))
-        r[:, 0] = b[o0:o1] - Ji @ mu
         L = np.empty((m, m))
         if not _cholesky(A, L):
             return False, t, mu, Sig, cond
-        _cho_solve_inplace(L, r)
+        r = b[o0:o1] - Ji @ mu
+        _cho_solve_vec(L, r)
         Y = JS.copy()
-        _cho_solve_inplace(L, Y)  # (m, n) = A⁻¹ J_i Σ; gain K = Yᵀ
-        mu += r.reshape(m) @ JS
+        _cho_solve_rows(L, Y)  # (m, n) = A⁻¹ J_i Σ; gain K = Yᵀ
+        mu += r @ JS
         YT = np.ascontiguousarray(Y.T)
-        if cov_mode == 2:
-            # V ← (I − K J) V (I − K J)ᵀ + K Σ_i Kᵀ
+        if sampled:
             P = np.eye(n) - YT @ Ji
-            V = P @ V @ np.ascontiguousarray(P.T) + YT @ (np.ascontiguousarray(S[o0:o1, o0:o1]) @ Y)
+            V = P @ V @ np.ascontiguousarray(P.T) + YT @ (Si @ Y)
         Sig = Sig - np.ascontiguousarray(JS.T) @ Y
         Sig = 0.5 * (Sig + Sig.T)
-    if cov_mode == 2:
+    if sampled:
         Sig = Sig + 0.5 * (V + V.T)
     return True, k, mu, Sig, cond
 
 
-@njit(cache=True)
-def damped_least_squares(mu_q, J, b, lam):
+@njit(types.Tuple((types.boolean, _V))(_V, _M, _V, types.float64), cache=True)
+def _damped_least_squares(mu_q, J, b, lam):
     """``qdd = μ_q + (JᵀJ + λI)⁻¹ Jᵀ (b − J μ_q)`` (normal-equation form, n × n solve)."""
     n = mu_q.shape[0]
     JT = np.ascontiguousarray(J.T)
-    A = JT @ J
+    A = _matmul(JT, J)
     for i in range(n):
         A[i, i] += lam
-    r = b - J @ mu_q
-    X = np.empty((n, 1))
-    X[:, 0] = JT @ r
+    x = JT @ (b - J @ mu_q)
     L = np.empty((n, n))
     if not _cholesky(A, L):
-        return False, mu_q.copy()
-    _cho_solve_inplace(L, X)
-    return True, mu_q + X.reshape(n)
+        return False, mu_q
+    _cho_solve_vec(L, x)
+    return True, mu_q + x
+
+
+bayes_one_step = _entry(_bayes_one_step)
+posterior_cov = _entry(_posterior_cov)
+bayes_recursive = _entry(_bayes_recursive)
+damped_least_squares = _entry(_damped_least_squares)

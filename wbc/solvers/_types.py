@@ -7,7 +7,7 @@ validation out of the hot path of a control loop (build a Problem per tick, solv
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -288,10 +288,11 @@ class Problem:
 
     The stacked arrays the solvers use are built once here:
     ``J`` (M, n), ``b`` (M,) = target means − biases, ``S`` (M, M) block-diagonal task
-    covariances, ``offsets`` (k+1,) row ranges of the tasks.
+    covariances, ``offsets`` (k+1,) row ranges of the tasks, and ``mu_q``, ``Sq`` the prior;
+    all float64 and C-contiguous.
     """
 
-    __slots__ = ("J", "S", "b", "limits", "offsets", "prior", "tasks")
+    __slots__ = ("J", "S", "Sq", "b", "limits", "mu_q", "offsets", "prior", "tasks")
 
     def __init__(
         self, prior: Gaussian, tasks: Sequence[TaskTerm] = (), limits: Limits | None = None
@@ -338,6 +339,9 @@ class Problem:
         for t, o0, o1 in zip(tasks, self.offsets[:-1], self.offsets[1:]):
             S[o0:o1, o0:o1] = t.target.cov
         self.S = S
+        # float64 C-contiguous copies of the prior (the compiled kernels rely on the layout)
+        self.mu_q = np.ascontiguousarray(prior.mean, dtype=np.float64)
+        self.Sq = np.ascontiguousarray(prior.cov, dtype=np.float64)
 
     @property
     def n(self) -> int:
@@ -367,19 +371,37 @@ class Problem:
         return f"Problem(n={self.n}, tasks={self.task_names}{lim})"
 
 
-@dataclass
 class Solution:
     """What a solver returns.
 
     Attributes
     ----------
     qdd : (n,) commanded joint accelerations [rad/s²].
-    cov : (n, n) covariance of the command where the solver has one, else None.
+    cov : (n, n) covariance of the command where the solver has one, else None. A solver may
+        hand a function instead of the matrix; it is then computed on first access (a
+        control loop that only needs ``qdd`` does not pay for it).
     status : "optimal" (failures raise :class:`wbc.errors.SolverError` instead).
     info : solver-specific diagnostics: per-task condition numbers, residuals, the backend.
     """
 
-    qdd: np.ndarray
-    cov: np.ndarray | None = None
-    status: str = "optimal"
-    info: dict[str, Any] = field(default_factory=dict)
+    __slots__ = ("_cov", "_cov_fn", "info", "qdd", "status")
+
+    def __init__(
+        self, qdd: np.ndarray, cov=None, status: str = "optimal", info: dict[str, Any] | None = None
+    ):
+        self.qdd = qdd
+        if callable(cov):
+            self._cov, self._cov_fn = None, cov
+        else:
+            self._cov, self._cov_fn = cov, None
+        self.status = status
+        self.info = {} if info is None else info
+
+    @property
+    def cov(self) -> np.ndarray | None:
+        if self._cov_fn is not None:
+            self._cov, self._cov_fn = self._cov_fn(), None
+        return self._cov
+
+    def __repr__(self) -> str:
+        return f"Solution(status={self.status!r}, n={self.qdd.shape[0]})"

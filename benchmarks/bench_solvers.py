@@ -1,0 +1,70 @@
+"""Time one ``solve`` of each solver, and of ``qp`` on each backend, against daqp.
+
+Run: ``make bench`` (or ``.venv/bin/python benchmarks/bench_solvers.py``). Two sizes:
+n = 7 with two tasks of m = 3, and n = 29 with four tasks (m = 6, 6, 3, 3). Each time is
+printed with its ratio to ``qpsolvers.solve_qp(P, q, solver="daqp")`` on the same problem,
+measured in the same run (P, q built beforehand, so the baseline is the bare QP solve).
+The target of the project is ``bayesian`` at most 0.3x daqp at both sizes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import sys
+import timeit
+from pathlib import Path
+
+import numpy as np
+import qpsolvers
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from problems import random_problem  # noqa: E402
+
+from wbc.solvers import available_backends, get_solver  # noqa: E402
+from wbc.solvers._qp import qp_objective  # noqa: E402
+
+SIZES = {"n=7, m=3+3": (7, [3, 3]), "n=29, m=6+6+3+3": (29, [6, 6, 3, 3])}
+
+
+def best_time(fn, min_time: float) -> float:
+    """Median over 7 repeats of the mean time per call [s], each repeat ≥ min_time / 7."""
+    fn()  # warm up (numba compilation, caches)
+    timer = timeit.Timer(fn)
+    number, _ = timer.autorange()
+    number = max(1, int(number * min_time / 7 / 0.2))
+    runs = timer.repeat(repeat=7, number=number)
+    return float(np.median(runs)) / number
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--min-time", type=float, default=1.0, help="seconds per measurement")
+    args = ap.parse_args(argv)
+    print(f"# {platform.processor() or platform.machine()}, {platform.python_version()}, "
+          f"numpy {np.__version__}, qpsolvers {qpsolvers.__version__}")
+    configs = [
+        ("bayesian", {}),
+        ("bayesian", {"covariance": None}),
+        ("bayesian", {"form": "recursive"}),
+        ("bayesian", {"covariance": "sampled"}),
+        ("damped", {"lam": 1e-2}),
+        ("nullspace", {}),
+        *[("qp", {"backend": b}) for b in available_backends()],
+    ]
+    for label, (n, dims) in SIZES.items():
+        p = random_problem(np.random.default_rng(0), n=n, dims=dims)
+        P, q = qp_objective(p)
+        base = best_time(lambda P=P, q=q: qpsolvers.solve_qp(P, q, solver="daqp"), args.min_time)
+        print(f"\n## {label}: baseline qpsolvers.solve_qp(daqp) {base * 1e6:8.1f} us")
+        print(f"{'solver':40s} {'time [us]':>10s} {'ratio':>7s}")
+        for name, opts in configs:
+            solver = get_solver(name, **opts)
+            t = best_time(lambda s=solver: s.solve(p), args.min_time)
+            desc = name + ("" if not opts else "(" + ", ".join(
+                f"{k}={v!r}" for k, v in opts.items()) + ")")
+            print(f"{desc:40s} {t * 1e6:10.1f} {t / base:7.2f}x")
+
+
+if __name__ == "__main__":
+    main()
