@@ -1,0 +1,91 @@
+"""Robot models: Pinocchio for the controller, MuJoCo for the simulation.
+
+A robot is chosen by name and comes as two models of the same machine, checked against each
+other in ``tests/test_robots.py``: the controller's :class:`RobotModel` (kinematics and
+rigid-body dynamics, Pinocchio) and the simulated :class:`Plant` (torque-driven MuJoCo).
+
+Example::
+
+    from wbc.robots import get_robot
+
+    robot = get_robot("planar", n_links=7)
+    model = robot.model                          # RobotModel (Pinocchio)
+    plant = robot.plant(dt=0.01)                 # Plant (MuJoCo), at q_home, at rest
+    for _ in range(100):
+        model.update(plant.q, plant.qd)          # once per control tick
+        J = model.frame_jacobian(robot.ee_frame)  # (3, nv)
+        qdd = ...                                # e.g. a wbc.solvers solution
+        plant.step(model.inverse_dynamics(qdd))  # tau (nv,) [N m]
+
+Robots
+------
+``get_robot(name, **options) -> Robot`` and ``available_robots() -> list[str]``:
+
+* ``planar`` (option ``n_links=7``; nv = n_links): serial arm, end effector ``ee``.
+* ``planar_two_arm`` (nv = 13): frames ``left_hand``, ``right_hand`` (the end effectors)
+  and ``hip``.
+* ``panda`` (nv = 7): Franka Emika Panda, end effector ``panda_hand_tcp``; also
+  ``panda_hand`` and ``panda_link8``.
+
+The planar robots move in the vertical x-y plane (y up, gravity -9.81 m/s^2 along y); links
+are 1 m long uniform cylinders of 1 kg (radius 0.05 m) with revolute z joints; the base is
+fixed at the origin; the z rows of their Jacobians are zero, so planar tasks use rows x, y.
+``planar_two_arm``'s ``hip`` is the top of its 3-link torso (3 m high
+at q = 0), where the two 5-link arms attach. The Panda comes from example-robot-data with
+its fingers locked closed, its base at the origin on a table top (z = 0; floor at z = -0.8 m).
+The iCub is pending. See ``docs/robots.md``.
+
+``Robot``
+    ``.name``, ``.model: RobotModel``, ``.ee_frame`` (default end effector),
+    ``.ee_frames``, ``.task_frames`` (each also a MuJoCo site of the same name),
+    ``.joint_names``, ``.q_home`` (nq,) [rad], ``.description``;
+    ``.mj_spec() -> mujoco.MjSpec`` (an editable scene: add obstacles here),
+    ``.mj_model(timestep=None) -> mujoco.MjModel``,
+    ``.plant(dt=None, *, timestep=None, spec=None) -> Plant``.
+
+``RobotModel(pin_model, name="robot")``
+    ``nq``, ``nv``, ``joint_names``, ``frame_names``, ``total_mass`` [kg] (moving bodies),
+    ``gravity`` (3,) [m/s^2], limits ``q_min``, ``q_max`` (nq,) [rad],
+    ``qd_max`` (nv,) [rad/s], ``tau_max`` (nv,) [N m] (``inf`` where the model has none).
+    ``update(q, qd)`` computes, once per tick, the forward kinematics (with velocity and
+    zero acceleration), the joint Jacobians, the frame placements, the centre of mass, the
+    mass matrix and the nonlinear effects; then, without recomputation:
+    ``frame_position(f)`` (3,) [m], ``frame_rotation(f)`` (3, 3),
+    ``frame_jacobian(f)`` (3, nv) translational, world axes (LOCAL_WORLD_ALIGNED),
+    ``frame_velocity(f)`` (3,) [m/s] ``= J qd``,
+    ``frame_bias(f)`` (3,) [m/s^2] ``= Jdot qd`` (classical acceleration of the origin at
+    ``qdd = 0``, so ``xdd = J qdd + frame_bias``),
+    ``com()`` (3,), ``com_jacobian()`` (3, nv), ``com_bias()`` (3,),
+    ``mass_matrix()`` (nv, nv) full symmetric, ``nonlinear_effects()`` (nv,)
+    ``h = C qd + g`` [N m], ``inverse_dynamics(qdd)`` (nv,) ``= M qdd + h`` (RNEA),
+    ``forward_dynamics(tau)`` (nv,) ``= M^-1 (tau - h)``.
+    Also ``frame_id(f)``, ``neutral()``, ``random_configuration(rng)``, ``q``, ``qd``,
+    ``pin_model``, ``pin_data``. Unknown frames raise
+    :class:`~wbc.errors.UnknownNameError` listing the known ones.
+
+``Plant(mj_model, joint_names, *, dt=None)``
+    Torque control of the listed joints (mapped by name onto MuJoCo's ``qpos``/``qvel``),
+    one unit-gain motor per joint, command held over ``n_substeps`` MuJoCo steps of one
+    control step ``dt`` [s]. ``reset(q=None, qd=None)``, ``step(tau)``, ``q``, ``qd``,
+    ``qdd`` (last MuJoCo acceleration), ``time`` [s], ``dt``, ``n_substeps``, ``tau_max``,
+    ``contacts() -> list[Contact]`` (``geom1``, ``geom2``, ``body1``, ``body2``,
+    ``distance`` [m], ``position`` (3,) [m]), ``site_position(name)`` (3,) [m],
+    ``render(camera=None, width=640, height=480) -> (height, width, 3) uint8``,
+    ``close()``, ``model``, ``data``. ``step`` raises :class:`~wbc.errors.SimulationError`
+    when the torque or the resulting state is not finite.
+
+Offscreen rendering needs an OpenGL backend; importing this package sets ``MUJOCO_GL=egl``
+unless it is already set, which takes effect only if mujoco has not been imported before.
+"""
+
+import os
+
+# The OpenGL backend is fixed when mujoco is first imported: choose EGL (headless) first.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from wbc.robots import _catalog  # noqa: F401  (registers the robots)
+from wbc.robots._model import RobotModel
+from wbc.robots._plant import Contact, Plant
+from wbc.robots._robot import Robot, available_robots, get_robot
+
+__all__ = ["Contact", "Plant", "Robot", "RobotModel", "available_robots", "get_robot"]

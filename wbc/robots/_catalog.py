@@ -1,0 +1,99 @@
+"""The robots registered by name: ``planar``, ``planar_two_arm``, ``panda``."""
+
+from __future__ import annotations
+
+import math
+import operator
+
+import mujoco
+import numpy as np
+
+from wbc.errors import InvalidInputError
+from wbc.robots import _panda, _planar
+from wbc.robots._model import RobotModel
+from wbc.robots._robot import Robot, register
+
+
+def _planar_robot(
+    name: str,
+    tree: _planar.PlanarTree,
+    ee_frames: tuple[str, ...],
+    q_home: np.ndarray,
+    description: str,
+) -> Robot:
+    model = RobotModel(_planar.build_pinocchio(tree), name=name)
+    xml = _planar.build_mjcf(tree)
+    return Robot(
+        name=name,
+        model=model,
+        ee_frames=ee_frames,
+        task_frames=ee_frames + tuple(f for f in tree.tips if f not in ee_frames),
+        q_home=q_home,
+        description=description,
+        _spec_factory=lambda: mujoco.MjSpec.from_string(xml),
+    )
+
+
+@register("planar")
+def planar(*, n_links: int = 7) -> Robot:
+    """A serial planar arm of ``n_links`` 1 m links in the vertical x-y plane (y up).
+
+    Joints ``joint1..n`` (revolute about z), bodies ``link1..n``, end effector ``"ee"`` at the
+    tip of the last link. At q = 0 the arm lies along +x; the home pose points the first link
+    up and curls the others by -0.3 rad each.
+    """
+    try:
+        n = operator.index(n_links)
+    except TypeError:
+        raise InvalidInputError("n_links", f"expected an integer, got {n_links!r}") from None
+    if n < 1:
+        raise InvalidInputError("n_links", f"expected at least 1 link, got {n}")
+    q_home = np.full(n, -0.3)
+    q_home[0] = math.pi / 2
+    return _planar_robot(
+        "planar",
+        _planar.chain(n),
+        ("ee",),
+        q_home,
+        f"{n}-link planar arm (Sec. V-A): 1 m, 1 kg links, gravity along -y.",
+    )
+
+
+@register("planar_two_arm")
+def planar_two_arm() -> Robot:
+    """The 13-DoF planar robot of Sec. V-B/C: a 3-link torso and two 5-link arms.
+
+    The torso rises from a fixed base at the origin along +y; ``"hip"`` is its top (3 m high
+    at q = 0), where both arms are attached. Frames ``"left_hand"`` and ``"right_hand"`` are
+    the arms' tips; at q = 0 the left arm points along -x and the right arm along +x.
+    Joint order: ``torso_joint1..3``, ``left_joint1..5``, ``right_joint1..5``.
+    """
+    q_torso = [0.3, -0.6, 0.3]
+    q_left = [0.5, 0.3, 0.3, 0.3, 0.3]
+    q_right = [-0.5, -0.3, -0.3, -0.3, -0.3]
+    return _planar_robot(
+        "planar_two_arm",
+        _planar.two_arm(),
+        ("left_hand", "right_hand"),
+        np.array(q_torso + q_left + q_right),
+        "13-DoF planar two-arm robot (Sec. V-B/C): 3-link torso, two 5-link arms, 1 m and "
+        "1 kg links, gravity along -y.",
+    )
+
+
+@register("panda")
+def panda() -> Robot:
+    """Franka Emika Panda (7 DoF, fingers locked closed) on a table; end effector
+    ``"panda_hand_tcp"`` (between the fingertips, 0.1034 m beyond the hand)."""
+    model = RobotModel(_panda.build_pinocchio(), name="panda")
+    joint_names, tau_max = model.joint_names, model.tau_max
+    return Robot(
+        name="panda",
+        model=model,
+        ee_frames=(_panda.EE_FRAME,),
+        task_frames=_panda.TASK_FRAMES,
+        q_home=_panda.Q_HOME.copy(),
+        description="Franka Emika Panda from example-robot-data, fingers locked, base at the "
+        "origin on a table top (z = 0), gravity along -z.",
+        _spec_factory=lambda: _panda.build_spec(joint_names, tau_max),
+    )

@@ -1,0 +1,282 @@
+"""The controller-side robot model: a thin, cached view of a Pinocchio model."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wbc._validation import as_vector
+from wbc.errors import InvalidInputError, UnknownNameError
+from wbc.robots._pin import pin
+
+#: Pinocchio's "no limit" is ``DBL_MAX``; anything at least this large is reported as inf.
+_NO_LIMIT = 1e300
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def _limits(values: np.ndarray, sign: float) -> np.ndarray:
+    """A copy of a Pinocchio limit vector with its "no limit" entries replaced by ``sign * inf``."""
+    out = np.array(values, dtype=float, copy=True)
+    out[np.abs(out) >= _NO_LIMIT] = sign * np.inf
+    return out
+
+
+class RobotModel:
+    """Kinematics and rigid-body dynamics of a robot, evaluated once per control tick.
+
+    Wraps a :class:`pinocchio.Model`. Call :meth:`update` with the measured state at the start
+    of a tick; every query afterwards (frame positions, Jacobians, drifts, mass matrix,
+    nonlinear effects, centre of mass) reads results computed by that one call, so a tick does
+    not recompute kinematics however many tasks ask for them. Queries return fresh copies.
+
+    All quantities are expressed in the world frame; translational Jacobians are those of the
+    frame origin with the axes of the world (Pinocchio's ``LOCAL_WORLD_ALIGNED``).
+
+    Units: lengths [m], angles [rad], joint velocities [rad/s] (revolute) or [m/s]
+    (prismatic), torques [N m] or forces [N], masses [kg].
+
+    Parameters
+    ----------
+    model
+        The Pinocchio model. It is taken over (not copied): do not change it afterwards.
+    name
+        A label for messages and ``repr``.
+
+    Notes
+    -----
+    Frames are looked up by name. Where several Pinocchio frames share a name (a joint frame
+    and a body frame, say) the first one in ``model.frames`` is used, as in
+    ``pinocchio.Model.getFrameId``.
+    """
+
+    def __init__(self, model: pin.Model, name: str = "robot"):
+        if not isinstance(model, pin.Model):
+            raise InvalidInputError(
+                "model", f"expected a pinocchio.Model, got {type(model).__name__}"
+            )
+        self._model = model
+        self._name = str(name)
+        self._data = model.createData()  # kinematics: oMi, v, a (with qdd = 0), J, oMf
+        self._dyn = model.createData()  # dynamics: M, h, centre of mass, rnea
+        self._frame_ids: dict[str, int] = {}
+        for i, frame in enumerate(model.frames):
+            self._frame_ids.setdefault(frame.name, i)
+        self._joint_names = tuple(model.names[1:])
+        self._q_min = _limits(model.lowerPositionLimit, -1.0)  # (nq,)
+        self._q_max = _limits(model.upperPositionLimit, +1.0)  # (nq,)
+        self._qd_max = _limits(model.velocityLimit, +1.0)  # (nv,)
+        self._tau_max = _limits(model.effortLimit, +1.0)  # (nv,)
+        self._total_mass = float(pin.computeTotalMass(model))
+        self._zero_v = np.zeros(model.nv)
+        self._lower = np.tril_indices(model.nv, -1)
+        self.update(pin.neutral(model), self._zero_v)
+
+    # ------------------------------------------------------------------ description
+    @property
+    def name(self) -> str:
+        """The robot's label."""
+        return self._name
+
+    @property
+    def pin_model(self) -> pin.Model:
+        """The underlying :class:`pinocchio.Model` (read it, do not change it)."""
+        return self._model
+
+    @property
+    def pin_data(self) -> pin.Data:
+        """The kinematics :class:`pinocchio.Data` filled by the last :meth:`update`."""
+        return self._data
+
+    @property
+    def nq(self) -> int:
+        """Size of the configuration vector ``q``."""
+        return int(self._model.nq)
+
+    @property
+    def nv(self) -> int:
+        """Number of degrees of freedom: size of ``qd``, ``qdd`` and ``tau``."""
+        return int(self._model.nv)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Names of the joints, in the order of ``q`` (universe excluded)."""
+        return self._joint_names
+
+    @property
+    def frame_names(self) -> tuple[str, ...]:
+        """Names of every frame that can be queried."""
+        return tuple(self._frame_ids)
+
+    @property
+    def q_min(self) -> np.ndarray:
+        """Lower position limits (nq,) [rad or m]; ``-inf`` where there is none."""
+        return self._q_min.copy()
+
+    @property
+    def q_max(self) -> np.ndarray:
+        """Upper position limits (nq,) [rad or m]; ``inf`` where there is none."""
+        return self._q_max.copy()
+
+    @property
+    def qd_max(self) -> np.ndarray:
+        """Velocity limits (nv,) [rad/s or m/s], symmetric; ``inf`` where there is none."""
+        return self._qd_max.copy()
+
+    @property
+    def tau_max(self) -> np.ndarray:
+        """Torque (force) limits (nv,) [N m or N], symmetric; ``inf`` where there is none."""
+        return self._tau_max.copy()
+
+    @property
+    def total_mass(self) -> float:
+        """Mass of every moving body [kg] (bodies fixed to the world are not counted)."""
+        return self._total_mass
+
+    @property
+    def gravity(self) -> np.ndarray:
+        """Gravitational acceleration in the world frame (3,) [m/s^2]."""
+        return np.array(self._model.gravity.linear, dtype=float)
+
+    def frame_id(self, frame: str) -> int:
+        """The Pinocchio index of a frame; :class:`~wbc.errors.UnknownNameError` if unknown."""
+        try:
+            return self._frame_ids[frame]
+        except (KeyError, TypeError):
+            raise UnknownNameError("frame", frame, list(self._frame_ids)) from None
+
+    def neutral(self) -> np.ndarray:
+        """The neutral configuration (nq,) (all joint angles zero for revolute chains)."""
+        return np.array(pin.neutral(self._model), dtype=float)
+
+    def random_configuration(self, rng: np.random.Generator) -> np.ndarray:
+        """A configuration (nq,) drawn uniformly within the position limits.
+
+        Joints without limits are drawn in [-pi, pi].
+        """
+        lo = np.where(np.isfinite(self._q_min), self._q_min, -np.pi)
+        hi = np.where(np.isfinite(self._q_max), self._q_max, np.pi)
+        return rng.uniform(lo, hi)
+
+    # ------------------------------------------------------------------ the tick
+    def update(self, q, qd) -> None:
+        """Compute everything for the state ``(q, qd)``: the start of a control tick.
+
+        Runs, once: forward kinematics with velocity and zero acceleration, the joint
+        Jacobians, the frame placements, the centre of mass (position, Jacobian, drift), the
+        joint-space mass matrix (CRBA) and the nonlinear effects.
+
+        Parameters
+        ----------
+        q
+            Configuration (nq,) [rad or m].
+        qd
+            Joint velocity (nv,) [rad/s or m/s].
+
+        Raises
+        ------
+        ShapeError, NonFiniteError
+            ``q`` or ``qd`` has the wrong shape or is not finite.
+        """
+        m = self._model
+        q = as_vector("q", q, m.nq).copy()
+        qd = as_vector("qd", qd, m.nv).copy()
+        d = self._data
+        pin.forwardKinematics(m, d, q, qd, self._zero_v)
+        pin.computeJointJacobians(m, d)
+        pin.updateFramePlacements(m, d)
+
+        dd = self._dyn
+        pin.centerOfMass(m, dd, q, qd, self._zero_v)
+        self._com = np.array(dd.com[0], dtype=float)  # (3,)
+        self._com_bias = np.array(dd.acom[0], dtype=float)  # (3,)
+        self._com_jac = np.array(pin.jacobianCenterOfMass(m, dd, q), dtype=float)  # (3, nv)
+        M = np.array(pin.crba(m, dd, q), dtype=float)  # (nv, nv), upper triangle filled
+        M[self._lower] = M.T[self._lower]
+        self._M = M
+        self._h = np.array(pin.nonLinearEffects(m, dd, q, qd), dtype=float)  # (nv,)
+        self._q = q
+        self._qd = qd
+
+    @property
+    def q(self) -> np.ndarray:
+        """Configuration (nq,) of the last :meth:`update`."""
+        return self._q.copy()
+
+    @property
+    def qd(self) -> np.ndarray:
+        """Joint velocity (nv,) of the last :meth:`update`."""
+        return self._qd.copy()
+
+    # ------------------------------------------------------------------ frames
+    def frame_position(self, frame: str) -> np.ndarray:
+        """Position of the frame's origin in the world (3,) [m]."""
+        return np.array(self._data.oMf[self.frame_id(frame)].translation, dtype=float)
+
+    def frame_rotation(self, frame: str) -> np.ndarray:
+        """Orientation of the frame (3, 3): columns are its axes in world coordinates."""
+        return np.array(self._data.oMf[self.frame_id(frame)].rotation, dtype=float)
+
+    def frame_jacobian(self, frame: str) -> np.ndarray:
+        """Translational Jacobian (3, nv) of the frame's origin, world axes.
+
+        ``xd = J @ qd`` [m/s] is the world velocity of the origin.
+        """
+        J = pin.getFrameJacobian(self._model, self._data, self.frame_id(frame), _LWA)
+        return np.array(J[:3], dtype=float)  # (3, nv)
+
+    def frame_velocity(self, frame: str) -> np.ndarray:
+        """World velocity of the frame's origin (3,) [m/s], ``J @ qd``."""
+        v = pin.getFrameVelocity(self._model, self._data, self.frame_id(frame), _LWA)
+        return np.array(v.linear, dtype=float)
+
+    def frame_bias(self, frame: str) -> np.ndarray:
+        """Acceleration drift of the frame's origin (3,) [m/s^2]: ``Jdot @ qd``.
+
+        The classical (not spatial) acceleration of the origin in world axes when
+        ``qdd = 0``, so that the origin's acceleration is ``xdd = J @ qdd + frame_bias``.
+        """
+        a = pin.getFrameClassicalAcceleration(self._model, self._data, self.frame_id(frame), _LWA)
+        return np.array(a.linear, dtype=float)
+
+    # ------------------------------------------------------------------ centre of mass
+    def com(self) -> np.ndarray:
+        """Centre of mass of the moving bodies in the world (3,) [m]."""
+        return self._com.copy()
+
+    def com_jacobian(self) -> np.ndarray:
+        """Jacobian of the centre of mass (3, nv) [m/rad]."""
+        return self._com_jac.copy()
+
+    def com_bias(self) -> np.ndarray:
+        """Acceleration drift of the centre of mass (3,) [m/s^2]: ``Jcom_dot @ qd``."""
+        return self._com_bias.copy()
+
+    # ------------------------------------------------------------------ dynamics
+    def mass_matrix(self) -> np.ndarray:
+        """Joint-space inertia matrix M(q) (nv, nv) [kg m^2], full and symmetric."""
+        return self._M.copy()
+
+    def nonlinear_effects(self) -> np.ndarray:
+        """h(q, qd) = C(q, qd) qd + g(q) (nv,) [N m]: Coriolis, centrifugal and gravity."""
+        return self._h.copy()
+
+    def inverse_dynamics(self, qdd) -> np.ndarray:
+        """Torque (nv,) [N m] that produces the joint acceleration ``qdd`` (nv,) [rad/s^2].
+
+        ``tau = M(q) qdd + h(q, qd)`` at the state of the last :meth:`update`, computed with
+        the recursive Newton-Euler algorithm.
+        """
+        qdd = as_vector("qdd", qdd, self.nv)
+        tau = pin.rnea(self._model, self._dyn, self._q, self._qd, qdd)
+        return np.array(tau, dtype=float)
+
+    def forward_dynamics(self, tau) -> np.ndarray:
+        """Joint acceleration (nv,) [rad/s^2] that the torque ``tau`` (nv,) [N m] produces.
+
+        ``qdd = M(q)^-1 (tau - h(q, qd))`` at the state of the last :meth:`update`.
+        """
+        tau = as_vector("tau", tau, self.nv)
+        return np.linalg.solve(self._M, tau - self._h)
+
+    def __repr__(self) -> str:
+        return f"RobotModel({self._name!r}, nq={self.nq}, nv={self.nv})"
