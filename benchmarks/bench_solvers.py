@@ -19,10 +19,10 @@ import numpy as np
 import qpsolvers
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from problems import random_problem  # noqa: E402
+from problems import random_problem
 
-from wbc.solvers import available_backends, get_solver  # noqa: E402
-from wbc.solvers._qp import qp_objective  # noqa: E402
+from wbc.solvers import available_backends, get_solver
+from wbc.solvers._qp import qp_objective
 
 SIZES = {"n=7, m=3+3": (7, [3, 3]), "n=29, m=6+6+3+3": (29, [6, 6, 3, 3])}
 
@@ -41,8 +41,10 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--min-time", type=float, default=1.0, help="seconds per measurement")
     args = ap.parse_args(argv)
-    print(f"# {platform.processor() or platform.machine()}, {platform.python_version()}, "
-          f"numpy {np.__version__}, qpsolvers {qpsolvers.__version__}")
+    print(
+        f"# {platform.processor() or platform.machine()}, {platform.python_version()}, "
+        f"numpy {np.__version__}, qpsolvers {qpsolvers.__version__}"
+    )
     configs = [
         ("bayesian", {}),
         ("bayesian", {"covariance": None}),
@@ -60,9 +62,10 @@ def main(argv=None) -> None:
         print(f"{'solver':40s} {'time [us]':>10s} {'ratio':>7s}")
         for name, opts in configs:
             solver = get_solver(name, **opts)
-            t = best_time(lambda s=solver: s.solve(p), args.min_time)
-            desc = name + ("" if not opts else "(" + ", ".join(
-                f"{k}={v!r}" for k, v in opts.items()) + ")")
+            t = best_time(lambda s=solver, p=p: s.solve(p), args.min_time)
+            desc = name + (
+                "" if not opts else "(" + ", ".join(f"{k}={v!r}" for k, v in opts.items()) + ")"
+            )
             print(f"{desc:40s} {t * 1e6:10.1f} {t / base:7.2f}x")
 
 

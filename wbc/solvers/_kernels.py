@@ -239,7 +239,37 @@ def _damped_least_squares(mu_q, J, b, lam):
     return True, mu_q + x
 
 
+@njit(types.Tuple((types.int64, _M, _V))(_V, _M, _M, _V, _M, _I), cache=True)
+def _information_form(mu_q, Sq, J, b, S, offsets):
+    """QP objective ``P = Σ_q⁻¹ + Σ J_iᵀ Σ_i⁻¹ J_i``, ``q = −(Σ_q⁻¹ μ_q + Σ J_iᵀ Σ_i⁻¹ b_i)``.
+
+    Returns (bad, P (n, n), q (n,)); ``bad`` is −1 on success, −2 when Σ_q is not positive
+    definite, i when the covariance of task i is not.
+    """
+    n = mu_q.shape[0]
+    L = np.empty((n, n))
+    P = np.eye(n)
+    if not _cholesky(Sq, L):
+        return -2, P, mu_q
+    _cho_solve_rows(L, P)  # Σ_q⁻¹
+    q = -(P @ mu_q)
+    for t in range(offsets.shape[0] - 1):
+        o0 = offsets[t]
+        o1 = offsets[t + 1]
+        m = o1 - o0
+        Ji = np.ascontiguousarray(J[o0:o1])
+        Li = np.empty((m, m))
+        if not _cholesky(np.ascontiguousarray(S[o0:o1, o0:o1]), Li):
+            return t, P, q
+        X = Ji.copy()
+        _cho_solve_rows(Li, X)  # Σ_i⁻¹ J_i
+        P += np.ascontiguousarray(Ji.T) @ X
+        q -= b[o0:o1] @ X
+    return -1, 0.5 * (P + P.T), q
+
+
 bayes_one_step = _entry(_bayes_one_step)
+information_form = _entry(_information_form)
 posterior_cov = _entry(_posterior_cov)
 bayes_recursive = _entry(_bayes_recursive)
 damped_least_squares = _entry(_damped_least_squares)

@@ -6,11 +6,11 @@ import warnings
 
 import numpy as np
 import qpsolvers
-import scipy.linalg
 import scipy.optimize
 import scipy.sparse
 
 from wbc.errors import InfeasibleError, NotPSDError, SolverError, UnknownNameError
+from wbc.solvers import _kernels
 from wbc.solvers._registry import Solver, register_solver
 from wbc.solvers._types import Problem, Solution
 
@@ -42,26 +42,17 @@ def available_backends() -> list[str]:
     return sorted(qpsolvers.available_solvers)
 
 
-def _cholesky_inverse(name: str, A: np.ndarray) -> np.ndarray:
-    try:
-        c = scipy.linalg.cho_factor(A, lower=True)
-    except np.linalg.LinAlgError as exc:
-        raise NotPSDError(name, "must be positive definite for solver 'qp'") from exc
-    return scipy.linalg.cho_solve(c, np.eye(A.shape[0]))
-
-
 def qp_objective(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
-    """Hessian ``P = Σ_q⁻¹ + Jᵀ S⁻¹ J`` and linear term ``q = −(Σ_q⁻¹ μ_q + Jᵀ S⁻¹ b)``."""
-    Sq_inv = _cholesky_inverse("problem.prior.cov", problem.prior.cov)
-    P = Sq_inv.copy()
-    q = -Sq_inv @ problem.prior.mean
-    for i, (o0, o1) in enumerate(zip(problem.offsets[:-1], problem.offsets[1:])):
-        Si = _cholesky_inverse(f"problem.tasks[{i}].target.cov", problem.S[o0:o1, o0:o1])
-        J = problem.J[o0:o1]
-        SJ = Si @ J
-        P += J.T @ SJ
-        q -= SJ.T @ problem.b[o0:o1]
-    return 0.5 * (P + P.T), q
+    """Hessian ``P = Σ_q⁻¹ + Jᵀ S⁻¹ J`` and linear term ``q = −(Σ_q⁻¹ μ_q + Jᵀ S⁻¹ b)``.
+
+    Raises NotPSDError when a covariance is not positive definite (it is inverted).
+    """
+    p = problem
+    bad, P, q = _kernels.information_form(p.mu_q, p.Sq, p.J, p.b, p.S, p.offsets)
+    if bad != -1:
+        name = "problem.prior.cov" if bad == -2 else f"problem.tasks[{bad}].target.cov"
+        raise NotPSDError(name, "must be positive definite for solver 'qp'")
+    return P, q
 
 
 @register_solver
