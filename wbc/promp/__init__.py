@@ -20,6 +20,7 @@ mathematics is restated in ``docs/math.md`` §2–3, the conventions in ``docs/p
     g = ctrl.acceleration(t, y)               # wbc.solvers.Gaussian over xdd:
                                               #   mean K_t y + k_t, cov Σ_u / dt
     K, k, cov_u = ctrl.gains(t)
+    times, Y = rollout(ctrl, 200, rng)        # 200 closed-loop rollouts (200, T+1, 2d)
 
 Contents
 --------
@@ -27,6 +28,7 @@ GaussianBasis      normalised Gaussian basis of the phase with analytic derivati
 ProMP              learning (``fit``), marginals, sampling, conditioning, save / load
 ProMPController    the controller of math.md §3 (and the robust variant of §3.1)
 Gains              ``(K, k, cov_u)`` returned by :meth:`ProMPController.gains`
+rollout            vectorised rollouts of a controller on the double integrator
 lasa               the LASA handwriting demonstrations (``wbc.promp.lasa.load_shape``)
 
 Conventions: times in [s]; state ``y = [x; xd]`` (all positions, then all velocities);
@@ -38,6 +40,7 @@ from :mod:`wbc.errors` naming the parameter.
 from wbc.promp._basis import GaussianBasis
 from wbc.promp._controller import Gains, ProMPController
 from wbc.promp._promp import FORMAT_NAME, FORMAT_VERSION, ProMP
+from wbc.promp._rollout import rollout
 
 __all__ = [
     "FORMAT_NAME",
@@ -46,4 +49,5 @@ __all__ = [
     "GaussianBasis",
     "ProMP",
     "ProMPController",
+    "rollout",
 ]

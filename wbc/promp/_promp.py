@@ -15,7 +15,6 @@ Conventions (see ``docs/promp.md``):
 from __future__ import annotations
 
 import os
-import tempfile
 import zipfile
 import zlib
 from collections.abc import Sequence
@@ -24,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from wbc._io import atomic_open
 from wbc._validation import as_array, as_covariance, as_positive, as_vector
 from wbc.errors import (
     FileFormatError,
@@ -492,29 +492,18 @@ class ProMP:
         ``os.replace``, so a reader never sees a half-written file. ``path`` is used as given
         (no ``.npz`` is appended).
         """
-        p = Path(os.fspath(path))
-        folder = p.parent if str(p.parent) else Path(".")
-        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=folder)
-        try:
-            with os.fdopen(fd, "wb") as f:
-                np.savez(
-                    f,
-                    format=np.array(FORMAT_NAME),
-                    version=np.array(FORMAT_VERSION, dtype=np.int64),
-                    n_dims=np.array(self._n_dims, dtype=np.int64),
-                    duration=np.array(self._duration),
-                    basis_centers=np.asarray(self._basis.centers),
-                    basis_width=np.array(self._basis.width),
-                    mean_w=np.asarray(self._mean_w),
-                    cov_w=np.asarray(self._cov_w),
-                )
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, p)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        with atomic_open(path) as f:
+            np.savez(
+                f,
+                format=np.array(FORMAT_NAME),
+                version=np.array(FORMAT_VERSION, dtype=np.int64),
+                n_dims=np.array(self._n_dims, dtype=np.int64),
+                duration=np.array(self._duration),
+                basis_centers=np.asarray(self._basis.centers),
+                basis_width=np.array(self._basis.width),
+                mean_w=np.asarray(self._mean_w),
+                cov_w=np.asarray(self._cov_w),
+            )
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> ProMP:
