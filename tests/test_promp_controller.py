@@ -380,3 +380,26 @@ def test_controller_rejects_singular_state_covariance() -> None:
         ProMPController(exact, 0.01)
     assert e.value.param == "promp"
     ProMPController(pm.condition(0.5, [0.3], cov=[[1e-6]]), 0.01)  # a small cov is fine
+
+
+def test_library_rollout_matches_exact_moment_propagation() -> None:
+    """wbc.promp.rollout against the exact moments of the same discrete loop: 4000 rollouts,
+    sampling error of a mean ≈ 1.6 % and of a standard deviation ≈ 1.1 % of a standard
+    deviation; 6 % at the worst of the checked times."""
+    from wbc.promp import rollout
+
+    pm = synthetic_promp(d=2, n=10, duration=1.0, seed=6)
+    ctrl = ProMPController(pm, 2e-3)
+    times, Y = rollout(ctrl, 4000, np.random.default_rng(3))
+    t_ex, means, covs = propagate(ctrl)
+    assert Y.shape == (4000, times.shape[0], 4)
+    np.testing.assert_allclose(times[1:], t_ex)
+    idx = np.arange(24, t_ex.shape[0], 25)
+    sd = np.sqrt(np.diagonal(covs[idx], axis1=1, axis2=2))  # (k, 4)
+    mean_err = np.abs(Y[:, idx + 1].mean(axis=0) - means[idx]) / sd
+    sd_err = np.abs(Y[:, idx + 1].std(axis=0) / sd - 1.0)
+    assert mean_err.max() < 0.06 and sd_err.max() < 0.06
+    # without noise and from the mean, the loop follows the ProMP mean (no spread)
+    _, Y0 = rollout(ctrl, 2, y0=pm.mean(0.0), noise=False)
+    np.testing.assert_allclose(Y0[0], Y0[1])
+    assert np.abs(Y0[0, idx + 1] - means[idx]).max() < 1e-6 * (1 + np.abs(means).max())
