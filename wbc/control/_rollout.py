@@ -1,0 +1,343 @@
+"""The record of a simulated run: a small dataclass of numpy arrays, saved as .npz."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import zipfile
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from wbc.errors import FileFormatError, InvalidInputError, ShapeError
+
+__all__ = ["ROLLOUT_FORMAT", "ROLLOUT_TIMING", "ROLLOUT_VERSION", "Rollout"]
+
+ROLLOUT_FORMAT = "wbc.control.Rollout"
+ROLLOUT_VERSION = 1
+#: Columns of :attr:`Rollout.timing`: the controller's phases, then the MuJoCo step.
+ROLLOUT_TIMING = ("update", "terms", "solve", "dynamics", "plant")
+#: Channels :func:`wbc.control.simulate` can record besides the state and the commands.
+CHANNELS = ("tasks", "contacts", "timing")
+
+_ARRAYS = ("times", "q", "qd", "qdd", "tau", "timing", "task_active")
+_CONTACT = ("contact_tick", "contact_geoms", "contact_bodies", "contact_distance")
+
+
+def _strings(values) -> np.ndarray:
+    a = np.asarray(list(values), dtype=str)
+    return a if a.size else np.zeros(0, dtype="<U1")
+
+
+@dataclass(eq=False)
+class Rollout:
+    """What :func:`wbc.control.simulate` recorded, one row per control tick.
+
+    Row ``k`` is tick ``k`` at time ``times[k] = k dt``: the state measured from the plant
+    and the command computed from it (applied over ``[t_k, t_k + dt)``).
+
+    Attributes
+    ----------
+    times : (N,) [s]
+    q, qd : (N, n) measured joint positions [rad] and velocities [rad/s]
+    qdd : (N, n) commanded joint accelerations [rad/s²]
+    tau : (N, n) commanded torques [N m] (``M qdd + h``)
+    joint_names : tuple of n str
+    dt : float, control step [s]
+    task_names : tuple of k str, the controller's tasks by priority
+    task_positions : dict name → (N, m) task quantity ``x`` (frame position rows, [m] or
+        [rad]) at each tick ("tasks" channel; empty otherwise)
+    task_active : (N, k) bool, whether each task took part ("tasks"; (0, k) otherwise)
+    contact_tick : (K,) int, the tick of each contact ("contacts"; K = 0 otherwise)
+    contact_geoms, contact_bodies : (K, 2) str, the pair of geoms / bodies in contact
+    contact_distance : (K,) [m], signed distance (negative: penetration)
+    contact_position : (K, 3) [m], world contact point
+    timing : (N, 5) [s], per tick: model update, term building, solve, inverse dynamics,
+        MuJoCo step (:data:`ROLLOUT_TIMING`; "timing" channel; (0, 5) otherwise)
+    recorded : tuple of the channels recorded
+    meta : dict of JSON-serialisable values (robot, solver, options, ...)
+    """
+
+    times: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    tau: np.ndarray
+    joint_names: tuple[str, ...]
+    dt: float
+    task_names: tuple[str, ...] = ()
+    task_positions: dict[str, np.ndarray] = field(default_factory=dict)
+    task_active: np.ndarray | None = None
+    contact_tick: np.ndarray | None = None
+    contact_geoms: np.ndarray | None = None
+    contact_bodies: np.ndarray | None = None
+    contact_distance: np.ndarray | None = None
+    contact_position: np.ndarray | None = None
+    timing: np.ndarray | None = None
+    recorded: tuple[str, ...] = ()
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        f = np.asarray
+        self.times = f(self.times, dtype=float)
+        N = self.times.shape[0] if self.times.ndim == 1 else -1
+        if N < 0:
+            raise ShapeError("times", f"expected (N,), got {self.times.shape}")
+        self.joint_names = tuple(str(j) for j in self.joint_names)
+        n = len(self.joint_names)
+        for name in ("q", "qd", "qdd", "tau"):
+            a = f(getattr(self, name), dtype=float)
+            if a.shape != (N, n):
+                raise ShapeError(name, f"expected ({N}, {n}), got {a.shape}")
+            setattr(self, name, a)
+        self.dt = float(self.dt)
+        self.task_names = tuple(str(s) for s in self.task_names)
+        k = len(self.task_names)
+        pos = {}
+        for name, a in dict(self.task_positions).items():
+            if name not in self.task_names:
+                raise ShapeError("task_positions", f"{name!r} is not one of {self.task_names}")
+            a = f(a, dtype=float)
+            if a.ndim != 2 or a.shape[0] != N:
+                raise ShapeError(f"task_positions[{name!r}]", f"expected ({N}, m), got {a.shape}")
+            pos[name] = a
+        self.task_positions = pos
+        self.task_active = (
+            np.zeros((0, k), dtype=bool) if self.task_active is None else f(self.task_active)
+        )
+        self.task_active = self.task_active.astype(bool)
+        if self.task_active.shape not in ((N, k), (0, k)):
+            raise ShapeError("task_active", f"expected ({N}, {k}), got {self.task_active.shape}")
+        self.contact_tick = f(
+            np.zeros(0) if self.contact_tick is None else self.contact_tick
+        ).astype(np.int64)
+        K = self.contact_tick.shape[0] if self.contact_tick.ndim == 1 else -1
+        if K < 0:
+            raise ShapeError("contact_tick", f"expected (K,), got {self.contact_tick.shape}")
+        for name in ("contact_geoms", "contact_bodies"):
+            a = getattr(self, name)
+            a = np.zeros((0, 2), dtype="<U1") if a is None else f(a, dtype=str)
+            if a.shape != (K, 2):
+                raise ShapeError(name, f"expected ({K}, 2), got {a.shape}")
+            setattr(self, name, a)
+        self.contact_distance = f(
+            np.zeros(0) if self.contact_distance is None else self.contact_distance, dtype=float
+        )
+        self.contact_position = f(
+            np.zeros((0, 3)) if self.contact_position is None else self.contact_position,
+            dtype=float,
+        )
+        if self.contact_distance.shape != (K,):
+            raise ShapeError(
+                "contact_distance", f"expected ({K},), got {self.contact_distance.shape}"
+            )
+        if self.contact_position.shape != (K, 3):
+            raise ShapeError(
+                "contact_position", f"expected ({K}, 3), got {self.contact_position.shape}"
+            )
+        if K and (self.contact_tick.min() < 0 or self.contact_tick.max() >= N):
+            raise ShapeError("contact_tick", f"ticks outside [0, {N})")
+        nt = len(ROLLOUT_TIMING)
+        self.timing = f(np.zeros((0, nt)) if self.timing is None else self.timing, dtype=float)
+        if self.timing.shape not in ((N, nt), (0, nt)):
+            raise ShapeError("timing", f"expected ({N}, {nt}), got {self.timing.shape}")
+        self.recorded = tuple(str(c) for c in self.recorded)
+        self.meta = dict(self.meta)
+
+    # ------------------------------------------------------------------ views
+    @property
+    def n_ticks(self) -> int:
+        """Number of ticks N."""
+        return int(self.times.shape[0])
+
+    @property
+    def duration(self) -> float:
+        """Simulated time N dt [s]."""
+        return self.n_ticks * self.dt
+
+    @property
+    def solve_time(self) -> np.ndarray:
+        """Per-tick solve time (N,) [s] (needs the "timing" channel)."""
+        return self._timing_column("solve")
+
+    @property
+    def control_time(self) -> np.ndarray:
+        """Per-tick controller time (N,) [s]: update + terms + solve + dynamics."""
+        self._timing_column("solve")
+        return self.timing[:, :4].sum(axis=1)
+
+    def _timing_column(self, name: str) -> np.ndarray:
+        if self.timing.shape[0] != self.n_ticks:
+            raise ValueError("timing was not recorded (record=(..., 'timing'))")
+        return self.timing[:, ROLLOUT_TIMING.index(name)]
+
+    def contacts_at(self, tick: int) -> list[tuple[str, str]]:
+        """The body pairs in contact at ``tick``."""
+        sel = self.contact_tick == int(tick)
+        return [(str(a), str(b)) for a, b in self.contact_bodies[sel]]
+
+    def contact_pairs(self) -> set[tuple[str, str]]:
+        """Every body pair that was in contact at some tick."""
+        return {(str(a), str(b)) for a, b in self.contact_bodies}
+
+    def __repr__(self) -> str:
+        return (
+            f"Rollout(N={self.n_ticks}, n={len(self.joint_names)}, dt={self.dt}, "
+            f"tasks={list(self.task_names)}, recorded={list(self.recorded)})"
+        )
+
+    # ------------------------------------------------------------------ files
+    def to_dict(self) -> dict[str, Any]:
+        """Every field, as a dict (arrays copied; ``task_positions`` a dict of arrays)."""
+        out: dict[str, Any] = {}
+        for name in self.__dataclass_fields__:
+            v = getattr(self, name)
+            if isinstance(v, np.ndarray):
+                v = v.copy()
+            elif isinstance(v, dict):
+                v = {k: (a.copy() if isinstance(a, np.ndarray) else a) for k, a in v.items()}
+            out[name] = v
+        return out
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the rollout to ``path`` (an ``.npz`` archive, no pickle), atomically.
+
+        Fields: ``format`` (``"wbc.control.Rollout"``), ``version`` (1), every attribute
+        (strings as unicode arrays, ``meta`` as a JSON string, task positions as
+        ``task_position_<i>`` in the order of ``task_names``). Written to a temporary file in
+        the same folder and moved into place with ``os.replace``; ``path`` is used as given.
+
+        Raises
+        ------
+        InvalidInputError
+            ``meta`` is not JSON-serialisable.
+        """
+        try:
+            meta = json.dumps(self.meta)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError("meta", f"not JSON-serialisable: {exc}") from exc
+        arrays: dict[str, np.ndarray] = {
+            "format": np.array(ROLLOUT_FORMAT),
+            "version": np.array(ROLLOUT_VERSION, dtype=np.int64),
+            "dt": np.array(self.dt),
+            "joint_names": _strings(self.joint_names),
+            "task_names": _strings(self.task_names),
+            "task_has_position": np.array(
+                [name in self.task_positions for name in self.task_names], dtype=bool
+            ),
+            "recorded": _strings(self.recorded),
+            "meta": np.array(meta),
+            "contact_position": self.contact_position,
+        }
+        for name in _ARRAYS + _CONTACT:
+            arrays[name] = getattr(self, name)
+        for i, name in enumerate(self.task_names):
+            if name in self.task_positions:
+                arrays[f"task_position_{i}"] = self.task_positions[name]
+        p = Path(os.fspath(path))
+        folder = p.parent if str(p.parent) else Path(".")
+        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=folder)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez(fh, **arrays)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, p)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> Rollout:
+        """Read a rollout written by :meth:`save`.
+
+        Raises
+        ------
+        FileFormatError
+            The file is missing, unreadable, not such an archive, of another kind, of an
+            unsupported version, or holds inconsistent data (``.path`` names it).
+        """
+        p = Path(os.fspath(path))
+        if not p.is_file():
+            raise FileFormatError(p, "no such file")
+        try:
+            with open(p, "rb") as fh:
+                data = np.load(fh, allow_pickle=False)
+                if not isinstance(data, np.lib.npyio.NpzFile):
+                    raise FileFormatError(p, "not a .npz archive of a Rollout")
+                with data:
+                    fields = {key: data[key] for key in data.files}
+        except FileFormatError:
+            raise
+        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+            raise FileFormatError(p, f"cannot read the file ({type(exc).__name__}: {exc})") from exc
+
+        fmt = fields.get("format")
+        if fmt is None or fmt.shape != () or fmt.dtype.kind != "U":
+            raise FileFormatError(p, f"no format field; expected {ROLLOUT_FORMAT!r}")
+        if str(fmt) != ROLLOUT_FORMAT:
+            raise FileFormatError(p, f"holds a {str(fmt)!r}, expected {ROLLOUT_FORMAT!r}")
+        version = fields.get("version")
+        if version is None or version.shape != () or version.dtype.kind not in "iu":
+            raise FileFormatError(p, "no integer version field")
+        if int(version) != ROLLOUT_VERSION:
+            raise FileFormatError(
+                p,
+                f"format version {int(version)} is not supported "
+                f"(this wbc reads version {ROLLOUT_VERSION})",
+            )
+        required = (
+            "dt",
+            "joint_names",
+            "task_names",
+            "task_has_position",
+            "recorded",
+            "meta",
+            "contact_position",
+            *_ARRAYS,
+            *_CONTACT,
+        )
+        missing = [key for key in required if key not in fields]
+        if missing:
+            raise FileFormatError(p, f"missing fields {missing}")
+        try:
+            task_names = [str(s) for s in fields["task_names"]]
+            has = fields["task_has_position"]
+            if has.shape != (len(task_names),):
+                raise ShapeError("task_has_position", f"expected ({len(task_names)},)")
+            positions = {}
+            for i, name in enumerate(task_names):
+                if has[i]:
+                    positions[name] = fields[f"task_position_{i}"]
+            meta = json.loads(str(fields["meta"]))
+            if not isinstance(meta, dict):
+                raise ValueError("meta is not a JSON object")
+            if fields["dt"].shape != ():
+                raise ShapeError("dt", "expected a scalar")
+            return cls(
+                times=fields["times"],
+                q=fields["q"],
+                qd=fields["qd"],
+                qdd=fields["qdd"],
+                tau=fields["tau"],
+                joint_names=tuple(str(s) for s in fields["joint_names"]),
+                dt=float(fields["dt"]),
+                task_names=tuple(task_names),
+                task_positions=positions,
+                task_active=fields["task_active"],
+                contact_tick=fields["contact_tick"],
+                contact_geoms=fields["contact_geoms"],
+                contact_bodies=fields["contact_bodies"],
+                contact_distance=fields["contact_distance"],
+                contact_position=fields["contact_position"],
+                timing=fields["timing"],
+                recorded=tuple(str(s) for s in fields["recorded"]),
+                meta=meta,
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise FileFormatError(p, f"inconsistent data ({type(exc).__name__}: {exc})") from exc
