@@ -9,7 +9,7 @@ STAMP  := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 export PYTHONDONTWRITEBYTECODE =
 
-.PHONY: demo test lint bench venv clean
+.PHONY: demo lasa test lint bench bench-tick venv clean
 
 venv: $(STAMP)
 
@@ -22,6 +22,9 @@ $(STAMP): requirements.lock pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
+	$(PY) -m experiments.table3
+
+lasa: $(STAMP)
 	$(PY) -m experiments.lasa_demo
 
 test: $(STAMP)
@@ -34,6 +37,9 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_solvers.py
+
+bench-tick: $(STAMP)
+	$(PY) benchmarks/bench_tick.py
 
 clean:
 	rm -rf $(VENV) results .pytest_cache .ruff_cache

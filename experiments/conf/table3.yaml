@@ -1,0 +1,40 @@
+# Table III of the paper (Sec. V-E): adapting a library of primitives to an obstacle.
+# One run = one primitive, one method, n_reproductions reproductions.
+#   python -m experiments.table3.run primitive=peg solver=qp solver.options.backend=osqp
+#   python -m experiments.table3.run -m primitive=bottle,peg,button solver=bayesian,qp \
+#       hydra/launcher=joblib hydra.launcher.n_jobs=2          # a parallel sweep
+#   python -m experiments.table3                                # the whole table (make demo)
+defaults:
+  - robot: panda
+  - solver: bayesian
+  - _self_
+
+experiment: table3
+primitive: bottle          # bottle | peg | button
+adapt: true                # false: the library primitive alone ("before adaptation")
+tracking: auto             # promp (ProMP controller) | mean (mean trajectory, fixed gains) |
+                           # auto: mean for the standard approaches (damped, nullspace)
+mean_kp: 400.0             # [1/s^2] gain of mean tracking (kd = 2 sqrt(kp))
+nullspace_order: avoidance_first   # task order for solver=nullspace: avoidance_first | library_first
+n_reproductions: 10        # object positions drawn in the 25 cm x 25 cm area
+seed: 0                    # reproduction i uses object position from seed [seed, i]
+dt: 0.002                  # control step [s], a multiple of the Panda scene's 2 ms timestep
+prior:                     # joint-space prior N(-kd qd, sigma^2 I) over qdd
+  kd: 5.0                  # [1/s]
+  sigma: 10.0              # [rad/s^2]
+condition_cov: 1.0e-8      # covariance [m^2] of the conditioning on the object's target (0.1 mm)
+library:                   # learned once, reused by every run (never retrained)
+  n_demos: 10
+  n_basis: 15
+  seed: 0
+out: results/table3        # runs go to ${out}/runs/<primitive>/<method>/rep_XXX.json
+
+hydra:
+  job:
+    chdir: false
+  run:
+    dir: ${out}/hydra/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: ${out}/hydra/multirun_${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
+  output_subdir: null
