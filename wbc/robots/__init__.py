@@ -33,7 +33,11 @@ fixed at the origin; the z rows of their Jacobians are zero, so planar tasks use
 ``planar_two_arm``'s ``hip`` is the top of its 3-link torso (3 m high
 at q = 0), where the two 5-link arms attach. The Panda comes from example-robot-data with
 its fingers locked closed, its base at the origin on a table top (z = 0; floor at z = -0.8 m).
-The iCub is pending. See ``docs/robots.md``.
+``icub`` (nv = 17): the iCub humanoid (paper Sec. V-B, V-D) with its base fixed at the hip:
+torso (3) and both arms (7 each), legs and neck locked; end effectors ``l_gripper``,
+``r_gripper`` (palm frames), also ``l_hand``, ``r_hand``, ``chest``, ``hip``; a table in
+front (top at z = 0.55 m). Its MuJoCo model has repaired inertias and primitive geometry.
+See ``docs/robots.md``.
 
 ``Robot``
     ``.name``, ``.model: RobotModel``, ``.ee_frame`` (default end effector),

@@ -1,4 +1,4 @@
-"""The robots registered by name: ``planar``, ``planar_two_arm``, ``panda``."""
+"""The robots registered by name: ``planar``, ``planar_two_arm``, ``panda``, ``icub``."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 
 from wbc.errors import InvalidInputError
-from wbc.robots import _panda, _planar
+from wbc.robots import _icub, _panda, _planar
 from wbc.robots._model import RobotModel
 from wbc.robots._robot import Robot, register
 
@@ -96,4 +96,23 @@ def panda() -> Robot:
         description="Franka Emika Panda from example-robot-data, fingers locked, base at the "
         "origin on a table top (z = 0), gravity along -z.",
         _spec_factory=lambda: _panda.build_spec(joint_names, tau_max),
+    )
+
+
+@register("icub")
+def icub() -> Robot:
+    """The iCub humanoid (17 DoF: torso and both arms; legs and neck locked), base fixed at
+    the hip; end effectors ``"l_gripper"`` and ``"r_gripper"`` (the palms)."""
+    model = RobotModel(_icub.build_pinocchio(), name="icub")
+    joint_names, tau_max = model.joint_names, model.tau_max
+    return Robot(
+        name="icub",
+        model=model,
+        ee_frames=_icub.EE_FRAMES,
+        task_frames=_icub.TASK_FRAMES,
+        q_home=_icub.Q_HOME.copy(),
+        description="iCub from example-robot-data, upper body (torso and arms, 17 DoF), base "
+        f"fixed at the hip {_icub.HIP_HEIGHT} m above the floor, facing +x, a table in front; "
+        "inertias repaired, primitive geometry in MuJoCo; gravity along -z.",
+        _spec_factory=lambda: _icub.build_spec(joint_names, tau_max),
     )
