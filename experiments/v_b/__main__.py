@@ -1,0 +1,203 @@
+"""Sec. V-B for every solver: ``python -m experiments.v_b [--solvers ...] [overrides]``.
+
+Runs :func:`experiments.v_b.run.run` for each solver (default: bayesian, qp, damped,
+nullspace; an override ``solver=<name>`` runs that one only), then writes
+``<out>/summary.json`` (versioned, with the configurations), ``<out>/v_b.md`` (the table),
+``<out>/errors.png`` (the three task errors over time, per solver) and ``<out>/robot.png``
+(the robot at a few times with the hand targets and the hip path, as the paper's Fig. 5).
+Extra arguments are Hydra overrides of ``experiments/conf/v_b.yaml`` (e.g. ``dt=0.002``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from experiments.v_b import run
+from wbc._io import atomic_open, save_json
+from wbc.errors import WbcError
+
+CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+SOLVERS = ("bayesian", "qp", "damped", "nullspace")
+SUMMARY_KIND = "wbc.experiments.v_b.summary"
+SUMMARY_VERSION = 1
+CHAINS = (
+    ("torso_link1", "torso_link2", "torso_link3", "hip"),
+    ("hip", "left_link2", "left_link3", "left_link4", "left_link5", "left_hand"),
+    ("hip", "right_link2", "right_link3", "right_link4", "right_link5", "right_hand"),
+)
+
+
+def compose_cfg(overrides: list[str]):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        return compose(config_name="v_b", overrides=overrides)
+
+
+def markdown(records: dict[str, dict]) -> str:
+    lines = [
+        "| solver | hip: final / max error to the primitive mean [mm] | hip height: final / max "
+        "error [mm] | left hand: final / max [mm] | right hand: final / max [mm] | solve [µs] |",
+        "|---|---|---|---|---|---|",
+    ]
+    for s, r in records.items():
+        if r["failure"]:
+            lines.append(f"| {s} | failed: {r['failure']} | | | | |")
+            continue
+        cells = [
+            f"{1e3 * r['final_error'][k]:.2f} / {1e3 * r['max_error'][k]:.2f}"
+            for k in ("hip", "hip_height", "left_hand", "right_hand")
+        ]
+        lines.append(f"| {s} | " + " | ".join(cells) + f" | {r['mean_solve_time_us']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
+def _save(fig, path: Path) -> None:
+    with atomic_open(path, "wb") as f:
+        fig.savefig(f, format="png", dpi=100)
+
+
+def plot_errors(records: dict[str, dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    keys = (
+        ("hip", "hip to the primitive mean"),
+        ("hip_height", "hip height − 2.5 m"),
+        ("left_hand", "left hand to (−2, 6)"),
+        ("right_hand", "right hand to (2, 6)"),
+    )
+    fig, axes = plt.subplots(1, len(keys), figsize=(16, 3.8))
+    for s, r in records.items():
+        if r["failure"]:
+            continue
+        for ax, (k, _) in zip(axes, keys):
+            ax.semilogy(r["times"], np.maximum(1e3 * np.asarray(r["errors"][k]), 1e-6), label=s)
+    for ax, (_, title) in zip(axes, keys):
+        ax.set_title(title)
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("error [mm]")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend()
+    fig.tight_layout()
+    _save(fig, path)
+    plt.close(fig)
+
+
+def plot_robot(record: dict, path: Path, n_frames: int = 5) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from wbc.robots import get_robot
+
+    model = get_robot(run.ROBOT).model
+    q = np.asarray(record["q"])
+    idx = np.linspace(0, q.shape[0] - 1, n_frames).round().astype(int)
+    fig, ax = plt.subplots(figsize=(7, 7))
+    cmap = plt.get_cmap("viridis")
+    for j, k in enumerate(idx):
+        model.update(q[k], np.zeros(model.nv))
+        color = cmap(j / max(n_frames - 1, 1))
+        for chain in CHAINS:
+            pts = np.array([model.frame_position(f)[:2] for f in chain])
+            ax.plot(
+                pts[:, 0],
+                pts[:, 1],
+                "-o",
+                color=color,
+                ms=3,
+                lw=2,
+                label=f"t = {record['times'][k]:.2f} s" if chain is CHAINS[0] else None,
+            )
+    mean, std = np.asarray(record["hip_mean"]), np.asarray(record["hip_std"])
+    ax.fill_between(
+        mean[:, 0],
+        mean[:, 1] - 2 * std[:, 1],
+        mean[:, 1] + 2 * std[:, 1],
+        color="tab:orange",
+        alpha=0.3,
+        label="hip primitive ±2σ",
+    )
+    hp = np.asarray(record["hip_path"])
+    ax.plot(hp[:, 0], hp[:, 1], color="tab:red", lw=1.5, label="hip path")
+    for name, tgt in record["targets"].items():
+        ax.plot(*tgt, "kx", ms=12, mew=2, label="hand targets" if name == "left_hand" else None)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"Sec. V-B ({record['solver']}): hip primitive + two expert attractors")
+    ax.legend(fontsize=8, loc="center right")
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    _save(fig, path)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--solvers", nargs="+", default=list(SOLVERS))
+    ap.add_argument("--out", default=None, help="output folder (default: the config's out)")
+    ap.add_argument("overrides", nargs="*", help="Hydra overrides of experiments/conf/v_b.yaml")
+    args = ap.parse_args(argv)
+    overrides = list(args.overrides)
+    solvers = args.solvers
+    picked = [o for o in overrides if o.startswith("solver=")]
+    if picked:
+        solvers = [picked[-1].split("=", 1)[1]]
+        overrides = [o for o in overrides if not o.startswith("solver=")]
+    if args.out:
+        overrides.append(f"out={args.out}")
+    t0 = time.perf_counter()
+    try:
+        cfgs = {s: compose_cfg([f"solver={s}", *overrides]) for s in solvers}
+        for c in cfgs.values():
+            run.check_config(c)
+        records = {}
+        for s, c in cfgs.items():
+            records[s] = run.run(c)
+        out = Path(next(iter(cfgs.values())).out)
+        table = markdown(records)
+        summary = {
+            "config": {s: OmegaConf.to_container(c, resolve=True) for s, c in cfgs.items()},
+            "argv": sys.argv[1:] if argv is None else argv,
+            "results": {
+                s: {k: v for k, v in r.items() if k not in ("q", "errors", "times")}
+                for s, r in records.items()
+            },
+            "errors": {
+                s: {"times": r["times"][::10], **{k: v[::10] for k, v in r["errors"].items()}}
+                for s, r in records.items()
+                if not r["failure"]
+            },
+            "markdown": table,
+        }
+        save_json(out / "summary.json", summary, kind=SUMMARY_KIND, version=SUMMARY_VERSION)
+        with atomic_open(out / "v_b.md", "w") as f:
+            f.write("# Sec. V-B: hip primitive + two expert attractors (13-DoF planar)\n\n")
+            f.write(table)
+        plot_errors(records, out / "errors.png")
+        ok = [s for s in records if not records[s]["failure"]]
+        if ok:
+            plot_robot(records["bayesian" if "bayesian" in ok else ok[0]], out / "robot.png")
+    except WbcError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print("\n" + table)
+    print(
+        f"wrote {out}/summary.json, v_b.md, errors.png, robot.png "
+        f"({time.perf_counter() - t0:.1f} s)"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

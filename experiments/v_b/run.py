@@ -1,0 +1,202 @@
+"""One Sec. V-B run: the hip primitive and two expert hand attractors, one solver, MuJoCo.
+
+    python -m experiments.v_b.run solver=qp
+    python -m experiments.v_b.run -m solver=bayesian,qp,damped,nullspace
+
+1. Demonstrations of the hip (the top of the torso): smooth paths (clamped cubic splines,
+   at rest at both ends) from x ≈ −0.75 to x ≈ 0.75 m through a random mid-time via-point,
+   at a height of 2.5 m up to a centimetre of noise at the knots (seeded); a 2-D ProMP of
+   the hip is learned from them.
+2. The robot starts at rest in the configuration (multi-frame IK) that puts the hip on the
+   primitive's mean start and the hands on their targets.
+3. Tasks, in priority order: ``hip`` (FrameProMPTask), ``left_hand``, ``right_hand``
+   (Attractor, kp = 400 /s², covariance 1e-3), prior ``DefaultPrior``; MuJoCo under torque
+   control. Errors: hip to the primitive's mean and to the demonstrated height, hands to
+   their targets, at every tick.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import hydra
+import numpy as np
+from omegaconf import DictConfig, OmegaConf
+
+from experiments.v_b.ik import solve_ik
+from wbc.control import Controller, simulate
+from wbc.demonstrations import smooth_path
+from wbc.errors import InvalidInputError, ShapeError, UnknownNameError, WbcError
+from wbc.promp import ProMP, ProMPController
+from wbc.robots import get_robot
+from wbc.solvers import available_solvers
+from wbc.tasks import Attractor, DefaultPrior, FrameProMPTask
+
+ROBOT = "planar_two_arm"
+TASKS = ("hip", "left_hand", "right_hand")
+SAMPLE_RATE = 100.0  # [Hz] of the demonstrations
+
+
+def check_config(cfg: DictConfig) -> None:
+    """Typed errors for a malformed configuration, naming the key."""
+    if cfg.robot.name != ROBOT:
+        raise UnknownNameError("robot.name", str(cfg.robot.name), [ROBOT])
+    if cfg.solver.name not in available_solvers():
+        raise UnknownNameError("solver.name", str(cfg.solver.name), available_solvers())
+    for key in ("duration", "dt", "hands.kp", "hands.cov", "prior.sigma"):
+        value = OmegaConf.select(cfg, key)
+        if not float(value) > 0:
+            raise InvalidInputError(key, f"expected a positive number, got {value}")
+    if int(cfg.hip.n_demos) < 2:
+        raise InvalidInputError("hip.n_demos", f"expected at least 2, got {cfg.hip.n_demos}")
+    if int(cfg.hip.n_basis) < 3:
+        raise InvalidInputError("hip.n_basis", f"expected at least 3, got {cfg.hip.n_basis}")
+    for key in ("hands.left_target", "hands.right_target"):
+        if len(OmegaConf.select(cfg, key)) != 2:
+            raise ShapeError(key, "expected a planar target [x, y] in metres")
+    steps = float(cfg.duration) / float(cfg.dt)
+    if abs(steps - round(steps)) > 1e-6:
+        raise InvalidInputError("dt", f"duration {cfg.duration} s is not a multiple of dt")
+
+
+def hip_demonstrations(cfg: DictConfig) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``n_demos`` demonstrated hip paths ``(times (T,), positions (T, 2))`` [s], [m]."""
+    h = cfg.hip
+    rng = np.random.default_rng(int(cfg.seed))
+    T = float(cfg.duration)
+    t = np.linspace(0.0, T, int(round(T * SAMPLE_RATE)) + 1)
+    knots = [0.0, T / 2, T]
+    demos = []
+    for _ in range(int(h.n_demos)):
+        x = [
+            float(h.x_start) + float(h.sigma_end) * rng.standard_normal(),
+            0.5 * (float(h.x_start) + float(h.x_end)) + float(h.sigma_mid) * rng.standard_normal(),
+            float(h.x_end) + float(h.sigma_end) * rng.standard_normal(),
+        ]
+        y = float(h.height) + float(h.sigma_height) * rng.standard_normal(3)
+        pos, _, _ = smooth_path(knots, np.column_stack([x, y]), t)
+        demos.append((t, pos))
+    return demos
+
+
+def learn_hip(cfg: DictConfig) -> ProMP:
+    return ProMP.fit(
+        hip_demonstrations(cfg), n_basis=int(cfg.hip.n_basis), cov_reg=float(cfg.hip.cov_reg)
+    )
+
+
+def start_configuration(robot, cfg: DictConfig, hip0: np.ndarray) -> np.ndarray:
+    """Rest configuration with the hip at ``hip0`` and the hands on their targets."""
+    targets = {
+        "hip": hip0,
+        "left_hand": np.asarray(cfg.hands.left_target, dtype=float),
+        "right_hand": np.asarray(cfg.hands.right_target, dtype=float),
+    }
+    q0 = robot.q_home.copy()
+    q0[3:] = 0.0  # arms stretched sideways: each hand solved on its own side of the torso
+    return solve_ik(robot.model, targets, q0)
+
+
+def start_velocity(robot, q0: np.ndarray, hip_velocity: np.ndarray) -> np.ndarray:
+    """Joint velocity (n,) that gives the hip the primitive's mean start velocity and the
+    hands none (the fitted mean starts with a few mm/s, the demonstrations at rest)."""
+    model = robot.model
+    model.update(q0, np.zeros(model.nv))
+    J = np.vstack([model.frame_jacobian(f)[:2] for f in TASKS])  # (6, n)
+    return np.linalg.pinv(J) @ np.concatenate([hip_velocity, np.zeros(4)])
+
+
+def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
+    """The run's result record: error time series and final errors [m], the joint path."""
+    check_config(cfg)
+    robot = get_robot(cfg.robot.name)
+    hip = learn_hip(cfg)
+    dt = float(cfg.dt)
+    mu0 = hip.mean(0.0)[:2]  # (2,) [m]
+    q0 = start_configuration(robot, cfg, mu0)
+    qd0 = start_velocity(robot, q0, hip.mean(0.0)[2:])
+    kp, cov = float(cfg.hands.kp), float(cfg.hands.cov)
+    left = np.asarray(cfg.hands.left_target, dtype=float)
+    right = np.asarray(cfg.hands.right_target, dtype=float)
+    tasks = [
+        FrameProMPTask("hip", "hip", ProMPController(hip, dt), axes=(0, 1)),
+        Attractor("left_hand", "left_hand", left, kp=kp, cov=cov, axes=(0, 1)),
+        Attractor("right_hand", "right_hand", right, kp=kp, cov=cov, axes=(0, 1)),
+    ]
+    options = OmegaConf.to_container(cfg.solver.options, resolve=True) or {}
+    ctrl = Controller(
+        robot.model,
+        DefaultPrior(kd=float(cfg.prior.kd), sigma=float(cfg.prior.sigma)),
+        tasks,
+        str(cfg.solver.name),
+        dt=dt,
+        solver_options=options,
+    )
+    t0 = time.perf_counter()
+    failure = ""
+    try:
+        roll = simulate(
+            robot, ctrl, float(cfg.duration), q0=q0, qd0=qd0, record=("tasks", "timing")
+        )
+    except WbcError as exc:  # a failed solve or a blow-up is a result, recorded
+        roll, failure = None, f"{type(exc).__name__}: {exc}"
+    wall = time.perf_counter() - t0
+    record = {
+        "solver": str(cfg.solver.name),
+        "options": options,
+        "failure": failure,
+        "wall_time_s": wall,
+        "q0": q0,
+        "hip_mean": hip.mean(np.linspace(0.0, hip.duration, 61))[:, :2],
+        "hip_std": np.sqrt(
+            np.stack([np.diag(c)[:2] for c in hip.cov(np.linspace(0.0, hip.duration, 61))])
+        ),
+        "targets": {"left_hand": left, "right_hand": right},
+    }
+    if roll is None:
+        if not quiet:
+            print(f"[v_b/{cfg.solver.name}] {failure}", flush=True)
+        return record
+    times = roll.times
+    hip_x = roll.task_positions["hip"]
+    errors = {
+        "hip": np.linalg.norm(hip_x - hip.mean(times)[:, :2], axis=1),
+        "hip_height": np.abs(hip_x[:, 1] - float(cfg.hip.height)),
+        "left_hand": np.linalg.norm(roll.task_positions["left_hand"] - left, axis=1),
+        "right_hand": np.linalg.norm(roll.task_positions["right_hand"] - right, axis=1),
+    }
+    record.update(
+        {
+            "times": times,
+            "errors": errors,
+            "final_error": {k: float(v[-1]) for k, v in errors.items()},
+            "max_error": {k: float(v.max()) for k, v in errors.items()},
+            "rms_error": {k: float(np.sqrt(np.mean(v**2))) for k, v in errors.items()},
+            "q": roll.q,
+            "hip_path": hip_x,
+            "mean_solve_time_us": 1e6 * float(np.mean(roll.solve_time)),
+        }
+    )
+    if not quiet:
+        f = record["final_error"]
+        print(
+            f"[v_b/{cfg.solver.name}] final errors: hip {1e3 * f['hip']:.2f} mm, "
+            f"left hand {1e3 * f['left_hand']:.2f} mm, right hand {1e3 * f['right_hand']:.2f} mm"
+            f"  ({wall:.1f} s)",
+            flush=True,
+        )
+    return record
+
+
+@hydra.main(config_path="../conf", config_name="v_b", version_base=None)
+def main(cfg: DictConfig) -> None:
+    try:
+        run(cfg)
+    except WbcError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""Paper Sec. V-C: data efficiency of prioritised hand primitives (13-DoF planar robot)."""
