@@ -1,0 +1,3 @@
+name: planar    # wbc.robots.get_robot(name, **options): the 7-link planar arm of Sec. V-A
+options:
+  n_links: 7

@@ -1,0 +1,56 @@
+"""Sec. V-A end to end in a reduced form (8 reproductions per case, one prior scale)."""
+
+from __future__ import annotations
+
+import pytest
+
+from experiments.v_a import report, run
+from experiments.v_a.__main__ import config
+from wbc.errors import InvalidInputError, UnknownNameError
+
+REDUCED = ["n_reproductions=8", "condition.prior_scales=[100.0]"]  # 10 demonstrations
+
+
+@pytest.fixture(scope="module")
+def results():
+    return run.run(config(REDUCED), quiet=True)
+
+
+def test_reproduction_follows_the_demonstrated_distribution(results):
+    r = results["cases"]["reproduction"]
+    assert r["n_failed"] == 0
+    # [m]; observed 12 mm with 20 reproductions; the standard error of a mean of 8 is up to
+    # 0.08 m / √8 ≈ 28 mm at the end of the movement (the widest part)
+    assert r["mean_error_avg"] < 0.04
+    assert 0.6 < r["std_ratio_median"] < 1.2  # observed ≈ 0.8
+
+
+def test_conditioned_task_passes_through_the_new_via_points(results):
+    for j in (0, 1):
+        r = results["cases"][f"condition_{j}_scale100"]
+        assert r["n_failed"] == 0
+        assert r["via_error_mean"] < 0.03  # [m]; observed 12-15 mm; offsets are 0.35 m
+        # the unconditioned reproduction is far from the via-point: conditioning did it
+        k = int(round(0.66 / (results["times"][1] - results["times"][0])))
+        far = abs(results["cases"]["reproduction"]["mean"][k] - r["via_point"]).max()
+        assert far > 0.15
+
+
+def test_robust_controller_recovers_from_a_perturbation(results):
+    orig, rob = results["cases"]["original"], results["cases"]["robust"]
+    assert rob["mean_error_avg"] < 0.3 * orig["mean_error_avg"]  # observed 24 vs 303 mm
+    assert rob["mean_error"][-1] < 0.05 < orig["mean_error"][-1]
+
+
+def test_summary_and_figures_are_written(results, tmp_path):
+    summary = report.write(tmp_path, results, {"solver": {"name": "bayesian"}})
+    assert (tmp_path / "summary.json").exists() and (tmp_path / "fig3.png").exists()
+    assert "reproduction" in summary["markdown"]
+
+
+def test_bad_config_raises_typed_errors():
+    with pytest.raises(InvalidInputError) as exc:
+        run.run(config([*REDUCED, "condition.time=2.0"]), quiet=True)
+    assert exc.value.param == "condition.time"
+    with pytest.raises(UnknownNameError):
+        run.run(config([*REDUCED, "solver.name=nope"]), quiet=True)
