@@ -9,7 +9,7 @@ STAMP  := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 export PYTHONDONTWRITEBYTECODE =
 
-.PHONY: demo lasa test lint bench bench-tick venv clean
+.PHONY: demo reproduce lasa test lint bench bench-tick venv clean
 
 venv: $(STAMP)
 
@@ -23,6 +23,17 @@ $(STAMP): requirements.lock pyproject.toml
 
 demo: $(STAMP)
 	$(PY) -m experiments.table3
+
+# Every experiment of the paper's Sec. V with its default trial counts (about 10 minutes).
+reproduce: $(STAMP)
+	$(PY) -m experiments.table3
+	$(PY) -m experiments.v_a
+	$(PY) -m experiments.v_b
+	$(PY) -m experiments.icub_v_b
+	$(PY) -m experiments.v_c
+	$(PY) -m experiments.v_d
+	$(PY) -m experiments.singularity
+	$(PY) -m experiments.lasa_demo
 
 lasa: $(STAMP)
 	$(PY) -m experiments.lasa_demo

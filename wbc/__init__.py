@@ -17,7 +17,7 @@ import os
 # reads this when it is first imported.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from wbc.errors import WbcError  # noqa: E402
+from wbc.errors import WbcError
 
 __version__ = "0.1.0"
 __all__ = ["WbcError", "__version__"]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import math
 import warnings
 from collections.abc import Callable, Sequence
@@ -13,13 +14,17 @@ import numpy as np
 
 from wbc._validation import as_positive
 from wbc.errors import InvalidInputError, NonFiniteError, SolverError
+from wbc.robots import RobotModel
 from wbc.solvers import Limits, Problem, Solution, Solver, get_solver, joint_limits, torque_limits
-from wbc.tasks import Prior, Task
+from wbc.tasks import DefaultPrior, JointPrior, Prior, Task
 
 __all__ = ["TIMING_FIELDS", "Command", "Controller", "RobotLimits"]
 
 #: The phases of :attr:`Controller.last_timing`, in order.
 TIMING_FIELDS = ("update", "terms", "solve", "dynamics")
+
+#: ``compute_prior`` methods whose Gaussians are of the model's dimension by construction.
+_LIBRARY_PRIORS = (DefaultPrior.compute_prior, JointPrior.compute_prior)
 
 #: Relative tolerance for two control steps ``dt`` being the same.
 _DT_RTOL = 1e-9
@@ -80,10 +85,26 @@ class RobotLimits:
         return lim
 
 
+def _takes_check(update) -> bool:
+    """Whether a model's ``update`` takes the keyword ``check`` (RobotModel's does)."""
+    try:
+        return "check" in inspect.signature(update).parameters
+    except (TypeError, ValueError):
+        return False
+
+
 def _controller_dt(obj) -> float | None:
     c = getattr(obj, "controller", None)
     dt = getattr(c, "dt", None)
     return float(dt) if isinstance(dt, float | int) else None
+
+
+def _time(t) -> float:
+    """The tick's time as a float [s]; ``NonFiniteError("t")`` for NaN or ±inf."""
+    t = float(t)
+    if not math.isfinite(t):
+        raise NonFiniteError("t", f"expected a finite time [s], got {t}")
+    return t
 
 
 def _with_context(exc: SolverError, where: str) -> SolverError:
@@ -224,6 +245,16 @@ class Controller:
                 stacklevel=2,
             )
         self._dt = dt
+        # The library's priors and Task.compute_term produce consistent Gaussians and terms
+        # (shapes checked where a user method is involved, names unique as checked above)
+        # from a RobotModel: their Problem is built without re-checking them.
+        self._trusted_terms = (
+            type(model) is RobotModel
+            and type(prior).compute_prior in _LIBRARY_PRIORS
+            and all(type(task).compute_term is Task.compute_term for task in tasks)
+        )
+        # RobotModel.update(q, qd, check=False); a stand-in model may not take the keyword.
+        self._model_trusts = _takes_check(model.update)
         self.last_timing: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
     # ------------------------------------------------------------------ attributes
@@ -277,16 +308,21 @@ class Controller:
         limits = self._limits
         if limits is not None and not isinstance(limits, Limits):
             limits = limits(model, t, self._dt)
-        problem = Problem(prior, terms, limits)
+        if limits is None and self._trusted_terms:
+            problem = Problem.trusted(prior, terms)  # consistent by construction
+        else:
+            problem = Problem(prior, terms, limits)
         b, mu = problem.b, problem.mu_q
-        if not math.isfinite(float(b @ b) + float(mu @ mu)):
+        # One sum: non-finite iff an entry is (or the sum overflows: then the diagnosis
+        # finds nothing and the tick goes on); Python's float sum raises no FP warnings.
+        if not math.isfinite(sum(b.tolist()) + sum(mu.tolist())):
             self._diagnose(problem, t)
         return problem
 
     def problem(self, t: float, q, qd) -> Problem:
         """Update the model with ``(q, qd)`` and build the Problem of time ``t`` [s] (no solve)."""
         self._model.update(q, qd)
-        return self._build(float(t))
+        return self._build(_time(t))
 
     def _diagnose(self, problem: Problem, t: float) -> None:
         """Raise NonFiniteError naming the first non-finite part of ``problem``, if any."""
@@ -303,22 +339,31 @@ class Controller:
             if not np.all(np.isfinite(arr)):
                 raise NonFiniteError(name, f"contains NaN or inf {where}")
 
-    def step(self, t: float, q, qd) -> Command:
+    def step(self, t: float, q, qd, *, check: bool = True) -> Command:
         """One control tick at time ``t`` [s] and measured state ``q`` (n,) [rad], ``qd`` (n,)
         [rad/s]: ``(qdd (n,) [rad/s²], tau (n,) [N m], solution)``.
+
+        ``check=False`` (keyword-only) skips the validation of ``q`` and ``qd`` by
+        :meth:`RobotModel.update <wbc.robots.RobotModel.update>`, for states known to be
+        finite float arrays of the right sizes (``simulate`` passes those of the MuJoCo
+        plant); the problem is still checked for finiteness before it is solved.
 
         Raises
         ------
         NonFiniteError
-            The state, or a part of the problem (naming the task and field), is not finite.
+            The time, the state, or a part of the problem (naming the task and field), is not
+            finite.
         SolverError
             The solver failed (the message starts with the time; same type as the solver's,
             e.g. ``InfeasibleError``, with ``problem``, ``status`` and ``backend``).
         """
-        t = float(t)
+        t = _time(t)
         c0 = perf_counter()
         model = self._model
-        model.update(q, qd)
+        if check or not self._model_trusts:
+            model.update(q, qd)
+        else:
+            model.update(q, qd, check=False)
         c1 = perf_counter()
         problem = self._build(t)
         c2 = perf_counter()
@@ -328,7 +373,7 @@ class Controller:
             self._diagnose(problem, t)
             raise _with_context(exc, f"at t = {t:.6g} s") from exc
         qdd = sol.qdd
-        if not math.isfinite(float(qdd @ qdd)):
+        if not math.isfinite(sum(qdd.tolist())) and not np.isfinite(qdd).all():
             self._diagnose(problem, t)
             raise SolverError(
                 f"at t = {t:.6g} s: solver {self._solver.name!r} returned a non-finite qdd",
@@ -336,7 +381,7 @@ class Controller:
                 status="non-finite",
             )
         c3 = perf_counter()
-        tau = model.mass_matrix() @ qdd + model.nonlinear_effects()  # (n,) M qdd + h
+        tau = model.mass_matrix().dot(qdd) + model.nonlinear_effects()  # (n,) M qdd + h
         c4 = perf_counter()
         self.last_timing = (c1 - c0, c2 - c1, c3 - c2, c4 - c3)
         return Command(qdd, tau, sol)

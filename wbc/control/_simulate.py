@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import sys
@@ -150,6 +151,8 @@ def simulate(
     c_pos: list[np.ndarray] = []
     every = max(1, N // 10)
     step = controller.step
+    if getattr(step, "__func__", None) is Controller.step:  # not overridden
+        step = functools.partial(step, check=False)  # the plant's states are finite float64
 
     for k in range(N):
         t = k * dt

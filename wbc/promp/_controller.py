@@ -35,6 +35,7 @@ with the full log-density, as in the paper. ``K_SC`` defaults to ``[100 I, 20 I]
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -68,14 +69,28 @@ class Gains(NamedTuple):
     cov_u: np.ndarray  # (d, d) Σ_u (vanishes with dt; the command covariance is Σ_u / dt)
 
 
-def _gaussian(mean: np.ndarray, cov: np.ndarray):
-    # Imported here: wbc.solvers imports the solver modules, which the ProMP code does not need.
-    from wbc.solvers import Gaussian
+_F8 = np.dtype(np.float64)
+_TRUSTED_GAUSSIAN = None
 
-    trusted = getattr(Gaussian, "trusted", None)
-    if trusted is not None:
-        return trusted(mean, cov)
-    return Gaussian(mean, cov)
+
+def _gaussian(mean: np.ndarray, cov: np.ndarray):
+    """A :class:`wbc.solvers.Gaussian` without checks (the controller's own output)."""
+    global _TRUSTED_GAUSSIAN
+    if _TRUSTED_GAUSSIAN is None:
+        # Imported on first use: wbc.solvers imports the solver modules, which the ProMP
+        # code does not need otherwise.
+        from wbc.solvers import Gaussian
+
+        _TRUSTED_GAUSSIAN = Gaussian.trusted
+    return _TRUSTED_GAUSSIAN(mean, cov)
+
+
+def _expit(x: float) -> float:
+    """The logistic function ``1 / (1 + exp(−x))`` of one float, without overflow."""
+    if x >= 0.0:
+        return 1.0 / (1.0 + math.exp(-x))
+    e = math.exp(x)
+    return e / (1.0 + e)
 
 
 class ProMPController:
@@ -161,6 +176,8 @@ class ProMPController:
             tau = self._tau(np.arange(self._n_grid) * self._dt)
             parts = [self._compute(tau[i : i + _CHUNK]) for i in range(0, tau.shape[0], _CHUNK)]
             self._grid = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+            # The per-tick path (:meth:`_acceleration_trusted`) indexes these directly.
+            self._grid_arrays = self._tick_arrays(self._grid)
 
     # ------------------------------------------------------------------ attributes
 
@@ -264,7 +281,23 @@ class ProMPController:
             "logdet": logdet,
         }
 
+    def _tick_arrays(self, g: dict[str, np.ndarray]) -> tuple[np.ndarray, ...]:
+        """What one tick needs, per time (L, ...): ``K``, ``k``, the command covariance
+        ``Σ_u / dt``, ``μ_t``, the acceleration part of ``μ'_t``, ``Σ_t⁻¹``, ``log det Σ_t``."""
+        d = self._d
+        return (
+            g["K"],
+            g["k"],
+            g["cov_u"] / self._dt,
+            g["mu"],
+            np.ascontiguousarray(g["dmu"][:, d:]),
+            g["Sinv"],
+            g["logdet"],
+        )
+
     def _time(self, t) -> float:
+        if type(t) is float and 0.0 <= t < math.inf:  # the common case, at once
+            return t
         v = as_array("t", t)
         if v.ndim != 0:
             raise ShapeError("t", f"expected a scalar time, got shape {v.shape}")
@@ -350,7 +383,53 @@ class ProMPController:
 
         The covariance is ``Σ_u / dt`` (math.md §3 **choice**): finite and independent of
         ``dt``; it tends to the ProMP's conditional ``Cov(xdd_t | y_t)`` as ``dt → 0``.
+        Returns fresh arrays.
         """
-        Y = as_vector("y", y, 2 * self._d)[None]  # (1, 2d)
-        g = self._at(self._time(t))
-        return _gaussian(self._mean(g, Y)[0], g["cov_u"] / self._dt)
+        two_d = 2 * self._d
+        if not (
+            type(y) is np.ndarray
+            and y.dtype is _F8
+            and y.shape == (two_d,)
+            and math.isfinite(sum(y.tolist()))  # NaN, ±inf: a non-finite sum
+        ):
+            y = as_vector("y", y, two_d)
+        return self._acceleration_trusted(self._time(t), y)
+
+    def _acceleration_trusted(self, t: float, y: np.ndarray):
+        """:meth:`acceleration` without the checks, for the library's own per-tick callers
+        (the ProMP tasks and ``JointPrior``): ``t`` a float ``>= 0`` [s], ``y`` a finite
+        float64 array (2d,). :meth:`acceleration` validates and calls this, so both give the
+        same result: from the precomputed gains on the grid, or computed for ``t`` off it.
+
+        With the double integrator's ``A``, ``B``, ``B⁺`` the mean ``K_t y + k_t`` with
+        ``μ̃, μ̃'`` in ``k_t`` (robust tracking) expands to
+        ``ẍ_demo(t) + γ K_t (y − μ_t) + (1 − γ) K_SC (μ_t − y)``, evaluated as such.
+        """
+        j = -1
+        if self._grid is not None:
+            arrays = self._grid_arrays
+            jf = t / self._dt
+            if jf >= self._n_grid - 0.5:  # at or after the end: the last gains
+                j = self._n_grid - 1
+            else:
+                j = round(jf)
+                if abs(jf - j) > _GRID_TOL:
+                    j = -1
+        if j < 0:  # off the grid (or no grid): the gains of this time, computed now
+            arrays = self._tick_arrays(self._compute(self._tau(np.array([t]))))
+            j = 0
+        K_all, k_all, cov_all, mu_all, acc_all, Sinv_all, logdet_all = arrays
+        K = K_all[j]  # (d, 2d)
+        cov = cov_all[j].copy()  # (d, d)  Σ_u / dt, a fresh array
+        if not self._robust:
+            return _gaussian(K.dot(y) + k_all[j], cov)
+        e = y - mu_all[j]  # (2d,)
+        m2 = float(e.dot(Sinv_all[j].dot(e)))  # squared Mahalanobis distance
+        if self._alpha is None:
+            arg = (self._q - m2) / (2.0 * self._beta)
+        else:
+            logp = -0.5 * (m2 + float(logdet_all[j]) + 2 * self._d * math.log(2.0 * math.pi))
+            arg = logp / self._beta - self._alpha
+        gam = _expit(arg)
+        mean = acc_all[j] + gam * K.dot(e) - (1.0 - gam) * self._K_sc.dot(e)
+        return _gaussian(mean, cov)

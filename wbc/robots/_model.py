@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from wbc._validation import as_vector
@@ -12,6 +14,22 @@ from wbc.robots._pin import pin
 _NO_LIMIT = 1e300
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_F8 = np.dtype(np.float64)
+
+
+def _state(name: str, x, size: int) -> np.ndarray:
+    """A validated copy of a state vector (size,): finite float64, else a typed error.
+
+    A float64 ndarray of the right shape whose entries have a finite sum is accepted at once
+    (≈ 0.5 µs; a NaN or ±inf entry makes the sum non-finite, and Python's float sum raises
+    no floating-point warnings); everything else (lists, other dtypes, non-finite entries,
+    huge entries whose sum overflows, wrong shapes) goes through
+    :func:`wbc._validation.as_vector`, which converts or raises the same errors as before.
+    """
+    if type(x) is np.ndarray and x.dtype is _F8 and x.shape == (size,):
+        if math.isfinite(sum(x.tolist())):
+            return x.copy()
+    return np.array(as_vector(name, x, size), dtype=np.float64)
 
 
 def _limits(values: np.ndarray, sign: float) -> np.ndarray:
@@ -68,7 +86,14 @@ class RobotModel:
         self._tau_max = _limits(model.effortLimit, +1.0)  # (nv,)
         self._total_mass = float(pin.computeTotalMass(model))
         self._zero_v = np.zeros(model.nv)
-        self._lower = np.tril_indices(model.nv, -1)
+        self._com_data = model.createData()  # centre of mass, computed on first query
+        self._com_ready = False
+        self._lower = np.tril(np.ones((model.nv, model.nv), dtype=bool), -1)
+        # Pinocchio's Python ``crba`` fills the whole matrix in recent versions (3.x), only the
+        # upper triangle in older ones: find out once, on a generic configuration.
+        q_probe = self.random_configuration(np.random.default_rng(0))
+        M_probe = np.asarray(pin.crba(model, self._dyn, q_probe), dtype=float)
+        self._crba_full = bool(np.array_equal(M_probe, M_probe.T))
         self.update(pin.neutral(model), self._zero_v)
 
     # ------------------------------------------------------------------ description
@@ -158,12 +183,14 @@ class RobotModel:
         return rng.uniform(lo, hi)
 
     # ------------------------------------------------------------------ the tick
-    def update(self, q, qd) -> None:
+    def update(self, q, qd, *, check: bool = True) -> None:
         """Compute everything for the state ``(q, qd)``: the start of a control tick.
 
         Runs, once: forward kinematics with velocity and zero acceleration, the joint
-        Jacobians, the frame placements, the centre of mass (position, Jacobian, drift), the
-        joint-space mass matrix (CRBA) and the nonlinear effects.
+        Jacobians, the frame placements, the joint-space mass matrix (CRBA) and the
+        nonlinear effects. The centre of mass (position, Jacobian, drift) is computed for
+        the same state on the first centre-of-mass query after the update (a tick without a
+        centre-of-mass task does not pay for it).
 
         Parameters
         ----------
@@ -171,31 +198,49 @@ class RobotModel:
             Configuration (nq,) [rad or m].
         qd
             Joint velocity (nv,) [rad/s or m/s].
+        check : bool, keyword-only
+            Validate ``q`` and ``qd`` (default). ``check=False`` is for states that are
+            known to be finite float arrays of the right sizes (read from a simulator, or
+            already checked): they are copied as float64 and not checked; a wrong size then
+            fails inside Pinocchio, a NaN propagates into every result.
 
         Raises
         ------
         ShapeError, NonFiniteError
-            ``q`` or ``qd`` has the wrong shape or is not finite.
+            ``q`` or ``qd`` has the wrong shape or is not finite (``check=True``).
         """
         m = self._model
-        q = as_vector("q", q, m.nq).copy()
-        qd = as_vector("qd", qd, m.nv).copy()
+        if check:
+            q = _state("q", q, m.nq)
+            qd = _state("qd", qd, m.nv)
+        else:
+            q = np.array(q, dtype=np.float64)
+            qd = np.array(qd, dtype=np.float64)
         d = self._data
         pin.forwardKinematics(m, d, q, qd, self._zero_v)
         pin.computeJointJacobians(m, d)
         pin.updateFramePlacements(m, d)
 
         dd = self._dyn
-        pin.centerOfMass(m, dd, q, qd, self._zero_v)
-        self._com = np.array(dd.com[0], dtype=float)  # (3,)
-        self._com_bias = np.array(dd.acom[0], dtype=float)  # (3,)
-        self._com_jac = np.array(pin.jacobianCenterOfMass(m, dd, q), dtype=float)  # (3, nv)
-        M = np.array(pin.crba(m, dd, q), dtype=float)  # (nv, nv), upper triangle filled
-        M[self._lower] = M.T[self._lower]
+        # Pinocchio returns these by value (fresh arrays); were they views of ``dd``, only the
+        # next update would overwrite them, and it replaces them anyway.
+        M = np.asarray(pin.crba(m, dd, q), dtype=float)  # (nv, nv)
+        if not self._crba_full:  # only the upper triangle is filled
+            M = np.where(self._lower, M.T, M)
         self._M = M
-        self._h = np.array(pin.nonLinearEffects(m, dd, q, qd), dtype=float)  # (nv,)
+        self._h = np.asarray(pin.nonLinearEffects(m, dd, q, qd), dtype=float)  # (nv,)
         self._q = q
         self._qd = qd
+        self._com_ready = False
+
+    def _update_com(self) -> None:
+        """The centre-of-mass quantities at the state of the last :meth:`update`."""
+        m, dc, q = self._model, self._com_data, self._q
+        pin.centerOfMass(m, dc, q, self._qd, self._zero_v)
+        self._com = np.array(dc.com[0], dtype=float)  # (3,)
+        self._com_bias = np.array(dc.acom[0], dtype=float)  # (3,)
+        self._com_jac = np.array(pin.jacobianCenterOfMass(m, dc, q), dtype=float)  # (3, nv)
+        self._com_ready = True
 
     @property
     def q(self) -> np.ndarray:
@@ -221,8 +266,8 @@ class RobotModel:
 
         ``xd = J @ qd`` [m/s] is the world velocity of the origin.
         """
-        J = pin.getFrameJacobian(self._model, self._data, self.frame_id(frame), _LWA)
-        return np.array(J[:3], dtype=float)  # (3, nv)
+        J = pin.getFrameJacobian(self._model, self._data, self.frame_id(frame), _LWA)  # (6, nv)
+        return J[:3]  # rows of a fresh array (Pinocchio returns J by value): no copy needed
 
     def frame_velocity(self, frame: str) -> np.ndarray:
         """World velocity of the frame's origin (3,) [m/s], ``J @ qd``."""
@@ -241,14 +286,20 @@ class RobotModel:
     # ------------------------------------------------------------------ centre of mass
     def com(self) -> np.ndarray:
         """Centre of mass of the moving bodies in the world (3,) [m]."""
+        if not self._com_ready:
+            self._update_com()
         return self._com.copy()
 
     def com_jacobian(self) -> np.ndarray:
         """Jacobian of the centre of mass (3, nv) [m/rad]."""
+        if not self._com_ready:
+            self._update_com()
         return self._com_jac.copy()
 
     def com_bias(self) -> np.ndarray:
         """Acceleration drift of the centre of mass (3,) [m/s^2]: ``Jcom_dot @ qd``."""
+        if not self._com_ready:
+            self._update_com()
         return self._com_bias.copy()
 
     # ------------------------------------------------------------------ dynamics

@@ -86,6 +86,21 @@ class TaskTerm:
         self.bias = as_vector(f"{name}.bias", bias, target.dim)
         self.target = target
 
+    @classmethod
+    def trusted(cls, name: str, J: np.ndarray, bias: np.ndarray, target: Gaussian) -> TaskTerm:
+        """Build without checks, for producers that guarantee what the constructor checks:
+        a non-empty ``name``, ``target`` a :class:`Gaussian` of dimension m, ``J`` a finite
+        float64 array (m, n) and ``bias`` a finite float64 array (m,) (the library's own
+        tasks, whose geometry comes from Pinocchio). Not for user input. ``J`` and ``bias``
+        are kept as given (no copy); :class:`Problem` copies them into its stacked arrays.
+        """
+        term = object.__new__(cls)
+        term.name = name
+        term.J = J
+        term.bias = bias
+        term.target = target
+        return term
+
     @property
     def dim(self) -> int:
         """Task dimension m."""
@@ -300,6 +315,8 @@ class Problem:
         if not isinstance(prior, Gaussian):
             raise InvalidInputError("prior", f"expected a Gaussian, got {type(prior).__name__}")
         n = prior.dim
+        if getattr(prior.cov, "shape", None) != (n, n):  # a Gaussian.trusted misused
+            raise ShapeError("prior.cov", f"expected shape ({n}, {n}), got {np.shape(prior.cov)}")
         if isinstance(tasks, TaskTerm):
             tasks = [tasks]
         tasks = list(tasks)
@@ -323,25 +340,72 @@ class Problem:
                 limits = None
             elif limits.n != n:
                 raise ShapeError("limits", f"limits are for {limits.n} joints, the prior has {n}")
+        self._fill(prior, tuple(tasks), limits)
+
+    @classmethod
+    def trusted(
+        cls, prior: Gaussian, tasks: Sequence[TaskTerm] = (), limits: Limits | None = None
+    ) -> Problem:
+        """Build without the checks of the constructor, for the library's own control loop.
+
+        The caller guarantees what the constructor checks: ``prior`` a :class:`Gaussian`,
+        ``tasks`` a list or tuple of :class:`TaskTerm` with unique names whose ``J`` have n
+        columns, and ``limits`` None or :class:`Limits` for n joints (empty limits are still
+        dropped). The stacked arrays are built exactly as by the constructor (same values,
+        float64, C-contiguous), so a solver cannot tell the two apart. Not for user input.
+        """
+        p = object.__new__(cls)
+        if limits is not None and limits.is_empty:
+            limits = None
+        p._fill(prior, tuple(tasks), limits)
+        return p
+
+    def _fill(self, prior: Gaussian, tasks: tuple[TaskTerm, ...], limits: Limits | None):
+        """Store the inputs and build the stacked arrays (float64, C-contiguous, fresh)."""
         self.prior = prior
-        self.tasks = tuple(tasks)
+        self.tasks = tasks
         self.limits = limits
-        sizes = [t.dim for t in tasks]
-        self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-        m = int(self.offsets[-1])
-        if tasks:
-            self.J = np.concatenate([t.J for t in tasks], axis=0)
-            self.b = np.concatenate([t.target.mean - t.bias for t in tasks])
-        else:
+        f8 = np.float64
+        k = len(tasks)
+        done = False
+        if k == 1:  # the common case, without concatenations
+            t = tasks[0]
+            m = t.J.shape[0]
+            b = np.subtract(t.target.mean, t.bias, dtype=f8)
+            cov = t.target.cov
+            if b.shape == (m,) and cov.shape == (m, m):
+                self.offsets = np.array((0, m), dtype=np.int64)
+                self.J = np.array(t.J, dtype=f8, order="C")
+                self.b = b
+                self.S = np.array(cov, dtype=f8, order="C")
+                done = True
+        if not done and k:
+            offsets = [0]
+            m = 0
+            for t in tasks:
+                m += t.J.shape[0]
+                offsets.append(m)
+            self.J = np.concatenate([t.J for t in tasks], axis=0, dtype=f8)
+            b = np.empty(m)
+            S = np.zeros((m, m))
+            o0 = 0
+            for t, o1 in zip(tasks, offsets[1:]):
+                np.subtract(t.target.mean, t.bias, out=b[o0:o1])
+                S[o0:o1, o0:o1] = t.target.cov
+                o0 = o1
+            self.offsets = np.array(offsets, dtype=np.int64)
+            self.b = b
+            self.S = S
+        elif not k:
+            n = prior.mean.shape[0]
+            self.offsets = np.zeros(1, dtype=np.int64)
             self.J = np.zeros((0, n))
             self.b = np.zeros(0)
-        S = np.zeros((m, m))
-        for t, o0, o1 in zip(tasks, self.offsets[:-1], self.offsets[1:]):
-            S[o0:o1, o0:o1] = t.target.cov
-        self.S = S
-        # float64 C-contiguous copies of the prior (the compiled kernels rely on the layout)
-        self.mu_q = np.ascontiguousarray(prior.mean, dtype=np.float64)
-        self.Sq = np.ascontiguousarray(prior.cov, dtype=np.float64)
+            self.S = np.zeros((0, 0))
+        # float64 C-contiguous views or copies of the prior (the compiled kernels rely on
+        # the layout; a copy only where the prior's arrays do not have it)
+        self.mu_q = np.ascontiguousarray(prior.mean, dtype=f8)
+        self.Sq = np.ascontiguousarray(prior.cov, dtype=f8)
 
     @property
     def n(self) -> int:

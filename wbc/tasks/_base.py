@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from wbc._validation import as_array, as_covariance, as_positive, as_vector
+from wbc._validation import as_array, as_covariance, as_matrix, as_positive, as_vector
 from wbc.errors import (
     InvalidInputError,
     NonFiniteError,
@@ -31,18 +31,13 @@ __all__ = ["Prior", "Task"]
 
 # ---------------------------------------------------------------------------------- terms
 
-_TRUSTED_TERM = getattr(TaskTerm, "trusted", None)
+_TRUSTED_TERM = TaskTerm.trusted
 
 
 def make_term(name: str, J: np.ndarray, bias: np.ndarray, target: Gaussian) -> TaskTerm:
-    """A TaskTerm from library-computed arrays (float64, matching shapes).
-
-    Uses ``TaskTerm.trusted`` (no checks) where wbc.solvers provides it, else the validating
-    constructor.
-    """
-    if _TRUSTED_TERM is not None:
-        return _TRUSTED_TERM(name, J, bias, target)
-    return TaskTerm(name, J, bias, target)
+    """A TaskTerm from library-computed arrays (float64, matching shapes), built without
+    checks (:meth:`wbc.solvers.TaskTerm.trusted`)."""
+    return _TRUSTED_TERM(name, J, bias, target)
 
 
 #: The library's ``compute_jacobian`` / ``compute_bias`` implementations: a task whose
@@ -340,10 +335,11 @@ class Task:
         """The term of this tick: ``TaskTerm(name, J, J̇ q̇, target)``.
 
         ``model`` must have been ``update``-d with the tick's state. The target's type and
-        dimension are checked; ``J`` and ``bias`` are checked by the ``TaskTerm``
-        constructor unless both come from the library's geometry (:class:`FrameTask`,
-        :class:`ComTask`, :class:`JointTask`), whose terms are built without checks where
-        ``TaskTerm.trusted`` exists.
+        shapes (mean (m,), cov (m, m)) are checked; ``J`` (``nv`` columns) and ``bias`` are
+        checked unless both come from the library's geometry (:class:`FrameTask`,
+        :class:`ComTask`, :class:`JointTask`), whose terms are built without checks
+        (``TaskTerm.trusted``). Either way the term is consistent with the model, which
+        lets :class:`wbc.control.Controller` build its Problem without re-checking it.
 
         Raises
         ------
@@ -354,21 +350,24 @@ class Task:
         if self._model is not model:
             self.bind(model)
         J = self.compute_jacobian(model)  # (m, n)
+        if not self._trusted:  # a user's geometry: a typed error, not numpy's
+            J = as_matrix(f"{self._name}.J", J, cols=int(model.nv))
         x = self.compute_position(model)  # (m,)
-        xd = J @ model.qd  # (m,)
+        xd = J.dot(model.qd)  # (m,)
         target = self.compute_target(t, x, xd)
         bias = self.compute_bias(model)  # (m,)
         if not isinstance(target, Gaussian):
             raise InvalidInputError(
                 f"{self._name}.target", f"expected a Gaussian, got {type(target).__name__}"
             )
-        if target.mean.shape[0] != J.shape[0]:
+        m = J.shape[0]
+        if target.mean.shape != (m,) or target.cov.shape != (m, m):
             raise ShapeError(
                 f"{self._name}.target",
-                f"has dimension {target.mean.shape[0]}, the task has {J.shape[0]} rows",
+                f"has mean {target.mean.shape} and cov {target.cov.shape}, the task has {m} rows",
             )
         if self._trusted:
-            return make_term(self._name, J, bias, target)
+            return _TRUSTED_TERM(self._name, J, bias, target)
         return TaskTerm(self._name, J, bias, target)  # a user's geometry: checked
 
     def __repr__(self) -> str:

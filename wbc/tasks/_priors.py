@@ -8,6 +8,7 @@ from wbc._validation import as_positive
 from wbc.errors import InvalidInputError, ShapeError
 from wbc.solvers import Gaussian
 from wbc.tasks._base import Prior, VectorSpec, check_controller, gains
+from wbc.tasks._promp_tasks import acceleration_of
 
 __all__ = ["DefaultPrior", "JointPrior"]
 
@@ -32,6 +33,7 @@ class JointPrior(Prior):
         super().__init__()
         check_controller("controller", controller)
         self.controller = controller
+        self._accel, self._accel_of = acceleration_of(controller), controller
         self.t_start = float(as_positive("t_start", t_start, allow_zero=True))
 
     def _bind(self, model) -> None:
@@ -48,8 +50,21 @@ class JointPrior(Prior):
         if self._model is not model:
             self.bind(model)
         y = np.concatenate((model.q, model.qd))  # (2n,)
-        tau = t - self.t_start
-        return self.controller.acceleration(tau if tau > 0.0 else 0.0, y)
+        if self.controller is not self._accel_of:  # the controller was replaced
+            self._accel, self._accel_of = acceleration_of(self.controller), self.controller
+        tau = float(t) - self.t_start
+        g = self._accel(tau if tau > 0.0 else 0.0, y)
+        n = y.shape[0] // 2
+        if (
+            not isinstance(g, Gaussian)
+            or getattr(g.mean, "shape", None) != (n,)
+            or getattr(g.cov, "shape", None) != (n, n)
+        ):  # a controller other than ProMPController may return anything
+            raise ShapeError(
+                "controller",
+                f"acceleration(t, y) must return a Gaussian of dimension {n}, got {g!r}",
+            )
+        return g
 
     def __repr__(self) -> str:
         return f"JointPrior({self.controller!r})"
