@@ -1,4 +1,4 @@
 """Paper Sec. IV / Table I: strict prioritisation near singular configurations.
 
-``python -m experiments.singularity [hydra overrides]``; see ``docs/results_singularity.md``.
+``python -m experiments.singularity [hydra overrides]``; see ``docs/results.md`` (Table I).
 """

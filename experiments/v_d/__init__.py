@@ -4,5 +4,5 @@ prioritising two single-arm primitives that were never demonstrated together.
 
 ``python -m experiments.v_d`` runs the table (:mod:`.run` one combination, :mod:`.report`
 the table/figure, :mod:`.tasks` the left hand's contact point, :mod:`.scene` the scene).
-See ``docs/results_v_d.md``.
+See ``docs/results.md`` (Sec. V-D).
 """
