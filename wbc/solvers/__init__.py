@@ -17,6 +17,10 @@ nullspace  strict null-space hierarchy, weighted by the prior covariance ``Σ_q`
 damped     λI-regularised least squares on the task means ("standard approach")
 ========== =======================================================================
 
+Everything is validated when it is built (``Gaussian``, ``TaskTerm``, ``Problem``), never in
+``solve``; ``Gaussian.trusted``, ``TaskTerm.trusted`` and ``Problem.trusted`` skip the checks
+for the library's own control loop, which produces float64 arrays of matching shapes.
+
 Failures raise :class:`wbc.errors.SolverError` (or :class:`~wbc.errors.InfeasibleError`);
 a solver never returns an unchecked vector. To add a solver, subclass :class:`Solver`, set
 ``name``, implement ``solve`` and decorate the class with :func:`register_solver`.
