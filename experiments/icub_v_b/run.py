@@ -24,13 +24,12 @@ maintaining balance." Here:
 
 from __future__ import annotations
 
-import sys
 import time
 
-import hydra
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from experiments._common import hydra_cli
 from wbc.control import Controller, simulate
 from wbc.demonstrations import inverse_kinematics_path
 from wbc.errors import InvalidInputError, ShapeError, SolverError, UnknownNameError, WbcError
@@ -243,13 +242,7 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
     return record
 
 
-@hydra.main(config_path="../conf", config_name="icub_v_b", version_base=None)
-def main(cfg: DictConfig) -> None:
-    try:
-        run(cfg)
-    except WbcError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        sys.exit(2)
+main = hydra_cli("icub_v_b", run)
 
 
 if __name__ == "__main__":

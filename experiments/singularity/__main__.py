@@ -15,10 +15,10 @@ import numpy as np
 from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf
 
+from experiments._common import CONF_DIR
 from experiments.singularity import report, run
 from wbc.errors import WbcError
 
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 NORM_LAMBDA = 1e-2  # Σ_ẍ = λ I of the Bayesian inverse in the Table I panel
 
 

@@ -25,10 +25,10 @@ from hydra import compose, initialize_config_dir
 from joblib import Parallel, delayed
 from omegaconf import DictConfig, OmegaConf
 
+from experiments._common import CONF_DIR
 from experiments.table3 import library, report, run, scene
 from wbc.errors import WbcError
 
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 DEFAULT_LAMBDAS = (1e-2, 1e-1, 1.0, 10.0, 100.0)
 
 

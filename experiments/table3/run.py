@@ -20,19 +20,17 @@ a second task on the same end effector; the solver combines the two.
 
 from __future__ import annotations
 
-import sys
 import time
 from pathlib import Path
 
-import hydra
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from experiments._common import cached_record, hydra_cli
 from experiments.table3 import library, scene
 from experiments.table3.tasks import FrameMeanTrajectoryTask
-from wbc._io import load_json, save_json
 from wbc.control import Controller, simulate
-from wbc.errors import FileFormatError, InvalidInputError, UnknownNameError, WbcError
+from wbc.errors import InvalidInputError, UnknownNameError, WbcError
 from wbc.promp import ProMP, ProMPController
 from wbc.robots import get_robot
 from wbc.solvers import available_solvers
@@ -186,22 +184,15 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> list[dict]:
     records = []
     n = int(cfg.n_reproductions)
     for i in range(n):
-        path = rep_path(cfg, i)
-        if path.exists():
-            try:
-                records.append(load_json(path, kind=REP_KIND, version=REP_VERSION))
-                continue
-            except FileFormatError:
-                pass  # a file from another version: redo it
-        rec = reproduce(cfg, robot, prims, i)
-        save_json(
-            path,
-            {"config": OmegaConf.to_container(cfg, resolve=True), **rec},
+        rec, computed = cached_record(
+            rep_path(cfg, i),
+            lambda i=i: reproduce(cfg, robot, prims, i),
+            cfg,
             kind=REP_KIND,
             version=REP_VERSION,
         )
         records.append(rec)
-        if not quiet:
+        if computed and not quiet:
             status = rec["failure"] or (
                 f"contact={rec['contact']!s:5s} error={rec['final_error_cm']:6.2f} cm"
             )
@@ -209,13 +200,7 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> list[dict]:
     return records
 
 
-@hydra.main(config_path="../conf", config_name="table3", version_base=None)
-def main(cfg: DictConfig) -> None:
-    try:
-        run(cfg)
-    except WbcError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        sys.exit(2)
+main = hydra_cli("table3", run)
 
 
 if __name__ == "__main__":

@@ -17,10 +17,9 @@ from pathlib import Path
 from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf
 
+from experiments._common import CONF_DIR
 from experiments.v_a import report, run
 from wbc.errors import WbcError
-
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 
 
 def config(overrides: list[str]) -> DictConfig:

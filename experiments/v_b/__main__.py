@@ -19,11 +19,11 @@ import numpy as np
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
+from experiments._common import CONF_DIR
 from experiments.v_b import run
 from wbc._io import atomic_open, save_json
 from wbc.errors import WbcError
 
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 SOLVERS = ("bayesian", "qp", "damped", "nullspace")
 SUMMARY_KIND = "wbc.experiments.v_b.summary"
 SUMMARY_VERSION = 1

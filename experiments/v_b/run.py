@@ -17,13 +17,12 @@
 
 from __future__ import annotations
 
-import sys
 import time
 
-import hydra
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from experiments._common import hydra_cli
 from experiments.v_b.ik import solve_ik
 from wbc.control import Controller, simulate
 from wbc.demonstrations import smooth_path
@@ -189,13 +188,7 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
     return record
 
 
-@hydra.main(config_path="../conf", config_name="v_b", version_base=None)
-def main(cfg: DictConfig) -> None:
-    try:
-        run(cfg)
-    except WbcError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        sys.exit(2)
+main = hydra_cli("v_b", run)
 
 
 if __name__ == "__main__":

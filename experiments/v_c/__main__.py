@@ -18,11 +18,11 @@ from hydra import compose, initialize_config_dir
 from joblib import Parallel, delayed
 from omegaconf import OmegaConf
 
+from experiments._common import CONF_DIR
 from experiments.v_c import run
 from wbc._io import atomic_open, save_json
 from wbc.errors import WbcError
 
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 SUMMARY_KIND = "wbc.experiments.v_c.summary"
 SUMMARY_VERSION = 1
 LABELS = {

@@ -23,10 +23,9 @@ from hydra import compose, initialize_config_dir
 from joblib import Parallel, delayed
 from omegaconf import DictConfig, OmegaConf
 
+from experiments._common import CONF_DIR
 from experiments.v_d import report, run, scene
 from wbc.errors import WbcError
-
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 
 
 def configs(overrides: list[str]) -> list[DictConfig]:

@@ -17,14 +17,13 @@ table.
 
 from __future__ import annotations
 
-import sys
 import time
 from pathlib import Path
 
-import hydra
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from experiments._common import cached_record, hydra_cli
 from experiments.v_d import scene
 from experiments.v_d.tasks import (
     LEFT_CONTACT_FRAME,
@@ -32,10 +31,9 @@ from experiments.v_d.tasks import (
     HandPointModel,
     PointProMPTask,
 )
-from wbc._io import load_json, save_json
 from wbc.control import Controller, simulate
 from wbc.demonstrations import inverse_kinematics_path, smooth_path
-from wbc.errors import FileFormatError, InvalidInputError, UnknownNameError, WbcError
+from wbc.errors import InvalidInputError, UnknownNameError, WbcError
 from wbc.promp import ProMP, ProMPController
 from wbc.robots import Robot, get_robot
 from wbc.solvers import available_solvers
@@ -220,22 +218,15 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> list[dict]:
     prims = load_library(cfg, robot)
     records = []
     for i in range(int(cfg.n_reproductions)):
-        path = rep_path(cfg, i)
-        if path.exists():
-            try:
-                records.append(load_json(path, kind=REP_KIND, version=REP_VERSION))
-                continue
-            except FileFormatError:
-                pass
-        rec = reproduce(cfg, robot, prims, i)
-        save_json(
-            path,
-            {"config": OmegaConf.to_container(cfg, resolve=True), **rec},
+        rec, computed = cached_record(
+            rep_path(cfg, i),
+            lambda i=i: reproduce(cfg, robot, prims, i),
+            cfg,
             kind=REP_KIND,
             version=REP_VERSION,
         )
         records.append(rec)
-        if not quiet:
+        if computed and not quiet:
             status = rec["failure"] or (
                 f"left {rec['left_error_cm']:5.2f} cm, right {rec['right_error_cm']:5.2f} cm, "
                 f"touched={rec['hand_table_contact']}, at end={rec['contact_at_end']}"
@@ -244,13 +235,7 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> list[dict]:
     return records
 
 
-@hydra.main(config_path="../conf", config_name="v_d", version_base=None)
-def main(cfg: DictConfig) -> None:
-    try:
-        run(cfg)
-    except WbcError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        sys.exit(2)
+main = hydra_cli("v_d", run)
 
 
 if __name__ == "__main__":
