@@ -20,7 +20,7 @@ def hydra_cli(config_name: str, run: Callable[[DictConfig], object]) -> Callable
     Hydra composes ``conf/<config_name>.yaml`` with the overrides (``-m`` for a sweep) and
     calls ``run(cfg)``; a library error ends the process with its message and status 2."""
 
-    @hydra.main(config_path="conf", config_name=config_name, version_base=None)
+    @hydra.main(config_path=str(CONF_DIR), config_name=config_name, version_base=None)
     def main(cfg: DictConfig) -> None:
         try:
             run(cfg)

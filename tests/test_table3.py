@@ -105,3 +105,19 @@ def test_scene_targets_are_in_the_area():
     for _ in range(20):
         obj = scene.sample_object(rng)
         assert np.all(np.abs(obj - scene.AREA_CENTER) <= scene.AREA_HALF)
+
+
+def test_command_line_entry_point_composes_the_config(tmp_path):
+    """``python -m experiments.table3.run``: Hydra finds the configs and a bad value is a
+    one-line error with status 2 (no simulation is started)."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run(
+        [sys.executable, "-m", "experiments.table3.run", "primitive=vase", f"out={tmp_path}"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert "primitive: unknown name 'vase'" in proc.stderr
