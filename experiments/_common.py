@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -9,10 +10,14 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from wbc._io import load_json, save_json
+from wbc._io import _plain, load_json, save_json
 from wbc.errors import FileFormatError, WbcError
 
 CONF_DIR = Path(__file__).resolve().parent / "conf"
+
+#: Config keys that do not change what one reproduction computes (how many there are, where
+#: they go): a saved record made with other values of these is still valid.
+NOT_IN_RECORD_KEY = ("n_reproductions", "out", "hydra")
 
 
 def hydra_cli(config_name: str, run: Callable[[DictConfig], object]) -> Callable[[], None]:
@@ -31,22 +36,28 @@ def hydra_cli(config_name: str, run: Callable[[DictConfig], object]) -> Callable
     return main
 
 
+def record_config(cfg: DictConfig) -> dict:
+    """The configuration a record is valid for, in its saved (JSON) form."""
+    conf = OmegaConf.to_container(cfg, resolve=True)
+    conf = {k: v for k, v in conf.items() if k not in NOT_IN_RECORD_KEY}
+    return json.loads(json.dumps(_plain(conf)))
+
+
 def cached_record(
     path: Path, compute: Callable[[], dict], cfg: DictConfig, *, kind: str, version: int
 ) -> tuple[dict, bool]:
-    """The record saved at ``path``, or ``compute()`` saved there (with ``cfg``) if the file
-    is missing or of another format or version. Returns ``(record, computed)``: a killed
-    sweep started again redoes only what it had not saved."""
+    """The record saved at ``path`` if it was made with the same configuration (every key but
+    :data:`NOT_IN_RECORD_KEY`), else ``compute()``, saved there with the configuration.
+    Files of another format, version or configuration are redone. Returns
+    ``(record, computed)``: a killed sweep started again redoes only what it had not saved."""
+    conf = record_config(cfg)
     if path.exists():
         try:
-            return load_json(path, kind=kind, version=version), False
+            doc = load_json(path, kind=kind, version=version)
+            if doc.get("config") == conf:
+                return doc, False
         except FileFormatError:
             pass  # written by another version: redo it
     rec = compute()
-    save_json(
-        path,
-        {"config": OmegaConf.to_container(cfg, resolve=True), **rec},
-        kind=kind,
-        version=version,
-    )
+    save_json(path, {"config": conf, **rec}, kind=kind, version=version)
     return rec, True

@@ -121,3 +121,23 @@ def test_command_line_entry_point_composes_the_config(tmp_path):
     )
     assert proc.returncode == 2, proc.stderr
     assert "primitive: unknown name 'vase'" in proc.stderr
+
+
+def test_a_saved_reproduction_of_another_config_is_redone(results):
+    out, _ = results
+    c = cfg(out, "primitive=bottle", "library.n_demos=6", "solver=bayesian", "seed=7")
+    calls = []
+    real = run.reproduce
+
+    def counting(*a):
+        calls.append(a[-1])
+        return real(*a)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(run, "reproduce", counting)
+        (rec,) = run.run(c, quiet=True)
+    assert calls == [0]  # seed 7 is not the saved seed 0: computed anew
+    (seed0,) = run.run(
+        cfg(out, "primitive=bottle", "library.n_demos=6", "solver=bayesian"), quiet=True
+    )
+    assert not np.allclose(rec["object"], seed0["object"])  # another object: really redone
