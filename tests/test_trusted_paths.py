@@ -18,6 +18,7 @@ from wbc.promp import GaussianBasis, ProMP, ProMPController
 from wbc.robots import get_robot
 from wbc.robots._pin import pin
 from wbc.solvers import Gaussian, Limits, Problem, TaskTerm, get_solver
+from wbc.solvers._bayesian import bayesian_reference
 from wbc.tasks import (
     Attractor,
     ComAttractor,
@@ -85,14 +86,17 @@ def test_trusted_problem_makes_float64_c_contiguous_arrays():
     t2 = TaskTerm.trusted(
         "b", J2, np.zeros(n), Gaussian.trusted(np.zeros(n), np.asfortranarray(random_cov(rng, n)))
     )
-    for terms in ([t1], [t2], [t1, t2]):
+    t1b = TaskTerm.trusted("a2", J1, np.zeros(3), Gaussian.trusted(np.ones(3), np.eye(3)))
+    for terms in ([t1], [t2], [t1, t2], [t1, t1b]):  # [t1, t1b]: every J Fortran-ordered
         fast = Problem.trusted(prior, terms)
         for name in ARRAYS:
             a = getattr(fast, name)
             assert a.flags.c_contiguous, name
             assert a.dtype == (np.int64 if name == "offsets" else np.float64), name
         assert_same_problem(fast, Problem(prior, terms))
-        get_solver("bayesian").solve(fast)
+        # the kernels read the arrays right: against the information form in plain numpy
+        want = bayesian_reference(fast)
+        np.testing.assert_allclose(get_solver("bayesian").solve(fast).qdd, want, atol=1e-9)
 
 
 def test_trusted_problem_keeps_limits_and_drops_empty_ones():

@@ -385,7 +385,9 @@ class Problem:
             for t in tasks:
                 m += t.J.shape[0]
                 offsets.append(m)
-            self.J = np.concatenate([t.J for t in tasks], axis=0, dtype=f8)
+            J = np.empty((m, tasks[0].J.shape[1]))  # C order whatever the tasks' layout
+            np.concatenate([t.J for t in tasks], axis=0, out=J)
+            self.J = J
             b = np.empty(m)
             S = np.zeros((m, m))
             o0 = 0
@@ -403,7 +405,8 @@ class Problem:
             self.b = np.zeros(0)
             self.S = np.zeros((0, 0))
         # float64 C-contiguous views or copies of the prior (the compiled kernels rely on
-        # the layout; a copy only where the prior's arrays do not have it)
+        # the layout; a copy only where the prior's arrays do not have it). The prior's arrays
+        # must not be changed in place while a Solution's lazy covariance is still unread.
         self.mu_q = np.ascontiguousarray(prior.mean, dtype=f8)
         self.Sq = np.ascontiguousarray(prior.cov, dtype=f8)
 
