@@ -116,3 +116,22 @@ def test_unknown_option():
     with pytest.raises(InvalidInputError) as e:
         get_solver("bayesian", form="two_step")
     assert e.value.param == "form"
+
+
+def test_an_overflowing_command_is_an_error_not_a_result():
+    """Finite but huge inputs that overflow: every solver raises instead of returning inf."""
+    from wbc.errors import SolverError
+
+    n = 3
+    prior = Gaussian(np.full(n, 1e308), np.eye(n))
+    task = TaskTerm("t", np.eye(n), np.zeros(n), Gaussian(np.full(n, -1e308), np.eye(n)))
+    p = Problem(prior, [task])
+    for name, opts in (
+        ("bayesian", {}),
+        ("bayesian", {"form": "recursive"}),
+        ("damped", {}),
+        ("nullspace", {}),
+    ):
+        with pytest.raises(SolverError) as e:
+            get_solver(name, **opts).solve(p)
+        assert e.value.status == "non-finite", name

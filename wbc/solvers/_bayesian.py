@@ -67,8 +67,10 @@ class BayesianSolver(Solver):
         if p.limits is not None:
             check_no_limits(self, p)
         if not self._recursive:
-            ok, qdd, L, JS = _kernels.bayes_one_step(p.mu_q, p.Sq, p.J, p.b, p.S)
-            if not ok:
+            status, qdd, L, JS = _kernels.bayes_one_step(p.mu_q, p.Sq, p.J, p.b, p.S)
+            if status == _kernels.NON_FINITE:
+                raise _non_finite(p, "one_step")
+            if status:
                 raise SolverError(
                     "bayesian: S + J Σ_q Jᵀ is not positive definite (the tasks and the prior "
                     "leave some task direction with no spread at all); make Σ_i or Σ_q "
@@ -85,7 +87,7 @@ class BayesianSolver(Solver):
             else:
                 cov = None
             return Solution(qdd, cov, "optimal", {"form": "one_step"})
-        ok, n_used, qdd, cov, cond = _kernels.bayes_recursive(
+        status, n_used, qdd, cov, cond = _kernels.bayes_recursive(
             p.mu_q,
             p.Sq,
             p.J,
@@ -97,7 +99,9 @@ class BayesianSolver(Solver):
             True,
         )
         names = p.task_names
-        if not ok:
+        if status == _kernels.NON_FINITE:
+            raise _non_finite(p, "recursive")
+        if status:
             raise SolverError(
                 f"bayesian: Σ_i + J_i Σ J_iᵀ of task {names[n_used]!r} is not positive definite",
                 problem=p,
@@ -111,6 +115,15 @@ class BayesianSolver(Solver):
             "tasks_skipped": names[n_used:],
         }
         return Solution(qdd, cov if self._mode else None, "optimal", info)
+
+
+def _non_finite(problem: Problem, form: str) -> SolverError:
+    return SolverError(
+        "bayesian: the command is not finite (overflow: covariances or targets out of scale)",
+        problem=problem,
+        status="non-finite",
+        backend=form,
+    )
 
 
 def bayesian_reference(problem: Problem) -> np.ndarray:

@@ -30,8 +30,14 @@ class DampedSolver(Solver):
 
     def solve(self, problem: Problem) -> Solution:
         check_no_limits(self, problem)
-        ok, qdd = _kernels.damped_least_squares(problem.mu_q, problem.J, problem.b, self.lam)
-        if not ok:  # pragma: no cover - JᵀJ + λI with λ > 0 is positive definite
+        status, qdd = _kernels.damped_least_squares(problem.mu_q, problem.J, problem.b, self.lam)
+        if status == _kernels.NON_FINITE:
+            raise SolverError(
+                "damped: the command is not finite (overflow)",
+                problem=problem,
+                status="non-finite",
+            )
+        if status:  # JᵀJ + λI with λ > 0 is positive definite unless λ is lost in rounding
             raise SolverError(
                 "damped: JᵀJ + λI is not positive definite", problem=problem, status="singular"
             )

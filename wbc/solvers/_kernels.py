@@ -7,7 +7,7 @@ The kernels are compiled for one signature (float64, C-contiguous; see ``Problem
 guarantees that layout) and called through their compiled entry points, which skips numba's
 per-call type dispatch (about 1 µs of the few µs a solve takes). They trust their input
 (validated when the Problem was built) and report a failed Cholesky factorisation (a matrix
-that is not positive definite) by a return flag, never by garbage.
+that is not positive definite) or a non-finite result by a status code, never by garbage.
 """
 
 from __future__ import annotations
@@ -125,6 +125,19 @@ def _cho_solve_rows(L, X):
             X[i, c] *= d
 
 
+#: Kernel status codes.
+OK, NOT_POSITIVE_DEFINITE, NON_FINITE = 0, 1, 2
+
+
+@njit(cache=True)
+def _finite(v):
+    """Whether every entry of the 1-D array v is finite."""
+    for x in v:
+        if not np.isfinite(x):
+            return False
+    return True
+
+
 @njit(cache=True)
 def _condition(A):
     """Condition number (2-norm) of a symmetric positive definite matrix."""
@@ -134,17 +147,17 @@ def _condition(A):
     return w[-1] / w[0]
 
 
-@njit(types.Tuple((types.boolean, _V, _M, _M))(_V, _M, _M, _V, _M), cache=True)
+@njit(types.Tuple((types.int64, _V, _M, _M))(_V, _M, _M, _V, _M), cache=True)
 def _bayes_one_step(mu_q, Sq, J, b, S):
     """All tasks at once, covariance form: ``qdd = μ_q + Σ_q Jᵀ A⁻¹ (b − J μ_q)`` with
-    ``A = S + J Σ_q Jᵀ``. Returns (ok, qdd (n,), L = chol(A) (M, M), J Σ_q (M, n)); the
+    ``A = S + J Σ_q Jᵀ``. Returns (status, qdd (n,), L = chol(A) (M, M), J Σ_q (M, n)); the
     last two let :func:`posterior_cov` build the covariance only when it is asked for."""
     m, n = J.shape
     JS = _matmul(J, Sq)  # (M, n)
     A = _matmul_bt_sym(JS, J, S)  # (M, M)
     L = np.empty((m, m))
     if not _cholesky(A, L):
-        return False, mu_q, L, JS
+        return NOT_POSITIVE_DEFINITE, mu_q, L, JS
     r = b.copy()
     for i in range(m):
         s = 0.0
@@ -157,7 +170,7 @@ def _bayes_one_step(mu_q, Sq, J, b, S):
         ri = r[i]
         for j in range(n):
             qdd[j] += ri * JS[i, j]
-    return True, qdd, L, JS
+    return (OK if _finite(qdd) else NON_FINITE), qdd, L, JS
 
 
 @njit(_M(_M, _M, _M, _M, types.boolean), cache=True)
@@ -172,7 +185,7 @@ def _posterior_cov(Sq, JS, L, S, sampled):
 
 
 @njit(
-    types.Tuple((types.boolean, types.int64, _V, _M, _V))(
+    types.Tuple((types.int64, types.int64, _V, _M, _V))(
         _V, _M, _M, _V, _M, _I, types.float64, types.boolean, types.boolean
     ),
     cache=True,
@@ -184,7 +197,7 @@ def _bayes_recursive(mu_q, Sq, J, b, S, offsets, max_cond, sampled, want_cond):
     recursion stops before the first task whose ``Σ_i + J_i Σ J_iᵀ`` has a larger condition
     number. With ``sampled`` the spread that sampling each task adds is propagated through
     the later updates: ``V ← (I − K J) V (I − K J)ᵀ + K Σ_i Kᵀ``.
-    Returns (ok, n_used, qdd (n,), cov (n, n), cond (k,)).
+    Returns (status, n_used, qdd (n,), cov (n, n), cond (k,)).
     """
     n = mu_q.shape[0]
     k = offsets.shape[0] - 1
@@ -203,10 +216,10 @@ def _bayes_recursive(mu_q, Sq, J, b, S, offsets, max_cond, sampled, want_cond):
         if want_cond or max_cond > 0.0:
             cond[t] = _condition(A)
             if max_cond > 0.0 and not cond[t] <= max_cond:
-                return True, t, mu, Sig + V, cond
+                return (OK if _finite(mu) else NON_FINITE), t, mu, Sig + V, cond
         L = np.empty((m, m))
         if not _cholesky(A, L):
-            return False, t, mu, Sig, cond
+            return NOT_POSITIVE_DEFINITE, t, mu, Sig, cond
         r = b[o0:o1] - Ji @ mu
         _cho_solve_vec(L, r)
         Y = JS.copy()
@@ -220,10 +233,10 @@ def _bayes_recursive(mu_q, Sq, J, b, S, offsets, max_cond, sampled, want_cond):
         Sig = 0.5 * (Sig + Sig.T)
     if sampled:
         Sig = Sig + 0.5 * (V + V.T)
-    return True, k, mu, Sig, cond
+    return (OK if _finite(mu) else NON_FINITE), k, mu, Sig, cond
 
 
-@njit(types.Tuple((types.boolean, _V))(_V, _M, _V, types.float64), cache=True)
+@njit(types.Tuple((types.int64, _V))(_V, _M, _V, types.float64), cache=True)
 def _damped_least_squares(mu_q, J, b, lam):
     """``qdd = μ_q + (JᵀJ + λI)⁻¹ Jᵀ (b − J μ_q)`` (normal-equation form, n × n solve)."""
     n = mu_q.shape[0]
@@ -234,9 +247,10 @@ def _damped_least_squares(mu_q, J, b, lam):
     x = JT @ (b - J @ mu_q)
     L = np.empty((n, n))
     if not _cholesky(A, L):
-        return False, mu_q
+        return NOT_POSITIVE_DEFINITE, mu_q
     _cho_solve_vec(L, x)
-    return True, mu_q + x
+    qdd = mu_q + x
+    return (OK if _finite(qdd) else NON_FINITE), qdd
 
 
 @njit(types.Tuple((types.int64, _M, _V))(_V, _M, _M, _V, _M, _I), cache=True)

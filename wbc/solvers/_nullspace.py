@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from wbc._validation import as_positive
-from wbc.errors import InvalidInputError
+from wbc.errors import InvalidInputError, SolverError
 from wbc.solvers._registry import Solver, check_no_limits, register_solver
 from wbc.solvers._types import Problem, Solution
 
@@ -51,23 +51,38 @@ class NullspaceSolver(Solver):
         check_no_limits(self, problem)
         n = problem.n
         Winv = problem.prior.cov if self.weighting == "prior" else np.eye(n)
-        qdd = problem.prior.mean.copy()
-        N = np.eye(n)
-        smin = {}
-        for t, o0, o1 in zip(problem.tasks, problem.offsets[:-1], problem.offsets[1:]):
-            J = problem.J[o0:o1]
-            Jb = J @ N  # (m, n)
-            A = Jb @ Winv @ Jb.T  # (m, m)
-            U, s, _ = np.linalg.svd(A, hermitian=True)
-            # Rank is judged against the task's own, unprojected scale: a direction that the
-            # levels above have used up leaves only rounding noise in J̄ W⁻¹ J̄ᵀ.
-            ref = max(float(np.trace(J @ Winv @ J.T)), 1e-300)
-            keep = s > self.rcond * ref
-            A_pinv = (U[:, keep] / s[keep]) @ U[:, keep].T
-            Jpinv = Winv @ Jb.T @ A_pinv  # (n, m)
-            qdd += N @ (Jpinv @ (problem.b[o0:o1] - J @ qdd))
-            N = N - N @ Jpinv @ Jb
-            smin[t.name] = float(np.sqrt(s[-1])) if s.size else 0.0
+        # overflow near a singularity is reported as a SolverError below, not a warning
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            qdd = problem.prior.mean.copy()
+            N = np.eye(n)
+            smin = {}
+            for t, o0, o1 in zip(problem.tasks, problem.offsets[:-1], problem.offsets[1:]):
+                J = problem.J[o0:o1]
+                Jb = J @ N  # (m, n)
+                A = Jb @ Winv @ Jb.T  # (m, m)
+                try:
+                    U, s, _ = np.linalg.svd(A, hermitian=True)
+                except np.linalg.LinAlgError as exc:  # non-finite after an overflow
+                    raise SolverError(
+                        f"nullspace: no decomposition at task {t.name!r} ({exc})",
+                        problem=problem,
+                        status="non-finite",
+                    ) from exc
+                # Rank is judged against the task's own, unprojected scale: a direction that the
+                # levels above have used up leaves only rounding noise in J̄ W⁻¹ J̄ᵀ.
+                ref = max(float(np.trace(J @ Winv @ J.T)), 1e-300)
+                keep = s > self.rcond * ref
+                A_pinv = (U[:, keep] / s[keep]) @ U[:, keep].T
+                Jpinv = Winv @ Jb.T @ A_pinv  # (n, m)
+                qdd += N @ (Jpinv @ (problem.b[o0:o1] - J @ qdd))
+                N = N - N @ Jpinv @ Jb
+                smin[t.name] = float(np.sqrt(s[-1])) if s.size else 0.0
+        if not np.all(np.isfinite(qdd)):
+            raise SolverError(
+                "nullspace: the command is not finite (overflow at a singularity)",
+                problem=problem,
+                status="non-finite",
+            )
         return Solution(
             qdd, None, "optimal", {"min_singular_values": smin, "weighting": self.weighting}
         )
