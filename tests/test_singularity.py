@@ -1,4 +1,5 @@
-"""Table I / Sec. IV end to end in a reduced form: strict hierarchy vs Bayesian."""
+"""Table I / Sec. IV end to end in a reduced form: strict hierarchy vs Bayesian, and the
+Σ_q = I against M⁻¹ weighting where the tasks leave joints free (7-link arm)."""
 
 from __future__ import annotations
 
@@ -10,10 +11,20 @@ from experiments.singularity.__main__ import config
 from wbc.errors import InvalidInputError, UnknownNameError
 
 REDUCED = [
-    "reaches=[2.99,3.05]",
+    "cases=[planar3]",
+    "case_defs.planar3.reaches=[2.99,3.05]",
     "lambdas=[0.01]",
     "include_config_solver=false",
     "~methods.nullspace_Minv",
+    "~methods.bayesian_Minv",
+]
+#: the 7-link arm at 6.99 m (of 7): 2 + 1 task rows, 4 joints left to the prior metric
+REDUCED7 = [
+    "cases=[planar7]",
+    "case_defs.planar7.reaches=[6.99]",
+    "lambdas=[0.01]",
+    "include_config_solver=false",
+    "~methods.bayesian_I",
     "~methods.bayesian_Minv",
 ]
 
@@ -23,16 +34,21 @@ def results():
     return run.run(config(REDUCED), quiet=True)
 
 
+@pytest.fixture(scope="module")
+def results7():
+    return run.run(config(REDUCED7), quiet=True)
+
+
 def test_strict_hierarchy_breaks_past_the_singularity_and_bayesian_does_not(results):
     runs = results["runs"]
-    ns, by = runs[(3.05, "nullspace_I")], runs[(3.05, "bayesian_I")]
+    ns, by = runs[("planar3", 3.05, "nullspace_I")], runs[("planar3", 3.05, "bayesian_I")]
     assert not by["failure"] and np.isfinite(by["peak_qdd"])
     # the strict hierarchy either blows up (caught and counted) or commands far more
     assert ns["failure"].startswith("SimulationError") or ns["peak_qdd"] > 10 * by["peak_qdd"]
 
 
 def test_near_the_singularity_strict_commands_more_and_all_run(results):
-    runs = results["runs"]
+    runs = {(reach, m): r for (_, reach, m), r in results["runs"].items()}
     assert not any(r["failure"] for (reach, _), r in runs.items() if reach == 2.99)
     assert runs[(2.99, "nullspace_I")]["peak_qdd"] > 1.05 * runs[(2.99, "bayesian_I")]["peak_qdd"]
     # damped ignores the priorities: the posture wins and the end effector stays far behind
@@ -41,18 +57,42 @@ def test_near_the_singularity_strict_commands_more_and_all_run(results):
     )
 
 
-def test_table_and_figure_are_written(results, tmp_path):
-    norms = run.pseudo_inverse_norms(results["robot"], 1e-2, np.geomspace(0.5, 1e-4, 10))
+def test_weighting_changes_the_strict_solution_on_the_redundant_arm(results7):
+    runs = results7["runs"]
+    ident, inert = runs[("planar7", 6.99, "nullspace_I")], runs[("planar7", 6.99, "nullspace_Minv")]
+    assert not ident["failure"] and not inert["failure"]
+    # full run: peak |τ| 1018 (Σ_q = I) against 285 N m (M⁻¹), rms τ 161 against 113 N m
+    assert inert["peak_tau"] < 0.5 * ident["peak_tau"]
+    assert inert["tau_rms"] < 0.85 * ident["tau_rms"]
+    # M⁻¹ moves the light distal joints more: peak |q̈| of joint 7 16.9 against 11.2 rad/s²,
+    # and the heavy base less (9.5 against 27.4)
+    qi, qm = np.asarray(ident["peak_qdd_per_joint"]), np.asarray(inert["peak_qdd_per_joint"])
+    assert qm[-1] > 1.3 * qi[-1] and qm[0] < 0.5 * qi[0]
+    # both keep the priorities: the end effector within 10 cm rms, the middle joint held
+    for r in (ident, inert):
+        assert r["ee_error_rms"] < 0.1 and r["task2_error_rms"] < 0.01
+
+
+def test_table_and_figure_are_written(results, results7, tmp_path):
+    norms = {}
+    for case, robot in {**results["robots"], **results7["robots"]}.items():
+        norms[case] = run.pseudo_inverse_norms(robot, 1e-2, np.geomspace(0.5, 1e-4, 10))
+        norms[case]["lam"] = 1e-2
+    nm = norms["planar3"]
     # Table I: the un-regularised inverses grow without bound, the Bayesian one does not
-    assert norms["J+"][-1] > 100 * norms["J+"][0] and norms["Bayesian"].max() < 20
-    norms["lam"] = 1e-2
-    summary = report.write(tmp_path, results["runs"], norms, {"test": True})
+    assert nm["J+"][-1] > 100 * nm["J+"][0] and nm["Bayesian"].max() < 20
+    runs = {**results["runs"], **results7["runs"]}
+    summary = report.write(tmp_path, runs, norms, {"test": True})
     assert (tmp_path / "singularity.png").exists() and "SimulationError" in summary["markdown"]
+    assert {r["case"] for r in summary["rows"]} == {"planar3", "planar7"}
+    assert "nullspace_Minv" in summary["weighting_markdown"]
 
 
 def test_bad_config_raises_typed_errors():
     with pytest.raises(UnknownNameError):
         run.run(config([*REDUCED, "methods.bayesian_I=[bayesian,diagonal]"]), quiet=True)
     with pytest.raises(InvalidInputError) as exc:
-        run.run(config([*REDUCED, "reaches=[]"]), quiet=True)
-    assert exc.value.param == "reaches"
+        run.run(config([*REDUCED, "case_defs.planar3.reaches=[]"]), quiet=True)
+    assert exc.value.param == "case_defs.planar3.reaches"
+    with pytest.raises(UnknownNameError):
+        run.run(config([*REDUCED, "cases=[planar5]"]), quiet=True)

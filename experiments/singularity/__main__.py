@@ -1,8 +1,8 @@
 """Paper Sec. IV / Table I: ``python -m experiments.singularity [hydra overrides]``.
 
-Overrides are those of ``experiments/conf/singularity.yaml`` (``reaches=[2.95,3.1]``,
-``solver=qp``, ``lambdas=[0.01]``). Writes ``<out>/summary.json``, ``<out>/singularity.md``
-and ``<out>/singularity.png``.
+Overrides are those of ``experiments/conf/singularity.yaml`` (``cases=[planar7]``,
+``case_defs.planar3.reaches=[2.95,3.1]``, ``solver=qp``, ``lambdas=[0.01]``). Writes
+``<out>/summary.json``, ``<out>/singularity.md`` and ``<out>/singularity.png``.
 """
 
 from __future__ import annotations
@@ -36,8 +36,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         cfg = config(argv)
         res = run.run(cfg)
-        norms = run.pseudo_inverse_norms(res["robot"], NORM_LAMBDA, np.geomspace(0.5, 1e-4, 60))
-        norms["lam"] = NORM_LAMBDA
+        norms = {}
+        for case, robot in res["robots"].items():
+            norms[case] = run.pseudo_inverse_norms(robot, NORM_LAMBDA, np.geomspace(0.5, 1e-4, 60))
+            norms[case]["lam"] = NORM_LAMBDA
         summary = report.write(
             Path(cfg.out),
             res["runs"],
@@ -47,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     except WbcError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    print("\n" + summary["markdown"])
+    print("\n" + summary["markdown"] + "\n" + summary["weighting_markdown"])
     print(
         f"wrote {cfg.out}/summary.json, singularity.md, singularity.png "
         f"({time.perf_counter() - t0:.0f} s)"

@@ -1,20 +1,29 @@
 """Drive a planar arm to, near and past full extension with two conflicting tasks.
 
-Task 1 (priority 1): the end effector follows a ProMP learned from task-space
-demonstrations that go radially out to ``reach`` [m] at t = 1 s and back (a 3-link arm of
-1 m links is singular at 3 m; its Jacobian loses the radial direction). Task 2: a posture
-task that bends joints 2 and 3 (``posture.q_ref``), which conflicts with extension. The
-same tasks go to every method; only the combination differs:
+One run per robot case (``cases``; ``case_defs.<case>``), reach and method. Task 1
+(priority 1): the end effector follows a ProMP learned from task-space demonstrations that go
+radially out to ``reach`` [m] at t = 1 s and back (an arm of n links of 1 m is singular at
+n m; its Jacobian loses the radial direction). Task 2 conflicts with extension:
+
+* ``planar3``: a posture task that bends joints 2 and 3 (``task2.kind: posture``). 2 + 2
+  task rows on 3 joints: nothing is left to the prior, so its weighting cannot show in the
+  strict hierarchy;
+* ``planar7``: the 7-link arm, a posture task that keeps its middle joint (joint 4) bent.
+  2 + 1 task rows on 7 joints: 4 joints are redundant and move as the prior metric ``Σ_q``
+  says (``task2.kind: frame`` instead holds a frame's position, e.g. the tip of link 3).
+
+The same tasks go to every method; only the combination differs:
 
 * ``nullspace`` (strict hierarchy, undamped pseudo-inverses) with ``Σ_q = I`` (Table I row
   1, the generalised inverse) and ``Σ_q = M⁻¹`` (row 2, weighted by the inverse mass: the
   prior is ``DefaultPrior(weighting="inertia")``);
 * ``damped`` (``Σ_q = I``, ``Σ_i = λ I``) for each λ;
-* ``bayesian`` (row 3) with the ProMP's own covariance for task 1 and ``posture.cov``.
+* ``bayesian`` (row 3) with the ProMP's own covariance for task 1 and ``task2.cov``.
 
-Per run: peak joint acceleration and torque, the end-effector error to the ProMP mean, the
-posture error, the smallest singular value of the end-effector Jacobian met, and whether
-the solver or simulation failed (caught and counted, never fatal).
+Per run: peak joint acceleration and torque (overall and per joint), rms torque, the
+end-effector error to the ProMP mean, the task-2 error, the smallest singular value of the
+end-effector Jacobian met, and whether the solver or simulation failed (caught and counted,
+never fatal).
 """
 
 from __future__ import annotations
@@ -30,9 +39,12 @@ from wbc.errors import InvalidInputError, SimulationError, SolverError, UnknownN
 from wbc.promp import ProMP, ProMPController
 from wbc.robots import get_robot
 from wbc.solvers import available_solvers
-from wbc.tasks import DefaultPrior, FrameProMPTask, Posture
+from wbc.tasks import Attractor, DefaultPrior, FrameProMPTask, Posture
 
 WEIGHTINGS = ("identity", "inertia")
+TASK2_KINDS = ("posture", "frame")
+#: unit of the task-2 error per kind
+TASK2_UNITS = {"posture": "rad", "frame": "m"}
 
 
 def methods(cfg: DictConfig) -> dict[str, tuple[str, str, dict]]:
@@ -54,19 +66,30 @@ def check_config(cfg: DictConfig) -> None:
             raise UnknownNameError(f"methods.{name}", solver, available_solvers())
         if weighting not in WEIGHTINGS:
             raise UnknownNameError(f"methods.{name}", weighting, WEIGHTINGS)
-    for key in ("dt", "duration", "prior.sigma", "posture.cov"):
+    for key in ("dt", "duration", "prior.sigma"):
         if not float(OmegaConf.select(cfg, key)) > 0:
             raise InvalidInputError(
                 key, f"expected a positive number, got {OmegaConf.select(cfg, key)}"
             )
-    if not list(cfg.reaches) or min(cfg.reaches) <= 0:
-        raise InvalidInputError("reaches", "expected positive distances [m]")
+    if not list(cfg.cases):
+        raise InvalidInputError("cases", "expected at least one case of case_defs")
+    for case in cfg.cases:
+        if case not in cfg.case_defs:
+            raise UnknownNameError("cases", str(case), list(cfg.case_defs))
+        c, p = cfg.case_defs[case], f"case_defs.{case}"
+        if not list(c.reaches) or min(c.reaches) <= 0:
+            raise InvalidInputError(f"{p}.reaches", "expected positive distances [m]")
+        t2 = c.task2
+        if t2.kind not in TASK2_KINDS:
+            raise UnknownNameError(f"{p}.task2.kind", str(t2.kind), TASK2_KINDS)
+        if not float(t2.cov) > 0:
+            raise InvalidInputError(f"{p}.task2.cov", f"expected a positive number, got {t2.cov}")
+        if t2.kind == "posture" and len(t2.q_ref) != len(t2.joints):
+            raise InvalidInputError(f"{p}.task2.q_ref", "expected one angle [rad] per joint")
     if any(float(lam) <= 0 for lam in cfg.lambdas):
         raise InvalidInputError("lambdas", "expected positive λ")
     if int(cfg.demos.n_demos) < 2:
         raise InvalidInputError("demos.n_demos", "a distribution needs at least 2 demonstrations")
-    if len(cfg.posture.q_ref) != 2:
-        raise InvalidInputError("posture.q_ref", "expected two angles [rad] (joints 2, 3)")
 
 
 def task_promp(cfg: DictConfig, x_home: np.ndarray, reach: float) -> ProMP:
@@ -84,24 +107,32 @@ def task_promp(cfg: DictConfig, x_home: np.ndarray, reach: float) -> ProMP:
     return ProMP.fit(demos, n_basis=int(cfg.demos.n_basis))
 
 
-def run_one(cfg, robot, pm: ProMP, solver: str, weighting: str, options: dict) -> dict:
+def task2(case: DictConfig, robot, q0: np.ndarray):
+    """The conflicting task of a case, and its reference (to measure its error against)."""
+    t2 = case.task2
+    if t2.kind == "posture":
+        ref = np.asarray(list(t2.q_ref), float)
+        task = Posture("task2", list(ref), float(t2.kp), cov=float(t2.cov), joints=list(t2.joints))
+        return task, ref
+    robot.model.update(q0, np.zeros_like(q0))
+    ref = robot.model.frame_position(str(t2.frame))[:2].copy()
+    axes = tuple(int(a) for a in t2.get("axes", (0, 1)))
+    ref = ref[list(axes)]
+    task = Attractor("task2", str(t2.frame), ref, float(t2.kp), cov=float(t2.cov), axes=axes)
+    return task, ref
+
+
+def run_one(cfg, case, robot, pm: ProMP, solver: str, weighting: str, options: dict) -> dict:
     dt = float(cfg.dt)
+    q0 = np.asarray(list(case.q_start), float)
     prior = DefaultPrior(kd=float(cfg.prior.kd), sigma=float(cfg.prior.sigma), weighting=weighting)
-    tasks = [
-        FrameProMPTask("ee", "ee", ProMPController(pm, dt), axes=(0, 1)),
-        Posture(
-            "posture",
-            list(cfg.posture.q_ref),
-            float(cfg.posture.kp),
-            cov=float(cfg.posture.cov),
-            joints=["joint2", "joint3"],
-        ),
-    ]
+    t2, ref2 = task2(case, robot, q0)
+    tasks = [FrameProMPTask("ee", "ee", ProMPController(pm, dt), axes=(0, 1)), t2]
     ctrl = Controller(robot.model, prior, tasks, solver, dt=dt, solver_options=options)
     t0 = time.perf_counter()
     rec = {"solver": solver, "weighting": weighting, "options": options, "failure": ""}
     try:
-        roll = simulate(robot, ctrl, float(cfg.duration), q0=list(cfg.q_start), record=("tasks",))
+        roll = simulate(robot, ctrl, float(cfg.duration), q0=list(q0), record=("tasks",))
     except (SolverError, SimulationError) as exc:
         rec["failure"] = f"{type(exc).__name__}: {str(exc)[:200]}"
         rec["wall_time_s"] = time.perf_counter() - t0
@@ -109,7 +140,7 @@ def run_one(cfg, robot, pm: ProMP, solver: str, weighting: str, options: dict) -
     x = roll.task_positions["ee"]
     mu = pm.mean(roll.times)[:, :2]
     e = np.linalg.norm(x - mu, axis=1)
-    post = roll.task_positions["posture"] - np.asarray(list(cfg.posture.q_ref))
+    e2 = roll.task_positions["task2"] - ref2  # (ticks, task-2 rows): rms over all
     smin = np.empty(roll.n_ticks)
     for k, q in enumerate(roll.q):
         robot.model.update(q, np.zeros_like(q))
@@ -119,10 +150,15 @@ def run_one(cfg, robot, pm: ProMP, solver: str, weighting: str, options: dict) -
         {
             "peak_qdd": float(np.abs(roll.qdd).max()),
             "peak_tau": float(np.abs(roll.tau).max()),
+            "peak_qdd_per_joint": np.abs(roll.qdd).max(axis=0).tolist(),
+            "peak_tau_per_joint": np.abs(roll.tau).max(axis=0).tolist(),
+            "tau_rms": float(np.sqrt(np.mean(roll.tau**2))),
+            "qdd_rms": float(np.sqrt(np.mean(roll.qdd**2))),
             "ee_error_rms": float(np.sqrt(np.mean(e**2))),
             "ee_error_max": float(e.max()),
             "ee_error_at_peak": float(e[int(round(0.5 * float(cfg.duration) / dt))]),
-            "posture_error_rms": float(np.sqrt(np.mean(post**2))),
+            "task2_error_rms": float(np.sqrt(np.mean(e2**2))),
+            "task2_unit": TASK2_UNITS[str(case.task2.kind)],
             "min_sigma_J": float(smin.min()),
             "radius_max": float(np.linalg.norm(x, axis=1).max()),
             "times": roll.times,
@@ -135,30 +171,48 @@ def run_one(cfg, robot, pm: ProMP, solver: str, weighting: str, options: dict) -
     return rec
 
 
-def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
-    check_config(cfg)
-    robot = get_robot(cfg.robot.name, **OmegaConf.to_container(cfg.robot.options))
-    if len(cfg.q_start) != robot.model.nv:
-        raise InvalidInputError("q_start", f"expected {robot.model.nv} angles [rad]")
-    robot.model.update(np.asarray(list(cfg.q_start), float), np.zeros(robot.model.nv))
+def run_case(cfg: DictConfig, name: str, *, quiet: bool = False) -> dict:
+    """All reaches × methods of ``case_defs.<name>``: runs keyed by (case, reach, method)."""
+    case = cfg.case_defs[name]
+    robot = get_robot(case.robot.name, **OmegaConf.to_container(case.robot.options))
+    if len(case.q_start) != robot.model.nv:
+        raise InvalidInputError(
+            f"case_defs.{name}.q_start", f"expected {robot.model.nv} angles [rad]"
+        )
+    robot.model.update(np.asarray(list(case.q_start), float), np.zeros(robot.model.nv))
     x_home = robot.model.frame_position("ee")[:2].copy()
     ms = methods(cfg)
     runs = {}
-    n, k = len(cfg.reaches) * len(ms), 0
-    for reach in cfg.reaches:
+    n, k = len(case.reaches) * len(ms), 0
+    for reach in case.reaches:
         pm = task_promp(cfg, x_home, float(reach))
-        for name, (solver, weighting, options) in ms.items():
+        for method, (solver, weighting, options) in ms.items():
             k += 1
-            rec = run_one(cfg, robot, pm, solver, weighting, options)
-            runs[(float(reach), name)] = rec
+            rec = run_one(cfg, case, robot, pm, solver, weighting, options)
+            runs[(str(name), float(reach), method)] = rec
             if not quiet:
                 status = rec["failure"][:90] or (
                     f"peak qdd {rec['peak_qdd']:10.1f} rad/s²  peak tau {rec['peak_tau']:9.1f} "
                     f"N m  ee rms {1e3 * rec['ee_error_rms']:6.1f} mm  "
                     f"min σ(J) {rec['min_sigma_J']:.4f}"
                 )
-                print(f"[{k:2d}/{n}] reach {float(reach):.2f} m  {name:16s} {status}", flush=True)
+                print(
+                    f"[{name} {k:2d}/{n}] reach {float(reach):.2f} m  {method:16s} {status}",
+                    flush=True,
+                )
     return {"runs": runs, "x_home": x_home, "robot": robot}
+
+
+def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
+    """Every case of ``cfg.cases``: ``runs`` keyed by (case, reach, method), and per case
+    its robot and home position (``robots``, ``x_home``)."""
+    check_config(cfg)
+    runs, robots, homes = {}, {}, {}
+    for name in cfg.cases:
+        res = run_case(cfg, str(name), quiet=quiet)
+        runs.update(res["runs"])
+        robots[str(name)], homes[str(name)] = res["robot"], res["x_home"]
+    return {"runs": runs, "robots": robots, "x_home": homes}
 
 
 def pseudo_inverse_norms(robot, lam: float, angles: np.ndarray) -> dict[str, np.ndarray]:
