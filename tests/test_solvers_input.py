@@ -135,3 +135,50 @@ def test_an_overflowing_command_is_an_error_not_a_result():
         with pytest.raises(SolverError) as e:
             get_solver(name, **opts).solve(p)
         assert e.value.status == "non-finite", name
+
+
+def test_limit_builders_reject_bad_bounds():
+    from wbc.errors import InfeasibleError
+    from wbc.solvers import joint_limits, torque_limits
+
+    q, qd = np.zeros(3), np.zeros(3)
+    with pytest.raises(InvalidInputError) as e:
+        joint_limits(q, qd, np.inf, qd_max=1.0)
+    assert e.value.param == "dt"
+    with pytest.raises(ShapeError) as e:
+        joint_limits(q, qd, 0.01, q_max=np.ones(2))
+    assert e.value.param == "q_max"
+    with pytest.raises(InvalidInputError) as e:
+        joint_limits(q, qd, 0.01, qd_max=-1.0)
+    assert e.value.param == "qd_max"
+    with pytest.raises(InvalidInputError) as e:
+        joint_limits(q, qd, 0.01, q_min=1.0, q_max=-1.0)
+    assert e.value.param == "q_min"
+    with pytest.raises(InfeasibleError, match="joints \\[1\\]"):  # too fast to stop in time
+        joint_limits(q, np.array([0.0, 50.0, 0.0]), 0.01, q_max=0.1, qdd_max=10.0)
+    M, h = np.eye(3), np.zeros(3)
+    with pytest.raises(NonFiniteError) as e:
+        torque_limits(M, h, -np.ones(3), np.array([1.0, np.nan, 1.0]))
+    assert e.value.param == "tau_max"
+    with pytest.raises(InvalidInputError) as e:
+        torque_limits(M, h, np.ones(3), -np.ones(3))
+    assert e.value.param == "tau_min"
+    with pytest.raises(ShapeError) as e:
+        torque_limits(M, h, -np.ones(2), np.ones(3))
+    assert e.value.param == "tau_min"
+
+
+def test_non_string_names_and_non_sequences_are_typed_errors():
+    with pytest.raises(UnknownNameError):
+        get_solver(["bayesian"])
+    with pytest.raises(InvalidInputError) as e:
+        get_solver("bayesian", covariance=["posterior"])
+    assert e.value.param == "covariance"
+    with pytest.raises(UnknownNameError):
+        get_solver("qp", backend=["daqp"])
+    with pytest.raises(InvalidInputError) as e:
+        Problem(Gaussian(np.zeros(2), np.eye(2)), 5)
+    assert e.value.param == "tasks"
+    with pytest.raises(InvalidInputError) as e:
+        Limits(qdd_min=["a", "b"])
+    assert e.value.param == "limits.qdd_min"

@@ -46,9 +46,12 @@ class BayesianSolver(Solver):
         covariance: str | None = "posterior",
         max_condition: float | None = None,
     ):
-        if form not in _FORMS:
+        if not isinstance(form, str) or form not in _FORMS:
             raise InvalidInputError("form", f"expected one of {list(_FORMS)}, got {form!r}")
-        if covariance not in _COVARIANCES:
+        if (
+            not (covariance is None or isinstance(covariance, str))
+            or covariance not in _COVARIANCES
+        ):
             raise InvalidInputError(
                 "covariance", f"expected one of {list(_COVARIANCES)}, got {covariance!r}"
             )

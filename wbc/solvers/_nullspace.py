@@ -40,7 +40,7 @@ class NullspaceSolver(Solver):
     name = "nullspace"
 
     def __init__(self, weighting: str = "prior", rcond: float = 1e-12):
-        if weighting not in _WEIGHTINGS:
+        if not isinstance(weighting, str) or weighting not in _WEIGHTINGS:
             raise InvalidInputError(
                 "weighting", f"expected one of {list(_WEIGHTINGS)}, got {weighting!r}"
             )

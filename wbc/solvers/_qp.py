@@ -83,10 +83,10 @@ class QPSolver(Solver):
     supports_limits = True
 
     def __init__(self, backend: str = "daqp", backend_options: dict | None = None):
-        if backend not in qpsolvers.available_solvers:
+        if not isinstance(backend, str) or backend not in qpsolvers.available_solvers:
             raise UnknownNameError(
                 "backend",
-                backend,
+                str(backend),
                 qpsolvers.available_solvers,
                 hint="install the backend's PyPI package to add it (see qpsolvers)",
             )

@@ -63,8 +63,8 @@ def get_solver(name: str, **options) -> Solver:
     InvalidInputError
         An option is not one of the solver's (the message lists its options).
     """
-    if name not in _REGISTRY:
-        raise UnknownNameError("name", name, list(_REGISTRY))
+    if not isinstance(name, str) or name not in _REGISTRY:
+        raise UnknownNameError("name", str(name), list(_REGISTRY))
     cls = _REGISTRY[name]
     params = list(inspect.signature(cls.__init__).parameters)[1:]
     unknown = sorted(set(options) - set(params))

@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from wbc._validation import as_covariance, as_matrix, as_vector
-from wbc.errors import InvalidInputError, ShapeError
+from wbc._validation import as_covariance, as_matrix, as_positive, as_vector
+from wbc.errors import InfeasibleError, InvalidInputError, NonFiniteError, ShapeError
 
 
 class Gaussian:
@@ -130,11 +130,16 @@ class Limits:
         def vec(name, v):
             if v is None:
                 return None
-            a = np.asarray(v, dtype=float)
+            try:
+                a = np.asarray(v, dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise InvalidInputError(
+                    f"limits.{name}", f"expected numbers, got {type(v).__name__}"
+                ) from exc
             if a.ndim != 1:
                 raise ShapeError(f"limits.{name}", f"expected a 1-D array, got shape {a.shape}")
             if np.any(np.isnan(a)):
-                raise InvalidInputError(f"limits.{name}", "contains NaN")
+                raise NonFiniteError(f"limits.{name}", "contains NaN (use ±inf for no bound)")
             return a
 
         lo, hi = vec("qdd_min", self.qdd_min), vec("qdd_max", self.qdd_max)
@@ -216,6 +221,22 @@ class Limits:
         return v
 
 
+def _bounds(name: str, v, n: int, *, nonnegative: bool = False) -> np.ndarray:
+    """``v`` as (n,) bounds (a scalar is broadcast); NaN is an error, ±inf means none."""
+    try:
+        a = np.asarray(v, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(name, f"expected numbers, got {type(v).__name__}") from exc
+    if a.ndim > 1 or (a.ndim == 1 and a.shape[0] != n):
+        raise ShapeError(name, f"expected a scalar or shape ({n},), got {a.shape}")
+    a = np.broadcast_to(a, (n,))
+    if np.any(np.isnan(a)):
+        raise NonFiniteError(name, "contains NaN (use ±inf for no limit)")
+    if nonnegative and np.any(a < 0):
+        raise InvalidInputError(name, f"expected non-negative bounds, got {a.tolist()}")
+    return a
+
+
 def joint_limits(
     q,
     qd,
@@ -234,34 +255,44 @@ def joint_limits(
     Parameters
     ----------
     q, qd : (n,) joint positions [rad] and velocities [rad/s].
-    dt : control step [s].
-    q_min, q_max, qd_max, qdd_max : (n,) or None; ±inf entries mean no limit.
+    dt : control step [s], finite and positive.
+    q_min, q_max, qd_max, qdd_max : (n,) or scalars, or None; ±inf entries mean no limit;
+        ``qd_max``, ``qdd_max`` non-negative, ``q_min <= q_max``.
+
+    Raises
+    ------
+    InfeasibleError
+        The state is such that no acceleration keeps every limit over the next step (e.g. a
+        joint beyond its position limit, or too fast to stop before it); names the joints.
     """
     q = as_vector("q", q)
     n = q.shape[0]
     qd = as_vector("qd", qd, n)
-    if not dt > 0:
-        raise InvalidInputError("dt", f"expected a positive step [s], got {dt}")
+    dt = as_positive("dt", dt)
     lo = np.full(n, -np.inf)
     hi = np.full(n, np.inf)
-
-    def arr(name, v):
-        a = np.broadcast_to(np.asarray(v, dtype=float), (n,))
-        if np.any(np.isnan(a)):
-            raise InvalidInputError(name, "contains NaN")
-        return a
-
     if qdd_max is not None:
-        a = arr("qdd_max", qdd_max)
+        a = _bounds("qdd_max", qdd_max, n, nonnegative=True)
         lo, hi = np.maximum(lo, -a), np.minimum(hi, a)
     if qd_max is not None:
-        a = arr("qd_max", qd_max)
+        a = _bounds("qd_max", qd_max, n, nonnegative=True)
         lo, hi = np.maximum(lo, (-a - qd) / dt), np.minimum(hi, (a - qd) / dt)
+    qlo = None if q_min is None else _bounds("q_min", q_min, n)
+    qhi = None if q_max is None else _bounds("q_max", q_max, n)
+    if qlo is not None and qhi is not None and np.any(qlo > qhi):
+        raise InvalidInputError("q_min", f"q_min > q_max at {np.flatnonzero(qlo > qhi).tolist()}")
     with np.errstate(invalid="ignore"):
-        if q_min is not None:
-            lo = np.maximum(lo, 2.0 * (arr("q_min", q_min) - q - qd * dt) / dt**2)
-        if q_max is not None:
-            hi = np.minimum(hi, 2.0 * (arr("q_max", q_max) - q - qd * dt) / dt**2)
+        if qlo is not None:
+            lo = np.maximum(lo, 2.0 * (qlo - q - qd * dt) / dt**2)
+        if qhi is not None:
+            hi = np.minimum(hi, 2.0 * (qhi - q - qd * dt) / dt**2)
+    bad = np.flatnonzero(lo > hi)
+    if bad.size:
+        raise InfeasibleError(
+            f"joint_limits: no acceleration keeps joints {bad.tolist()} within their limits "
+            f"over the next {dt:g} s (q = {q[bad].tolist()}, qd = {qd[bad].tolist()})",
+            status="infeasible",
+        )
     return Limits(qdd_min=lo, qdd_max=hi)
 
 
@@ -271,15 +302,20 @@ def torque_limits(M, h, tau_min, tau_max) -> Limits:
     Parameters
     ----------
     M : (n, n) mass matrix [kg m²]; h : (n,) nonlinear effects [N m];
-    tau_min, tau_max : (n,) torque bounds [N m] (±inf entries are dropped).
+    tau_min, tau_max : (n,) or scalars, torque bounds [N m] (±inf entries mean no bound;
+        NaN is an error; ``tau_min <= tau_max``).
     """
     M = as_matrix("M", M)
     n = M.shape[0]
     if M.shape != (n, n):
         raise ShapeError("M", f"expected a square matrix, got {M.shape}")
     h = as_vector("h", h, n)
-    lo = np.broadcast_to(np.asarray(tau_min, dtype=float), (n,))
-    hi = np.broadcast_to(np.asarray(tau_max, dtype=float), (n,))
+    lo = _bounds("tau_min", tau_min, n)
+    hi = _bounds("tau_max", tau_max, n)
+    if np.any(lo > hi):
+        raise InvalidInputError(
+            "tau_min", f"tau_min > tau_max at {np.flatnonzero(lo > hi).tolist()}"
+        )
     up, dn = np.isfinite(hi), np.isfinite(lo)
     G = np.concatenate([M[up], -M[dn]], axis=0)
     rhs = np.concatenate([hi[up] - h[up], h[dn] - lo[dn]])
@@ -319,7 +355,12 @@ class Problem:
             raise ShapeError("prior.cov", f"expected shape ({n}, {n}), got {np.shape(prior.cov)}")
         if isinstance(tasks, TaskTerm):
             tasks = [tasks]
-        tasks = list(tasks)
+        try:
+            tasks = list(tasks)
+        except TypeError as exc:
+            raise InvalidInputError(
+                "tasks", f"expected a sequence of TaskTerm, got {type(tasks).__name__}"
+            ) from exc
         names = set()
         for i, t in enumerate(tasks):
             if not isinstance(t, TaskTerm):
