@@ -597,8 +597,11 @@ def _condition(
     IKG = np.eye(mean_w.shape[0]) - gain @ G
     new_cov = IKG @ cov_w @ IKG.T + gain @ noise @ gain.T
     new_cov = 0.5 * (new_cov + new_cov.T)
-    # Clip round-off negative eigenvalues so the result passes the PSD check.
+    # The Joseph form is PSD up to round-off: clip round-off negative eigenvalues only; a
+    # clearly negative one would mean a broken update, and is an error, not clipped.
     lam, vec = np.linalg.eigh(new_cov)
+    if lam[0] < -1e-8 * max(float(lam[-1]), 1e-300):
+        raise NotPSDError("cov", f"conditioning produced an indefinite covariance ({lam[0]:.3g})")
     if lam[0] < 0.0:
         new_cov = (vec * np.clip(lam, 0.0, None)) @ vec.T
         new_cov = 0.5 * (new_cov + new_cov.T)
