@@ -13,7 +13,7 @@ from typing import NamedTuple
 import numpy as np
 
 from wbc._validation import as_positive
-from wbc.errors import InvalidInputError, NonFiniteError, SolverError
+from wbc.errors import InvalidInputError, NonFiniteError, NotPSDError, SolverError
 from wbc.robots import RobotModel
 from wbc.solvers import Limits, Problem, Solution, Solver, get_solver, joint_limits, torque_limits
 from wbc.tasks import DefaultPrior, JointPrior, Prior, Task
@@ -372,6 +372,10 @@ class Controller:
         except SolverError as exc:
             self._diagnose(problem, t)
             raise _with_context(exc, f"at t = {t:.6g} s") from exc
+        except NotPSDError as exc:  # qp inverts the covariances; a NaN one lands here too
+            self._diagnose(problem, t)
+            detail = str(exc)[len(exc.param) + 2 :]
+            raise NotPSDError(exc.param, f"at t = {t:.6g} s: {detail}") from exc
         qdd = sol.qdd
         if not math.isfinite(sum(qdd.tolist())) and not np.isfinite(qdd).all():
             self._diagnose(problem, t)
