@@ -8,6 +8,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import hydra
+from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf
 
 from wbc._io import _plain, load_json, save_json
@@ -34,6 +35,12 @@ def hydra_cli(config_name: str, run: Callable[[DictConfig], object]) -> Callable
             sys.exit(2)
 
     return main
+
+
+def compose_config(config_name: str, overrides=()) -> DictConfig:
+    """``conf/<config_name>.yaml`` composed with Hydra ``overrides`` (as on the command line)."""
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        return compose(config_name=config_name, overrides=list(overrides))
 
 
 def record_config(cfg: DictConfig) -> dict:

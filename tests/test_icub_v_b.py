@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
 
+from experiments._common import compose_config
 from experiments.icub_v_b import run
-from experiments.icub_v_b.__main__ import CONF_DIR, markdown
+from experiments.icub_v_b.__main__ import markdown
 from wbc.errors import InvalidInputError, ShapeError, UnknownNameError
 
 REACHED = 0.01  # [m] a hand at its own target time (observed 1.3 mm, 1.1 mm)
@@ -15,8 +15,7 @@ AWAY = 0.05  # [m] the other hand at that time (observed 13 cm, 18 cm)
 
 
 def cfg(*overrides):
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        return compose(config_name="icub_v_b", overrides=list(overrides))
+    return compose_config("icub_v_b", list(overrides))
 
 
 @pytest.fixture(scope="module")

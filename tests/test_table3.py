@@ -4,19 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
 
+from experiments._common import compose_config
 from experiments.table3 import library, report, run, scene
-from experiments.table3.__main__ import CONF_DIR
 from wbc.errors import InvalidInputError, UnknownNameError
 from wbc.robots import get_robot
 
 
 def cfg(tmp_path, *overrides):
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        return compose(
-            config_name="table3", overrides=[f"out={tmp_path}", "n_reproductions=1", *overrides]
-        )
+    return compose_config("table3", [f"out={tmp_path}", "n_reproductions=1", *overrides])
 
 
 @pytest.fixture(scope="module")

@@ -4,16 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
 
+from experiments._common import compose_config
 from experiments.v_b import run
-from experiments.v_b.__main__ import CONF_DIR, markdown
+from experiments.v_b.__main__ import markdown
 from wbc.errors import InvalidInputError, ShapeError, UnknownNameError
 
 
 def cfg(*overrides):
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        return compose(config_name="v_b", overrides=["duration=1.5", *overrides])
+    return compose_config("v_b", ["duration=1.5", *overrides])
 
 
 @pytest.fixture(scope="module")

@@ -4,16 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
 
+from experiments._common import compose_config
 from experiments.v_c import run
-from experiments.v_c.__main__ import CONF_DIR, stats
+from experiments.v_c.__main__ import stats
 from wbc.errors import InvalidInputError, ShapeError, UnknownNameError
 
 
 def cfg(*overrides):
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        return compose(config_name="v_c", overrides=list(overrides))
+    return compose_config("v_c", list(overrides))
 
 
 @pytest.fixture(scope="module")

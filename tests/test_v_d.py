@@ -5,24 +5,19 @@ centimetres of their targets (the paper: 2–4 cm)."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
-from hydra import compose, initialize_config_dir
 
+from experiments._common import compose_config
 from experiments.v_d import run
 from wbc.errors import UnknownNameError
 
-CONF = str(Path(__file__).resolve().parents[1] / "experiments" / "conf")
 BOUND_CM = 5.0  # both task errors at the end of the primitives
 
 
 def _cfg(tmp_path, *overrides):
-    with initialize_config_dir(config_dir=CONF, version_base=None):
-        return compose(
-            config_name="v_d",
-            overrides=[f"out={tmp_path}", "demos.n_demos=5", "n_reproductions=2", *overrides],
-        )
+    return compose_config(
+        "v_d", [f"out={tmp_path}", "demos.n_demos=5", "n_reproductions=2", *overrides]
+    )
 
 
 def test_left_hand_touches_table_and_both_reach(tmp_path):

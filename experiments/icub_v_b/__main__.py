@@ -18,10 +18,9 @@ import time
 from pathlib import Path
 
 import numpy as np
-from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from experiments._common import CONF_DIR
+from experiments._common import compose_config
 from experiments.icub_v_b import run
 from wbc._io import atomic_open, save_json
 from wbc.errors import WbcError
@@ -32,8 +31,7 @@ SUMMARY_VERSION = 1
 
 
 def compose_cfg(overrides: list[str]):
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        return compose(config_name="icub_v_b", overrides=overrides)
+    return compose_config("icub_v_b", overrides)
 
 
 def markdown(records: dict[str, dict]) -> str:

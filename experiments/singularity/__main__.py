@@ -12,10 +12,9 @@ import time
 from pathlib import Path
 
 import numpy as np
-from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf
 
-from experiments._common import CONF_DIR
+from experiments._common import compose_config
 from experiments.singularity import report, run
 from wbc.errors import WbcError
 
@@ -23,8 +22,7 @@ NORM_LAMBDA = 1e-2  # Σ_ẍ = λ I of the Bayesian inverse in the Table I panel
 
 
 def config(overrides: list[str]) -> DictConfig:
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        return compose(config_name="singularity", overrides=list(overrides))
+    return compose_config("singularity", list(overrides))
 
 
 def main(argv: list[str] | None = None) -> int:

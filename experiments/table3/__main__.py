@@ -21,11 +21,10 @@ import time
 from pathlib import Path
 
 import numpy as np
-from hydra import compose, initialize_config_dir
 from joblib import Parallel, delayed
 from omegaconf import DictConfig, OmegaConf
 
-from experiments._common import CONF_DIR
+from experiments._common import compose_config
 from experiments.table3 import library, report, run, scene
 from wbc.errors import WbcError
 
@@ -41,8 +40,7 @@ def configs(overrides: list[str], lambdas) -> list[DictConfig]:
             grid.append([f"primitive={prim}", f"solver={solver}"])
         for lam in lambdas:
             grid.append([f"primitive={prim}", "solver=damped", f"solver.options.lam={lam}"])
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        return [compose(config_name="table3", overrides=g + overrides) for g in grid]
+    return [compose_config("table3", g + overrides) for g in grid]
 
 
 def _job(cfg_dict: dict) -> tuple[str, str, list[dict], float]:

@@ -14,17 +14,15 @@ import sys
 import time
 from pathlib import Path
 
-from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf
 
-from experiments._common import CONF_DIR
+from experiments._common import compose_config
 from experiments.v_a import report, run
 from wbc.errors import WbcError
 
 
 def config(overrides: list[str]) -> DictConfig:
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        return compose(config_name="v_a", overrides=list(overrides))
+    return compose_config("v_a", list(overrides))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -16,10 +16,9 @@ import time
 from pathlib import Path
 
 import numpy as np
-from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from experiments._common import CONF_DIR
+from experiments._common import compose_config
 from experiments.v_b import run
 from wbc._io import atomic_open, save_json
 from wbc.errors import WbcError
@@ -35,8 +34,7 @@ CHAINS = (
 
 
 def compose_cfg(overrides: list[str]):
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        return compose(config_name="v_b", overrides=overrides)
+    return compose_config("v_b", overrides)
 
 
 def markdown(records: dict[str, dict]) -> str:

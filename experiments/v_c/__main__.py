@@ -14,11 +14,10 @@ import time
 from pathlib import Path
 
 import numpy as np
-from hydra import compose, initialize_config_dir
 from joblib import Parallel, delayed
 from omegaconf import OmegaConf
 
-from experiments._common import CONF_DIR
+from experiments._common import compose_config
 from experiments.v_c import run
 from wbc._io import atomic_open, save_json
 from wbc.errors import WbcError
@@ -32,8 +31,7 @@ LABELS = {
 
 
 def compose_cfg(overrides: list[str]):
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        return compose(config_name="v_c", overrides=overrides)
+    return compose_config("v_c", overrides)
 
 
 def stats(records: list[dict]) -> list[dict]:

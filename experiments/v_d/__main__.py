@@ -19,11 +19,10 @@ import sys
 import time
 from pathlib import Path
 
-from hydra import compose, initialize_config_dir
 from joblib import Parallel, delayed
 from omegaconf import DictConfig, OmegaConf
 
-from experiments._common import CONF_DIR
+from experiments._common import compose_config
 from experiments.v_d import report, run, scene
 from wbc.errors import WbcError
 
@@ -31,8 +30,7 @@ from wbc.errors import WbcError
 def configs(overrides: list[str]) -> list[DictConfig]:
     """One config per combination, composed by Hydra."""
     grid = [[f"contact={c}", f"object={o}"] for c in scene.CONTACTS for o in scene.OBJECTS]
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        cfgs = [compose(config_name="v_d", overrides=g + overrides) for g in grid]
+    cfgs = [compose_config("v_d", g + overrides) for g in grid]
     for c in cfgs:
         run.check_config(c)
     return cfgs
