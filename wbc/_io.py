@@ -79,3 +79,29 @@ def load_json(path: str | os.PathLike, *, kind: str, version: int) -> dict:
             f"(this wbc reads version {version})",
         )
     return doc
+
+
+def load_npz(path: str | os.PathLike, what: str) -> dict[str, np.ndarray]:
+    """Every array of the ``.npz`` archive at ``path``, read without pickle.
+
+    ``what`` names the kind of file in the error messages. Raises :class:`FileFormatError`
+    for a missing, unreadable or corrupt file, or one that is not an ``.npz`` archive;
+    checking its ``format`` and ``version`` fields is the caller's.
+    """
+    import zipfile
+    import zlib
+
+    p = Path(os.fspath(path))
+    if not p.is_file():
+        raise FileFormatError(p, "no such file")
+    try:
+        with open(p, "rb") as fh:  # we own the handle: closed on every path
+            data = np.load(fh, allow_pickle=False)
+            if not isinstance(data, np.lib.npyio.NpzFile):
+                raise FileFormatError(p, f"not a .npz archive of a {what}")
+            with data:
+                return {key: data[key] for key in data.files}
+    except FileFormatError:
+        raise
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+        raise FileFormatError(p, f"cannot read the file ({type(exc).__name__}: {exc})") from exc

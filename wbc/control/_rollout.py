@@ -4,15 +4,13 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
-import zipfile
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from wbc._io import atomic_open, load_npz
 from wbc.errors import FileFormatError, InvalidInputError, ShapeError
 
 __all__ = ["ROLLOUT_FORMAT", "ROLLOUT_TIMING", "ROLLOUT_VERSION", "Rollout"]
@@ -238,19 +236,8 @@ class Rollout:
         for i, name in enumerate(self.task_names):
             if name in self.task_positions:
                 arrays[f"task_position_{i}"] = self.task_positions[name]
-        p = Path(os.fspath(path))
-        folder = p.parent if str(p.parent) else Path(".")
-        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=folder)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, **arrays)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, p)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        with atomic_open(path) as fh:
+            np.savez(fh, **arrays)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Rollout:
@@ -263,19 +250,7 @@ class Rollout:
             unsupported version, or holds inconsistent data (``.path`` names it).
         """
         p = Path(os.fspath(path))
-        if not p.is_file():
-            raise FileFormatError(p, "no such file")
-        try:
-            with open(p, "rb") as fh:
-                data = np.load(fh, allow_pickle=False)
-                if not isinstance(data, np.lib.npyio.NpzFile):
-                    raise FileFormatError(p, "not a .npz archive of a Rollout")
-                with data:
-                    fields = {key: data[key] for key in data.files}
-        except FileFormatError:
-            raise
-        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
-            raise FileFormatError(p, f"cannot read the file ({type(exc).__name__}: {exc})") from exc
+        fields = load_npz(p, "Rollout")
 
         fmt = fields.get("format")
         if fmt is None or fmt.shape != () or fmt.dtype.kind != "U":

@@ -15,15 +15,13 @@ Conventions (see ``docs/promp.md``):
 from __future__ import annotations
 
 import os
-import zipfile
-import zlib
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from wbc._io import atomic_open
+from wbc._io import atomic_open, load_npz
 from wbc._validation import as_array, as_covariance, as_positive, as_vector
 from wbc.errors import (
     FileFormatError,
@@ -516,19 +514,7 @@ class ProMP:
             of an unsupported ``version``, or holds inconsistent data. ``.path`` names it.
         """
         p = Path(os.fspath(path))
-        if not p.is_file():
-            raise FileFormatError(p, "no such file")
-        try:
-            with open(p, "rb") as fh:  # we own the handle: closed on every path
-                data = np.load(fh, allow_pickle=False)
-                if not isinstance(data, np.lib.npyio.NpzFile):
-                    raise FileFormatError(p, "not a .npz archive of a ProMP")
-                with data:
-                    fields = {key: data[key] for key in data.files}
-        except FileFormatError:
-            raise
-        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
-            raise FileFormatError(p, f"cannot read the file ({type(exc).__name__}: {exc})") from exc
+        fields = load_npz(p, "ProMP")
 
         required = (
             "format",
