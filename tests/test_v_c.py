@@ -1,4 +1,5 @@
-"""Sec. V-C in a reduced form: prioritised hand primitives beat per-combination ones."""
+"""Sec. V-C in a reduced form: prioritised hand primitives beat per-combination ones; the
+priority ablation and the stochastic switch reach the solver."""
 
 from __future__ import annotations
 
@@ -9,6 +10,8 @@ from experiments._common import compose_config
 from experiments.v_c import run
 from experiments.v_c.__main__ import stats
 from wbc.errors import InvalidInputError, ShapeError, UnknownNameError
+from wbc.promp import ProMPController
+from wbc.robots import get_robot
 
 
 def cfg(*overrides):
@@ -17,25 +20,104 @@ def cfg(*overrides):
 
 @pytest.fixture(scope="module")
 def records():
-    """One trial, 5 demonstrations per combination, all nine combinations."""
-    return run.trial(cfg("n_demos=[5]", "n_trials=1", "dt=0.01"), 0)
+    """One trial, 5 demonstrations per combination, all nine combinations, the three methods
+    and one ablation row."""
+    return run.trial(cfg("n_demos=[5]", "n_trials=1", "dt=0.01", "priorities=[learned,equal]"), 0)
 
 
-def test_prioritisation_beats_per_combination_primitives_at_5_demos(records):
-    assert len(records) == 2 * 9 and not any(r["failure"] for r in records)
-    rows = {r["method"]: r for r in stats(records)}
-    ours, base = rows["prioritised"], rows["per_combination"]
-    assert ours["score_mean"] > base["score_mean"]
-    assert ours["score_median_combination"] > base["score_median_combination"]
+@pytest.fixture(scope="module")
+def small():
+    """A reduced demonstration set (3 per combination) and its primitives."""
+    c = cfg("dt=0.01")
+    robot = get_robot(run.ROBOT)
+    pool = run.demonstrations(c, robot, np.random.default_rng(0), 3)
+    return c, robot, run.learn(c, pool)
+
+
+def test_prioritisation_beats_both_per_combination_baselines_at_5_demos(records):
+    assert len(records) == 4 * 9 and not any(r["failure"] for r in records)
+    rows = {r["row"]: r for r in stats(records)}
+    assert set(rows) == {
+        "joint_per_combination",
+        "task_per_combination",
+        "prioritised",
+        "prioritised/equal",
+    }
+    ours = rows["prioritised"]
+    for base in ("joint_per_combination", "task_per_combination"):
+        assert ours["score_mean"] > rows[base]["score_mean"]
+        assert ours["score_median_combination"] > rows[base]["score_median_combination"]
     assert ours["rms_hand_error_m"] < 0.25  # both hands near their true end-points (≈ 0.16)
     for r in records:  # the right hand ends on the +x side, the left on the -x side
         if r["method"] == "prioritised":
             assert r["final"][0][0] < 0 < r["final"][1][0]
 
 
-def test_demonstrations_reach_noisy_end_points():
-    from wbc.robots import get_robot
+def _task_covs(c, robot, prims, mode, t, rng=None):
+    prior, tasks = run.build(c, prims, (0, 1), "prioritised", mode, rng)
+    ctrl = run._controller(robot, c, prior, tasks)
+    problem = ctrl.problem(t, robot.q_home, np.zeros(robot.model.nv))
+    return {term.name: term for term in problem.tasks}, problem
 
+
+def test_priority_ablation_changes_what_the_solver_receives(small):
+    c, robot, prims = small
+    dt = float(c.dt)
+    pms = [prims["hand"][("left_hand", 0)], prims["hand"][("right_hand", 1)]]
+    fresh = [ProMPController(pm, dt) for pm in pms]
+    for t in (0.3, 0.9):
+        learned, _ = _task_covs(c, robot, prims, "learned", t)
+        equal, _ = _task_covs(c, robot, prims, "equal", t)
+        literal, _ = _task_covs(c, robot, prims, "literal", t)
+        avg, _ = _task_covs(c, robot, prims, "time_average", t)
+        for name, ctrl in zip(run.HANDS, fresh):
+            np.testing.assert_allclose(learned[name].target.cov, ctrl.priority_cov(t))
+            np.testing.assert_allclose(literal[name].target.cov, ctrl.command_cov(t))
+            np.testing.assert_allclose(
+                avg[name].target.cov, ctrl.priority_series().mean(axis=0), rtol=1e-10
+            )
+            # the means (what is asked) are those of the learned controllers
+            np.testing.assert_allclose(equal[name].target.mean, learned[name].target.mean)
+        # equal: both hands the same multiple of the identity
+        a, b = (equal[h].target.cov for h in run.HANDS)
+        np.testing.assert_allclose(a, b)
+        np.testing.assert_allclose(a, a[0, 0] * np.eye(2))
+    # the learned priority follows the spread: it changes over the motion, the average not
+    l1, _ = _task_covs(c, robot, prims, "learned", 0.3)
+    l2, _ = _task_covs(c, robot, prims, "learned", 0.9)
+    a1, _ = _task_covs(c, robot, prims, "time_average", 0.3)
+    a2, _ = _task_covs(c, robot, prims, "time_average", 0.9)
+    ratio = np.trace(l1["left_hand"].target.cov) / np.trace(l2["left_hand"].target.cov)
+    assert not 0.5 < ratio < 2.0
+    np.testing.assert_allclose(a1["left_hand"].target.cov, a2["left_hand"].target.cov)
+
+
+def test_stochastic_switch_samples_the_commands_around_the_mean(small):
+    """Sampled commands: seeded (same seed, same draw), around the deterministic mean with
+    the controller's command covariance (Monte Carlo vs analytic)."""
+    c, robot, prims = small
+    t = 0.5
+    det, _ = _task_covs(c, robot, prims, "learned", t)
+    rng = np.random.default_rng(3)
+    prior, tasks = run.build(c, prims, (0, 1), "prioritised", "learned", rng)
+    ctrl = run._controller(robot, c, prior, tasks)
+    draws = []
+    for _ in range(4000):
+        p = ctrl.problem(t, robot.q_home, np.zeros(robot.model.nv))
+        draws.append(p.tasks[0].target.mean)
+        np.testing.assert_allclose(p.tasks[0].target.cov, det["left_hand"].target.cov)
+    draws = np.array(draws)
+    cov_u = tasks[0].controller.command_cov(t)
+    se = np.sqrt(np.diag(cov_u) / len(draws))
+    assert np.all(np.abs(draws.mean(axis=0) - det["left_hand"].target.mean) < 5 * se)
+    np.testing.assert_allclose(np.cov(draws.T), cov_u, rtol=0.15, atol=0.05 * np.abs(cov_u).max())
+    r1 = run._rng(cfg("stochastic=true"), 1, 2)
+    r2 = run._rng(cfg("stochastic=true"), 1, 2)
+    assert r1.standard_normal() == r2.standard_normal()
+    assert run._rng(cfg(), 1, 2) is None
+
+
+def test_demonstrations_reach_noisy_end_points():
     c = cfg()
     robot = get_robot("planar_two_arm")
     pool = run.demonstrations(c, robot, np.random.default_rng(0), 2)
@@ -61,3 +143,10 @@ def test_malformed_config():
     with pytest.raises(InvalidInputError) as e:
         run.check_config(cfg("n_trials=0"))
     assert e.value.param == "n_trials"
+    for bad in ("priorities=[learned,greedy]", "priorities=[]", "priorities=[equal,equal]"):
+        with pytest.raises(InvalidInputError) as e:
+            run.check_config(cfg(bad))
+        assert e.value.param == "priorities"
+    with pytest.raises(InvalidInputError) as e:
+        run.check_config(cfg("stochastic=maybe"))
+    assert e.value.param == "stochastic"

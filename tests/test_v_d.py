@@ -1,15 +1,19 @@
 """Sec. V-D (Table II) reduced: one contact × object combination, fewer demonstrations.
 
 The qualitative result: the left hand touches the table while both hands end within a few
-centimetres of their targets (the paper: 2–4 cm)."""
+centimetres of their targets (the paper: 2–4 cm). The priority ablation and the stochastic
+switch reach the solver."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from experiments._common import compose_config
-from experiments.v_d import run
-from wbc.errors import UnknownNameError
+from experiments.v_d import report, run
+from experiments.v_d.__main__ import variants
+from wbc.errors import InvalidInputError, UnknownNameError
+from wbc.robots import get_robot
 
 BOUND_CM = 5.0  # both task errors at the end of the primitives
 
@@ -32,9 +36,88 @@ def test_left_hand_touches_table_and_both_reach(tmp_path):
     # resume: a second run reads the saved reproductions instead of simulating again
     again = run.run(cfg, quiet=True)
     assert [r["left_error_cm"] for r in again] == [r["left_error_cm"] for r in records]
+    # another priority variant is another file, not the saved one
+    other = run.rep_path(_cfg(tmp_path, "contact=blue", "object=marker", "priorities=equal"), 0)
+    assert other != run.rep_path(cfg, 0)
 
 
-def test_bad_contact_is_a_named_error(tmp_path):
-    cfg = _cfg(tmp_path, "contact=purple")
+def _problem(cfg, robot, prims, i=0, t=1.0):
+    ctrl = run._controller(cfg, robot, *run.build(cfg, prims, i))
+    return ctrl.problem(t, robot.q_home, np.zeros(robot.model.nv))
+
+
+def test_priority_ablation_and_sampling_change_what_the_solver_receives(tmp_path):
+    robot = get_robot("icub")
+    base = _cfg(tmp_path, "contact=green", "object=cake")
+    prims = run.load_library(base, robot)
+    t = 1.0
+    covs = {}
+    for mode in ("learned", "time_average", "equal", "literal"):
+        p = _problem(
+            _cfg(tmp_path, "contact=green", "object=cake", f"priorities={mode}"), robot, prims
+        )
+        covs[mode] = {term.name: term.target.cov for term in p.tasks}
+        prior_cov = p.prior.cov
+        if mode == "learned":
+            ref_prior, ref_means = prior_cov, {term.name: term.target.mean for term in p.tasks}
+        # the prior is never ablated, the means never change
+        np.testing.assert_allclose(prior_cov, ref_prior)
+        for term in p.tasks:
+            np.testing.assert_allclose(term.target.mean, ref_means[term.name])
+    left = prims["left_green"]
+    from wbc.promp import ProMPController
+
+    ctrl = ProMPController(left, float(base.dt))
+    np.testing.assert_allclose(covs["learned"]["left"], ctrl.priority_cov(t))
+    np.testing.assert_allclose(covs["literal"]["left"], ctrl.command_cov(t))
+    np.testing.assert_allclose(covs["time_average"]["left"], ctrl.priority_series().mean(axis=0))
+    np.testing.assert_allclose(covs["equal"]["left"], covs["equal"]["right"])
+    np.testing.assert_allclose(covs["equal"]["left"], covs["equal"]["left"][0, 0] * np.eye(3))
+    for a, b in (("learned", "time_average"), ("learned", "equal"), ("learned", "literal")):
+        assert not np.allclose(covs[a]["left"], covs[b]["left"], rtol=0.1)
+    # sampled commands: seeded per reproduction, away from the mean command
+    s = _cfg(tmp_path, "contact=green", "object=cake", "stochastic=true")
+    m0 = _problem(s, robot, prims, 0).tasks[0].target.mean
+    m0_again = _problem(s, robot, prims, 0).tasks[0].target.mean
+    m1 = _problem(s, robot, prims, 1).tasks[0].target.mean
+    np.testing.assert_array_equal(m0, m0_again)
+    assert not np.allclose(m0, m1)
+    assert not np.allclose(m0, ref_means["left"])
+
+
+def test_markdown_counts_cells_above_the_paper():
+    rows = [
+        {
+            "contact": c,
+            "object": o,
+            "n_reproductions": 1,
+            "n_failed": 0,
+            "n_touched": 1,
+            "n_contact_at_end": 0,
+            "other_contacts": [],
+            "left_error_cm_mean": report.PAPER[(c, o)][0][0] + d,
+            "left_error_cm_std": 0.1,
+            "right_error_cm_mean": report.PAPER[(c, o)][1][0] - d,
+            "right_error_cm_std": 0.1,
+        }
+        for (c, o), d in zip(report.PAPER, (0.5, 0.5, -0.5, 0.5, 0.5, 0.5, 0.5, 0.5, -0.5))
+    ]
+    assert "left 7/9, right 2/9 cells" in report.markdown(rows)
+
+
+def test_bad_config_is_a_named_error(tmp_path):
     with pytest.raises(UnknownNameError, match="contact"):
-        run.run(cfg, quiet=True)
+        run.run(_cfg(tmp_path, "contact=purple"), quiet=True)
+    with pytest.raises(UnknownNameError) as e:
+        run.check_config(_cfg(tmp_path, "priorities=greedy"))
+    assert e.value.param == "priorities"
+    with pytest.raises(InvalidInputError) as e:
+        run.check_config(_cfg(tmp_path, "stochastic=often"))
+    assert e.value.param == "stochastic"
+    with pytest.raises(UnknownNameError):
+        variants(["learned", "greedy"], True)
+    assert variants(["learned", "equal"], True) == [
+        ("learned", False),
+        ("equal", False),
+        ("learned", True),
+    ]

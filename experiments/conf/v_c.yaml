@@ -1,9 +1,12 @@
 # Paper Sec. V-C: increased data efficiency. Each hand reaches one of three end-points at
-# t = 1 s (left hand the -x ones, right hand the +x ones): nine combinations. Baseline: one
-# joint-space ProMP per combination, from that combination's demonstrations only. Ours: one
-# task-space ProMP per hand target, from every demonstration that contains it (3x the data),
-# combined by the solver with a joint-space ProMP prior (learned from all demonstrations).
+# t = 1 s (left hand the -x ones, right hand the +x ones): nine combinations. Baselines, from
+# each combination's demonstrations only: the paper's, one task-space ProMP per hand and
+# combination with the same joint prior as ours (task_per_combination); and one joint-space
+# ProMP per combination (joint_per_combination). Ours: one task-space ProMP per hand target,
+# from every demonstration that contains it (3x the data), combined by the solver with a
+# joint-space ProMP prior (learned from all demonstrations).
 #   python -m experiments.v_c                       # the whole figure (all n, all trials)
+#   python -m experiments.v_c stochastic=true out=results/v_c_sampled
 #   python -m experiments.v_c n_demos=[5] n_trials=2 dt=0.01
 defaults:
   - robot: planar_two_arm
@@ -29,4 +32,13 @@ expert:                    # the demonstrator: IK of smooth hand paths, both han
 promp:
   n_basis: 8               # per dimension, task and joint primitives alike
   cov_reg: 1.0e-2
+# The hand tasks' priorities of the `prioritised` rows, one row each (wbc.promp
+# PRIORITY_ABLATIONS): learned (time-varying, from the demonstrated spread; the default),
+# time_average (each task's priority fixed at its time-average), equal, literal (Sigma_u/dt).
+priorities: [learned, time_average, equal, literal]
+stochastic: false          # true: every controller samples its command (rng seeded per run)
+trace:                     # the priority figure: one `prioritised` reproduction
+  trial: 0
+  n_demos: 20
+  combination: [2, 2]      # (left target, right target) indices: (-2, 6) with (2, 6)
 out: results/v_c

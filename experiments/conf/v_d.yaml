@@ -2,7 +2,9 @@
 # of three locations, right hand reaches one of three objects; nine combinations, none
 # demonstrated as a combination (10 single-arm demonstrations per task).
 #   python -m experiments.v_d.run contact=blue object=ball solver=qp
-#   python -m experiments.v_d                      # all nine combinations + table
+#   python -m experiments.v_d                      # all nine combinations + table, every
+#                                                  # priority ablation, deterministic + sampled
+#   python -m experiments.v_d.run contact=red object=cake priorities=equal stochastic=true
 defaults:
   - robot: icub
   - solver: bayesian
@@ -16,6 +18,11 @@ prior: joint               # joint: joint-space ProMP of all demonstrations (Joi
 default_prior:             # used when prior = default
   kd: 5.0                  # [1/s]
   sigma: 10.0              # [rad/s^2]
+priorities: learned        # the hand tasks' priorities (wbc.promp PRIORITY_ABLATIONS): learned
+                           # (time-varying, from the demonstrated spread) | time_average |
+                           # equal | literal (Sigma_u/dt); the prior's are never ablated
+stochastic: false          # true: every controller samples its command (rng seeded per
+                           # reproduction); false: the mean command
 n_reproductions: 5         # each from q_home perturbed by N(0, init_noise^2) per joint
 init_noise: 0.02           # [rad]
 settle: 0.0                # [s] simulated after the primitives end (the ProMP controllers do

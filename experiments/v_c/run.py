@@ -8,12 +8,23 @@ the body, which keeps the IK on one branch) to the true end-point plus noise
 in the null space (:mod:`experiments.v_b.ik`). A trial draws 20 demonstrations per
 combination and uses the first ``n`` of them for each ``n`` of the sweep (nested sets).
 
-- baseline (``per_combination``): one joint-space ProMP per combination from its ``n``
-  demonstrations; reproduced by its stochastic controller (``JointPrior``, no tasks).
-- ours (``prioritised``): one 2-D task ProMP per hand target, from the ``3 n``
+Three ways of learning from them (the rows of Fig. 7):
+
+- ``joint_per_combination``: one joint-space ProMP per combination from its ``n``
+  demonstrations; reproduced by its own controller (``JointPrior``, no tasks).
+- ``task_per_combination`` (the paper's baseline): per combination, one 2-D task ProMP per
+  hand from that combination's ``n`` demonstrations only, combined by the configured solver
+  with the same joint-space prior as ``prioritised``.
+- ``prioritised`` (ours): one 2-D task ProMP per hand target, from the ``3 n``
   demonstrations that contain it; per combination, the two hand primitives
   (``FrameProMPTask``) are combined by the configured solver with a joint-space prior (one
   joint ProMP learned from all ``9 n`` demonstrations).
+
+``prioritised`` is run once per entry of ``priorities`` (:data:`wbc.promp.PRIORITY_ABLATIONS`:
+the hand tasks' controllers ablated by :func:`wbc.promp.ablate_priorities`, the prior kept);
+the two baselines use the learned priorities. ``stochastic: true`` builds every controller
+with a generator seeded per (seed, trial, n, combination, row): the commands are then sampled
+from their Gaussians instead of taken at their means.
 
 Both are simulated in MuJoCo from ``q_home`` at rest for 1 s. Score of a trial: the negative
 squared deviation of the two hands from their true end-points at t = 1 s, summed over the
@@ -31,15 +42,27 @@ from experiments.v_b.ik import frame_positions, ik_path
 from wbc.control import Controller, simulate
 from wbc.demonstrations import smooth_path
 from wbc.errors import InvalidInputError, ShapeError, UnknownNameError, WbcError
-from wbc.promp import ProMP, ProMPController
+from wbc.promp import PRIORITY_ABLATIONS, ProMP, ProMPController, ablate_priorities
 from wbc.robots import get_robot
-from wbc.solvers import available_solvers
+from wbc.solvers import available_solvers, weight_shares
 from wbc.tasks import FrameProMPTask, JointPrior
 
 ROBOT = "planar_two_arm"
 HANDS = ("left_hand", "right_hand")
-METHODS = ("per_combination", "prioritised")
+METHODS = ("joint_per_combination", "task_per_combination", "prioritised")
 MAX_DEMOS = 20
+
+
+def rows(cfg: DictConfig) -> list[tuple[str, str]]:
+    """The (method, priorities) of every row: the two baselines with the learned priorities,
+    ``prioritised`` once per entry of ``cfg.priorities``."""
+    out = [("joint_per_combination", "learned"), ("task_per_combination", "learned")]
+    return out + [("prioritised", str(p)) for p in cfg.priorities]
+
+
+def row_name(method: str, priorities: str) -> str:
+    """``prioritised`` with the learned priorities, ``prioritised/<mode>`` for an ablation."""
+    return method if priorities == "learned" else f"{method}/{priorities}"
 
 
 def check_config(cfg: DictConfig) -> None:
@@ -57,6 +80,13 @@ def check_config(cfg: DictConfig) -> None:
     ns = list(cfg.n_demos)
     if not ns or any(int(n) < 2 or int(n) > MAX_DEMOS for n in ns):
         raise InvalidInputError("n_demos", f"expected counts in [2, {MAX_DEMOS}], got {ns}")
+    pr = [str(p) for p in cfg.priorities]
+    if not pr or any(p not in PRIORITY_ABLATIONS for p in pr) or len(set(pr)) != len(pr):
+        raise InvalidInputError(
+            "priorities", f"expected distinct entries of {list(PRIORITY_ABLATIONS)}, got {pr}"
+        )
+    if not isinstance(cfg.stochastic, bool):
+        raise InvalidInputError("stochastic", f"expected true or false, got {cfg.stochastic!r}")
     for side in ("left", "right"):
         t = np.asarray(OmegaConf.to_container(cfg.targets[side]), dtype=float)
         if t.ndim != 2 or t.shape[1] != 2 or t.shape[0] < 1:
@@ -105,18 +135,16 @@ def demonstrations(cfg: DictConfig, robot, rng, n: int) -> dict[tuple[int, int],
     return out
 
 
+def _controller(robot, cfg, prior, tasks) -> Controller:
+    options = OmegaConf.to_container(cfg.solver.options, resolve=True) or {}
+    return Controller(
+        robot.model, prior, tasks, str(cfg.solver.name), dt=float(cfg.dt), solver_options=options
+    )
+
+
 def _simulate_final(robot, cfg, prior, tasks) -> np.ndarray:
     """Hands (2, 2) [m] at the end of a MuJoCo run from q_home at rest."""
-    options = OmegaConf.to_container(cfg.solver.options, resolve=True) or {}
-    ctrl = Controller(
-        robot.model,
-        prior,
-        tasks,
-        str(cfg.solver.name),
-        dt=float(cfg.dt),
-        solver_options=options,
-    )
-    roll = simulate(robot, ctrl, float(cfg.duration), record=())
+    roll = simulate(robot, _controller(robot, cfg, prior, tasks), float(cfg.duration), record=())
     return frame_positions(robot.model, roll.q[-1], HANDS)
 
 
@@ -124,45 +152,75 @@ def fit(demos, n_basis: int, cov_reg: float) -> ProMP:
     return ProMP.fit(demos, n_basis=n_basis, cov_reg=cov_reg)
 
 
+def learn(cfg: DictConfig, sub: dict[tuple[int, int], list[dict]]) -> dict:
+    """The primitives of one demonstration set (``n`` per combination): ``joint`` (the prior,
+    from all of them), ``hand`` {(hand, i): from every demonstration with target i},
+    ``combo_hand`` {(combo, hand): from that combination's only}, ``combo_joint`` {combo}."""
+    nb, cr = int(cfg.promp.n_basis), float(cfg.promp.cov_reg)
+    tg = targets(cfg)
+    return {
+        "joint": fit([(d["times"], d["q"]) for ds in sub.values() for d in ds], nb, cr),
+        "hand": {
+            (hand, i): fit(
+                [(d["times"], d[hand]) for c, ds in sub.items() if c[h] == i for d in ds], nb, cr
+            )
+            for h, hand in enumerate(HANDS)
+            for i in range(len(tg[hand]))
+        },
+        "combo_hand": {
+            (c, hand): fit([(d["times"], d[hand]) for d in ds], nb, cr)
+            for c, ds in sub.items()
+            for hand in HANDS
+        },
+        "combo_joint": {
+            c: fit([(d["times"], d["q"]) for d in ds], nb, cr) for c, ds in sub.items()
+        },
+    }
+
+
+def build(cfg: DictConfig, prims: dict, combo, method: str, priorities: str, rng=None):
+    """``(prior, tasks)`` of one reproduction: ``rng`` (a Generator or None) is given to
+    every controller (None: the deterministic mean command); ``priorities`` ablates the hand
+    tasks' controllers (:func:`wbc.promp.ablate_priorities`), never the prior's."""
+    dt = float(cfg.dt)
+    if method == "joint_per_combination":
+        return JointPrior(ProMPController(prims["combo_joint"][tuple(combo)], dt, rng=rng)), []
+    if method == "task_per_combination":
+        hand_pms = [prims["combo_hand"][(tuple(combo), hand)] for hand in HANDS]
+    elif method == "prioritised":
+        hand_pms = [prims["hand"][(hand, i)] for hand, i in zip(HANDS, combo)]
+    else:
+        raise UnknownNameError("method", method, list(METHODS))
+    ctrls = [ProMPController(pm, dt, rng=rng) for pm in hand_pms]
+    ctrls = ablate_priorities(ctrls, priorities)
+    tasks = [FrameProMPTask(hand, hand, c, axes=(0, 1)) for hand, c in zip(HANDS, ctrls)]
+    return JointPrior(ProMPController(prims["joint"], dt, rng=rng)), tasks
+
+
+def _rng(cfg: DictConfig, *key: int):
+    return np.random.default_rng([int(cfg.seed), *key]) if bool(cfg.stochastic) else None
+
+
 def trial(cfg: DictConfig, k: int) -> list[dict]:
-    """Trial ``k``: one record per (n, method, combination) with the final hand errors."""
+    """Trial ``k``: one record per (n, row, combination) with the final hand errors."""
     cfg = OmegaConf.create(cfg) if isinstance(cfg, dict) else cfg
     robot = get_robot(ROBOT)
     rng = np.random.default_rng([int(cfg.seed), k])
     n_max = max(int(n) for n in cfg.n_demos)
     pool = demonstrations(cfg, robot, rng, n_max)
     tg = targets(cfg)
-    nb, cr, dt = int(cfg.promp.n_basis), float(cfg.promp.cov_reg), float(cfg.dt)
     records = []
     for n in sorted(int(n) for n in cfg.n_demos):
-        sub = {c: d[:n] for c, d in pool.items()}
-        all_joint = [(d["times"], d["q"]) for ds in sub.values() for d in ds]
-        joint_prior = fit(all_joint, nb, cr)
-        hand_prims = {
-            (hand, i): fit(
-                [(d["times"], d[hand]) for c, ds in sub.items() if c[h] == i for d in ds], nb, cr
-            )
-            for h, hand in enumerate(HANDS)
-            for i in range(len(tg[hand]))
-        }
-        for combo, ds in sub.items():
+        prims = learn(cfg, {c: d[:n] for c, d in pool.items()})
+        for ci, combo in enumerate(combinations(cfg)):
             truth = np.array([tg[hand][i] for hand, i in zip(HANDS, combo)])  # (2, 2)
-            for method in METHODS:
+            for ri, (method, priorities) in enumerate(rows(cfg)):
                 failure = ""
                 try:
-                    if method == "per_combination":
-                        pm = fit([(d["times"], d["q"]) for d in ds], nb, cr)
-                        final = _simulate_final(robot, cfg, JointPrior(ProMPController(pm, dt)), [])
-                    else:
-                        tasks = [
-                            FrameProMPTask(
-                                hand, hand, ProMPController(hand_prims[(hand, i)], dt), axes=(0, 1)
-                            )
-                            for hand, i in zip(HANDS, combo)
-                        ]
-                        final = _simulate_final(
-                            robot, cfg, JointPrior(ProMPController(joint_prior, dt)), tasks
-                        )
+                    prior, tasks = build(
+                        cfg, prims, combo, method, priorities, _rng(cfg, 1, k, n, ci, ri)
+                    )
+                    final = _simulate_final(robot, cfg, prior, tasks)
                     sq = np.sum((final - truth) ** 2, axis=1)  # (2,) [m²]
                 except WbcError as exc:  # recorded, counted as failed
                     failure, final, sq = f"{type(exc).__name__}: {exc}", None, None
@@ -171,6 +229,9 @@ def trial(cfg: DictConfig, k: int) -> list[dict]:
                         "trial": k,
                         "n_demos": n,
                         "method": method,
+                        "priorities": priorities,
+                        "row": row_name(method, priorities),
+                        "stochastic": bool(cfg.stochastic),
                         "combination": list(combo),
                         "truth": truth,
                         "final": final,
@@ -180,3 +241,37 @@ def trial(cfg: DictConfig, k: int) -> list[dict]:
                     }
                 )
     return records
+
+
+def trace(cfg: DictConfig, k: int, n: int, combo, priorities=("learned", "time_average")) -> dict:
+    """The priorities along one ``prioritised`` reproduction (trial ``k``, ``n`` demos,
+    ``combo``): per ``priorities`` mode the share of each task and of the prior
+    (:func:`wbc.solvers.weight_shares`) at every control tick, and the demonstrated position
+    sd (T, 2) [m] of each hand primitive over the same times.
+
+    Returns ``{"times": (T,), "shares": {mode: {task: (T,)}}, "sd": {hand: (T, 2)},
+    "final": {mode: (2, 2)}}`` (the final hand positions [m])."""
+    cfg = OmegaConf.create(cfg) if isinstance(cfg, dict) else cfg
+    robot = get_robot(ROBOT)
+    pool = demonstrations(cfg, robot, np.random.default_rng([int(cfg.seed), k]), n)
+    prims = learn(cfg, pool)
+    combo = tuple(combo)
+    out = {"combination": list(combo), "trial": k, "n_demos": n, "shares": {}, "final": {}}
+    for mode in priorities:
+        prior, tasks = build(cfg, prims, combo, "prioritised", mode, _rng(cfg, 2, k, n))
+        ctrl = _controller(robot, cfg, prior, tasks)
+        roll = simulate(robot, ctrl, float(cfg.duration), record=())
+        shares: dict[str, list[float]] = {}
+        for t, q, qd in zip(roll.times, roll.q, roll.qd):
+            for name, s in weight_shares(ctrl.problem(float(t), q, qd)).items():
+                shares.setdefault(name, []).append(s)
+        out["shares"][mode] = {name: np.asarray(v) for name, v in shares.items()}
+        out["final"][mode] = frame_positions(robot.model, roll.q[-1], HANDS)
+        out["times"] = np.asarray(roll.times)
+    out["sd"] = {
+        hand: np.sqrt(np.diagonal(prims["hand"][(hand, i)].cov(out["times"]), axis1=1, axis2=2))[
+            :, :2
+        ]
+        for hand, i in zip(HANDS, combo)
+    }
+    return out

@@ -34,9 +34,9 @@ from experiments.v_d.tasks import (
 from wbc.control import Controller, simulate
 from wbc.demonstrations import inverse_kinematics_path, smooth_path
 from wbc.errors import InvalidInputError, UnknownNameError, WbcError
-from wbc.promp import ProMP, ProMPController
+from wbc.promp import PRIORITY_ABLATIONS, ProMP, ProMPController, ablate_priorities
 from wbc.robots import Robot, get_robot
-from wbc.solvers import available_solvers
+from wbc.solvers import available_solvers, weight_shares
 from wbc.tasks import DefaultPrior, FrameProMPTask, JointPrior
 
 REP_KIND = "wbc.experiments.v_d.reproduction"
@@ -56,6 +56,10 @@ def check_config(cfg: DictConfig) -> None:
         raise UnknownNameError("solver.name", str(cfg.solver.name), available_solvers())
     if cfg.prior not in ("joint", "default"):
         raise UnknownNameError("prior", str(cfg.prior), ["joint", "default"])
+    if cfg.priorities not in PRIORITY_ABLATIONS:
+        raise UnknownNameError("priorities", str(cfg.priorities), list(PRIORITY_ABLATIONS))
+    if not isinstance(cfg.stochastic, bool):
+        raise InvalidInputError("stochastic", f"expected true or false, got {cfg.stochastic!r}")
     if int(cfg.n_reproductions) < 1:
         raise InvalidInputError("n_reproductions", f"expected >= 1, got {cfg.n_reproductions}")
     if not float(cfg.dt) > 0:
@@ -128,27 +132,53 @@ def load_library(cfg: DictConfig, robot: Robot) -> dict[str, ProMP]:
 # ---------------------------------------------------------------------------- reproduction
 
 
-def reproduce(cfg: DictConfig, robot: Robot, prims: dict[str, ProMP], i: int) -> dict:
-    """Reproduction ``i`` of the cell; returns its result record."""
+def build(cfg: DictConfig, prims: dict[str, ProMP], i: int):
+    """``(prior, tasks)`` of reproduction ``i``: the two hand tasks, their controllers'
+    priorities ablated as ``cfg.priorities`` says (:func:`wbc.promp.ablate_priorities`; the
+    prior's never), every controller given a generator seeded by ``(seed, 1, i)`` when
+    ``cfg.stochastic`` (commands sampled), none otherwise (the mean command)."""
     dt = float(cfg.dt)
+    rng = np.random.default_rng([int(cfg.seed), 1, i]) if bool(cfg.stochastic) else None
     left, right = prims[f"left_{cfg.contact}"], prims[f"right_{cfg.object}"]
+    ctrls = ablate_priorities(
+        [ProMPController(left, dt, rng=rng), ProMPController(right, dt, rng=rng)],
+        str(cfg.priorities),
+    )
     tasks = [
-        PointProMPTask("left", "l_hand", LEFT_CONTACT_POINT, ProMPController(left, dt)),
-        FrameProMPTask("right", scene.RIGHT, ProMPController(right, dt)),
+        PointProMPTask("left", "l_hand", LEFT_CONTACT_POINT, ctrls[0]),
+        FrameProMPTask("right", scene.RIGHT, ctrls[1]),
     ]
     if cfg.prior == "joint":
-        prior = JointPrior(ProMPController(prims["joint"], dt))
+        prior = JointPrior(ProMPController(prims["joint"], dt, rng=rng))
     else:
         prior = DefaultPrior(kd=float(cfg.default_prior.kd), sigma=float(cfg.default_prior.sigma))
+    return prior, tasks
+
+
+def _controller(cfg: DictConfig, robot: Robot, prior, tasks) -> Controller:
     options = OmegaConf.to_container(cfg.solver.options, resolve=True) or {}
-    ctrl = Controller(
-        robot.model, prior, tasks, str(cfg.solver.name), dt=dt, solver_options=options
+    return Controller(
+        robot.model, prior, tasks, str(cfg.solver.name), dt=float(cfg.dt), solver_options=options
     )
-    plant = robot.plant(dt=dt, spec=scene.build_spec(robot))
+
+
+def _start(cfg: DictConfig, robot: Robot, prims: dict[str, ProMP], i: int):
+    """``(plant, q0, duration)`` of reproduction ``i``: the scene's plant, ``q_home``
+    perturbed by N(0, init_noise²) per joint (seeded by ``(seed, i)``), and the primitives'
+    duration plus ``settle`` [s]."""
+    plant = robot.plant(dt=float(cfg.dt), spec=scene.build_spec(robot))
     rng = np.random.default_rng([int(cfg.seed), i])
     q0 = robot.q_home + rng.normal(0.0, float(cfg.init_noise), robot.model.nv)
     q0 = np.clip(q0, robot.model.q_min, robot.model.q_max)
-    duration = max(left.duration, right.duration) + float(cfg.settle)
+    left, right = prims[f"left_{cfg.contact}"], prims[f"right_{cfg.object}"]
+    return plant, q0, max(left.duration, right.duration) + float(cfg.settle)
+
+
+def reproduce(cfg: DictConfig, robot: Robot, prims: dict[str, ProMP], i: int) -> dict:
+    """Reproduction ``i`` of the cell; returns its result record."""
+    ctrl = _controller(cfg, robot, *build(cfg, prims, i))
+    options = OmegaConf.to_container(cfg.solver.options, resolve=True) or {}
+    plant, q0, duration = _start(cfg, robot, prims, i)
     goal_l, goal_r = scene.contact_target(cfg.contact), scene.object_target(cfg.object)
     record = {
         "contact_location": cfg.contact,
@@ -156,6 +186,8 @@ def reproduce(cfg: DictConfig, robot: Robot, prims: dict[str, ProMP], i: int) ->
         "solver": cfg.solver.name,
         "options": options,
         "prior": cfg.prior,
+        "priorities": str(cfg.priorities),
+        "stochastic": bool(cfg.stochastic),
         "index": i,
         "left_target": goal_l,
         "right_target": goal_r,
@@ -206,7 +238,9 @@ def reproduce(cfg: DictConfig, robot: Robot, prims: dict[str, ProMP], i: int) ->
 def rep_path(cfg: DictConfig, i: int) -> Path:
     opts = OmegaConf.to_container(cfg.solver.options, resolve=True) or {}
     key = "__".join(
-        [str(cfg.solver.name), f"prior={cfg.prior}"] + [f"{k}={opts[k]}" for k in sorted(opts)]
+        [str(cfg.solver.name), f"prior={cfg.prior}", f"priorities={cfg.priorities}"]
+        + (["sampled"] if cfg.stochastic else [])
+        + [f"{k}={opts[k]}" for k in sorted(opts)]
     )
     return Path(cfg.out) / "runs" / key / f"{cfg.contact}-{cfg.object}" / f"rep_{i:03d}.json"
 
@@ -233,6 +267,48 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> list[dict]:
             )
             print(f"[{cfg.contact}-{cfg.object}] {i + 1}: {status}", flush=True)
     return records
+
+
+def trace(cfg: DictConfig, i: int = 0) -> dict:
+    """The priorities along reproduction ``i`` of the cell: the share of each task and of
+    the prior (:func:`wbc.solvers.weight_shares`) at every control tick, the square root of
+    the diagonal of each hand task's priority covariance on its controller's grid [m/s²],
+    and the demonstrated position sd (T, 3) [m] of each primitive.
+
+    Returns ``{"times": (T,), "shares": {name: (T,)}, "priority_sd": {task: (G, 3)},
+    "priority_times": {task: (G,)}, "sd": {task: (T, 3)}}``."""
+    check_config(cfg)
+    robot = get_robot(cfg.robot.name)
+    prims = load_library(cfg, robot)
+    prior, tasks = build(cfg, prims, i)
+    ctrl = _controller(cfg, robot, prior, tasks)
+    plant, q0, duration = _start(cfg, robot, prims, i)
+    roll = simulate(plant, ctrl, duration, q0=q0, record=())
+    shares: dict[str, list[float]] = {}
+    for t, q, qd in zip(roll.times, roll.q, roll.qd):
+        for name, s in weight_shares(ctrl.problem(float(t), q, qd)).items():
+            shares.setdefault(name, []).append(s)
+    times = np.asarray(roll.times)
+    prio = {
+        t.name: np.sqrt(np.diagonal(t.controller.priority_series(), axis1=1, axis2=2))
+        for t in tasks
+    }  # (n_grid, 3) [m/s²] on each controller's grid
+    names = {"left": f"left_{cfg.contact}", "right": f"right_{cfg.object}"}
+    return {
+        "contact": str(cfg.contact),
+        "object": str(cfg.object),
+        "priorities": str(cfg.priorities),
+        "times": times,
+        "shares": {k: np.asarray(v) for k, v in shares.items()},
+        "priority_sd": prio,
+        "priority_times": {t.name: t.controller.grid for t in tasks},
+        "sd": {
+            k: np.sqrt(
+                np.diagonal(prims[p].cov(np.minimum(times, prims[p].duration)), axis1=1, axis2=2)
+            )[:, :3]
+            for k, p in names.items()
+        },
+    }
 
 
 main = hydra_cli("v_d", run)
