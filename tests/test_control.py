@@ -558,8 +558,12 @@ def test_frame_promp_task_follows_the_promp_mean(planar, solver):
     from wbc.promp import ProMPController
 
     pm = _ee_promp(planar, np.random.default_rng(0))
-    task = FrameProMPTask("ee", "ee", ProMPController(pm, PROMP_DT), axes=(0, 1))
-    ctrl = Controller(planar.model, DefaultPrior(kd=2.0), [task], solver)
+    # The task's priority is its demonstrated spread through K_ref (about (4 m/s²)² for the
+    # 1–2 cm of these demonstrations), so the prior must be weaker than that for the task to
+    # be followed: σ = 30 rad/s². Robust tracking (Sec. III-D) keeps the loop on the mean
+    # (observed: 5.8 mm at worst, 1.2 mm at the end; without it 31 mm and 3.6 mm).
+    task = FrameProMPTask("ee", "ee", ProMPController(pm, PROMP_DT, robust=True), axes=(0, 1))
+    ctrl = Controller(planar.model, DefaultPrior(kd=2.0, sigma=30.0), [task], solver)
     assert ctrl.dt == PROMP_DT
     plant = planar.plant(dt=PROMP_DT)
     roll = simulate(plant, ctrl, PROMP_T)

@@ -79,22 +79,34 @@ def test_fit_recovers_the_weight_distribution() -> None:
     np.testing.assert_allclose(pm.duration, np.mean([t[-1] - t[0] for t, _ in demos]))
 
 
-def test_fit_regularisation_is_the_documented_ridge() -> None:
+@pytest.mark.parametrize("target", ["diagonal", "isotropic"])
+def test_fit_regularisation_is_the_documented_ridge(target) -> None:
     rng = np.random.default_rng(2)
     true = random_promp(rng, d=2, n=6)
     demos = demos_from(true, true.sample(5, rng), rng)
     plain = ProMP.fit(demos, n_basis=6, cov_reg=0.0)
-    reg = ProMP.fit(demos, n_basis=6, cov_reg=1e-2)
+    reg = ProMP.fit(demos, n_basis=6, cov_reg=1e-2, cov_reg_target=target)
     diff = reg.cov_w - plain.cov_w
     for a in range(2):
         sl = slice(6 * a, 6 * a + 6)
-        eps = 1e-2 * np.trace(plain.cov_w[sl, sl]) / 6
-        np.testing.assert_allclose(diff[sl, sl], eps * np.eye(6), atol=1e-12)
+        var = np.diag(plain.cov_w[sl, sl])
+        if target == "isotropic":
+            expected = 1e-2 * np.trace(plain.cov_w[sl, sl]) / 6 * np.eye(6)
+        else:  # shrinkage towards the diagonal of the sample covariance
+            expected = 1e-2 * np.diag(np.maximum(var, 1e-6 * var.mean()))
+        np.testing.assert_allclose(diff[sl, sl], expected, atol=1e-12)
     np.testing.assert_allclose(diff[:6, 6:], 0.0, atol=1e-12)
     # 5 demonstrations, 12 weights: the sample covariance is singular, the fitted one is not.
     assert np.linalg.matrix_rank(plain.cov_w) == 4
     assert np.linalg.eigvalsh(reg.cov_w)[0] > 0
     assert np.linalg.eigvalsh(reg.cov(np.linspace(0, reg.duration, 50)))[:, 0].min() > 0
+
+
+def test_fit_unknown_regularisation_target() -> None:
+    demos = [(np.linspace(0, 1, 10), np.zeros((10, 1)) + i) for i in range(3)]
+    with pytest.raises(InvalidInputError) as err:
+        ProMP.fit(demos, n_basis=4, cov_reg_target="ridge")
+    assert err.value.param == "cov_reg_target"
 
 
 def test_fit_single_demo_and_duration_override() -> None:

@@ -47,7 +47,7 @@ def monte_carlo(ctrl: ProMPController, n: int, seed: int, n_checks: int = 30):
     times, means, covs = [], [], []
     for j in range(n_steps):
         t = j * dt
-        cov = ctrl.acceleration(t, Y[0]).cov  # Σ_u / dt, the same for every state
+        cov = ctrl.command_cov(t)  # Σ_u / dt, the same for every state
         U = ctrl.mean_acceleration(t, Y)  # (n, d)
         U = U + rng.standard_normal((n, d)) @ psd_factor(cov).T
         Y[:, :d] += dt * Y[:, d:] + 0.5 * dt**2 * U
@@ -215,7 +215,13 @@ def test_acceleration_is_a_solvers_gaussian() -> None:
     assert isinstance(g, Gaussian)
     K, k, cov_u = ctrl.gains(0.3)
     np.testing.assert_allclose(g.mean, K @ y + k)
-    np.testing.assert_allclose(g.cov, cov_u / 2e-3)
+    # The covariance is the priority: by default K_ref Σ_t K_refᵀ, K_ref = [400 I, 40 I].
+    K_ref = np.hstack([400.0 * np.eye(2), 40.0 * np.eye(2)])
+    np.testing.assert_allclose(g.cov, K_ref @ pm.cov(0.3) @ K_ref.T, rtol=1e-9)
+    np.testing.assert_allclose(ctrl.command_cov(0.3), cov_u / 2e-3)
+    literal = ProMPController(pm, 2e-3, priority="literal").acceleration(0.3, y)
+    np.testing.assert_allclose(literal.cov, cov_u / 2e-3)
+    np.testing.assert_allclose(literal.mean, g.mean)
     assert g.mean.shape == (2,) and g.cov.shape == (2, 2)
     assert np.linalg.eigvalsh(g.cov)[0] > 0
     # Feed-forward plus feedback (math.md): u = xdd_demo(t) + K (y − μ_t).

@@ -262,7 +262,8 @@ def test_lean_acceleration_equals_public_and_batch(options):
             batch = ctrl.mean_acceleration(t, y[None])[0]
             np.testing.assert_allclose(lean.mean, batch, rtol=1e-12, atol=1e-12)
             K, k, cov_u = ctrl.gains(t)
-            np.testing.assert_allclose(lean.cov, cov_u / dt, rtol=1e-15, atol=0)
+            np.testing.assert_allclose(lean.cov, ctrl.priority_cov(t), rtol=1e-15, atol=0)
+            np.testing.assert_allclose(ctrl.command_cov(t), cov_u / dt, rtol=1e-15, atol=0)
             if not ctrl.robust:
                 np.testing.assert_allclose(lean.mean, K @ y + k, rtol=1e-12, atol=1e-12)
     # Fresh arrays: changing one result does not change the next.

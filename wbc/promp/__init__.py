@@ -18,7 +18,10 @@ mathematics is restated in ``docs/math.md`` §2–3, the conventions in ``docs/p
 
     ctrl = ProMPController(pm, dt=1e-3)       # robust=True for paper Sec. III-D
     g = ctrl.acceleration(t, y)               # wbc.solvers.Gaussian over xdd:
-                                              #   mean K_t y + k_t, cov Σ_u / dt
+                                              #   mean K_t y + k_t, cov the priority
+                                              #   (default K_ref Σ_t K_refᵀ; "literal": Σ_u/dt)
+    ctrl.with_priority("literal")             # the same controller, another priority
+    ProMPController(pm, 1e-3, rng=0)          # sampled commands (stochastic execution)
     K, k, cov_u = ctrl.gains(t)
     times, Y = rollout(ctrl, 200, rng)        # 200 closed-loop rollouts (200, T+1, 2d)
 
@@ -27,6 +30,7 @@ Contents
 GaussianBasis      normalised Gaussian basis of the phase with analytic derivatives
 ProMP              learning (``fit``), marginals, sampling, conditioning, save / load
 ProMPController    the controller of math.md §3 (and the robust variant of §3.1)
+ablate_priorities  the priority ablations of the experiments (PRIORITY_ABLATIONS)
 Gains              ``(K, k, cov_u)`` returned by :meth:`ProMPController.gains`
 rollout            vectorised rollouts of a controller on the double integrator
 lasa               the LASA handwriting demonstrations (``wbc.promp.lasa.load_shape``)
@@ -38,16 +42,27 @@ from :mod:`wbc.errors` naming the parameter.
 """
 
 from wbc.promp._basis import GaussianBasis
-from wbc.promp._controller import Gains, ProMPController
+from wbc.promp._controller import (
+    DEFAULT_PRIORITY_GAINS,
+    PRIORITIES,
+    PRIORITY_ABLATIONS,
+    Gains,
+    ProMPController,
+    ablate_priorities,
+)
 from wbc.promp._promp import FORMAT_NAME, FORMAT_VERSION, ProMP
 from wbc.promp._rollout import rollout
 
 __all__ = [
+    "DEFAULT_PRIORITY_GAINS",
     "FORMAT_NAME",
     "FORMAT_VERSION",
+    "PRIORITIES",
+    "PRIORITY_ABLATIONS",
     "Gains",
     "GaussianBasis",
     "ProMP",
     "ProMPController",
+    "ablate_priorities",
     "rollout",
 ]

@@ -31,21 +31,49 @@ the squared Mahalanobis distance reaches the χ²(2d) 0.99 quantile ``q``; toget
 ``γ = expit((q − m²) / (2β))``, ``β = q / (2 ln 9999)``. A user ``alpha`` is used as a constant
 with the full log-density, as in the paper. ``K_SC`` defaults to ``[100 I, 20 I]`` [1/s², 1/s]
 (critically damped, 10 rad/s).
+
+Priority (math.md §3.2): the covariance the command hands to the solver, which sets the task's
+weight in the prioritisation. ``priority="spread"`` (default) maps the demonstrated state
+spread through a reference feedback law, ``K_ref Σ_t K_refᵀ`` with ``K_ref = [k_p I, k_d I]``
+(``priority_gains = (k_p, k_d)``, default ``(400 s⁻², 40 s⁻¹)``): the acceleration needed to
+correct a deviation of the demonstrated size. ``"command"`` is the spread of the ProMP's own
+command over the demonstrated states, ``K_t Σ_t K_tᵀ + Σ_u / dt``; ``"literal"`` the literal
+Eq. 3 covariance ``Σ_u / dt``; a matrix ``(d, d)`` a fixed covariance at every time.
+
+Stochastic execution: with ``rng`` set, :meth:`acceleration` draws its mean from
+``N(K_t y + k_t, Σ_u / dt)`` (the stochastic controller of Eq. 3, which reproduces the
+demonstrated distribution) while its covariance stays the priority.
 """
 
 from __future__ import annotations
 
+import copy
 import math
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
 from scipy.special import chdtri, expit
 
-from wbc._validation import as_array, as_matrix, as_positive, as_vector
+from wbc._validation import as_array, as_covariance, as_matrix, as_positive, as_vector
 from wbc.errors import InvalidInputError, NotPSDError, ShapeError
 from wbc.promp._promp import ProMP
 
-__all__ = ["Gains", "ProMPController"]
+__all__ = [
+    "DEFAULT_PRIORITY_GAINS",
+    "PRIORITIES",
+    "PRIORITY_ABLATIONS",
+    "Gains",
+    "ProMPController",
+    "ablate_priorities",
+]
+
+#: Priority models by name (math.md §3.2); a (d, d) matrix is a fixed priority.
+PRIORITIES = ("spread", "command", "literal")
+#: Default ``(k_p [1/s²], k_d [1/s])`` of the reference feedback law of ``priority="spread"``.
+DEFAULT_PRIORITY_GAINS = (400.0, 40.0)
+#: The priority ablations of the experiments (:func:`ablate_priorities`).
+PRIORITY_ABLATIONS = ("learned", "time_average", "equal", "literal")
 
 #: Probability mass of the χ²(2d) quantile where the default γ is 0.5.
 ROBUST_QUANTILE = 0.99
@@ -119,11 +147,23 @@ class ProMPController:
     precompute : bool
         Compute the gains on the grid ``j·dt`` up front (default). Otherwise every call
         computes them.
+    priority : "spread" | "command" | "literal" | array_like (d, d)
+        The covariance :meth:`acceleration` hands to the solver (the task's priority; module
+        docstring and math.md §3.2). Default ``"spread"``.
+    priority_gains : (float, float), optional
+        ``(k_p [1/s²], k_d [1/s])`` of ``K_ref`` for ``priority="spread"``; default
+        :data:`DEFAULT_PRIORITY_GAINS`.
+    rng : numpy.random.Generator | int, optional
+        Sample the commands (stochastic execution): each :meth:`acceleration` draws its mean
+        from ``N(K_t y + k_t, Σ_u / dt)``. None (default): the mean command.
 
     Raises
     ------
     NotPSDError
-        ``Σ_t`` is not positive definite at some time of the grid.
+        ``Σ_t`` is not positive definite at some time of the grid, or a fixed ``priority``
+        is not symmetric positive definite.
+    InvalidInputError
+        A flag that is not a bool, an unknown ``priority`` name, gains that are not positive.
     """
 
     def __init__(
@@ -136,6 +176,9 @@ class ProMPController:
         beta: float | None = None,
         K_sc=None,
         precompute: bool = True,
+        priority="spread",
+        priority_gains=None,
+        rng=None,
     ):
         if not isinstance(promp, ProMP):
             raise InvalidInputError("promp", f"expected a ProMP, got {type(promp).__name__}")
@@ -146,7 +189,10 @@ class ProMPController:
         self._dt = as_positive("dt", dt)
         if self._dt >= T:
             raise InvalidInputError("dt", f"must be smaller than the duration {T:.6g} s, got {dt}")
-        self._robust = bool(robust)
+        self._robust = _as_flag("robust", robust)
+        precompute = _as_flag("precompute", precompute)
+        self._set_priority(priority, priority_gains)
+        self._rng = _as_rng(rng)
         q = float(chdtri(2 * d, 1.0 - ROBUST_QUANTILE))  # χ²(2d) quantile
         self._q = q
         self._beta = (
@@ -221,8 +267,117 @@ class ProMPController:
         """The times ``j·dt`` [s] whose gains are precomputed, shape (n_grid,)."""
         return np.arange(self._n_grid) * self._dt
 
+    @property
+    def priority(self) -> str:
+        """The priority model: ``"spread"``, ``"command"``, ``"literal"`` or ``"fixed"``."""
+        return self._priority
+
+    @property
+    def priority_gains(self) -> tuple[float, float]:
+        """``(k_p [1/s²], k_d [1/s])`` of ``K_ref`` (used by ``priority="spread"``)."""
+        return self._priority_gains
+
+    @property
+    def rng(self) -> np.random.Generator | None:
+        """The generator of the sampled commands, or None (mean commands)."""
+        return self._rng
+
     def __repr__(self) -> str:
-        return f"ProMPController(n_dims={self._d}, dt={self._dt:.4g}, robust={self._robust})"
+        return (
+            f"ProMPController(n_dims={self._d}, dt={self._dt:.4g}, robust={self._robust}, "
+            f"priority={self._priority!r}, sampled={self._rng is not None})"
+        )
+
+    # ------------------------------------------------------------------ priority
+
+    def _set_priority(self, priority, gains) -> None:
+        d = self._d
+        if gains is None:
+            gains = DEFAULT_PRIORITY_GAINS
+        if isinstance(gains, str | bytes) or not isinstance(gains, Sequence | np.ndarray):
+            raise InvalidInputError(
+                "priority_gains", f"expected a pair (k_p, k_d) of positive floats, got {gains!r}"
+            )
+        if len(gains) != 2:
+            raise InvalidInputError(
+                "priority_gains", f"expected a pair (k_p, k_d), got {len(gains)} values"
+            )
+        kp = as_positive("priority_gains[0]", gains[0])
+        kd = as_positive("priority_gains[1]", gains[1], allow_zero=True)
+        self._priority_gains = (kp, kd)
+        self._priority_fixed = None
+        if isinstance(priority, str):
+            if priority not in PRIORITIES:
+                raise InvalidInputError(
+                    "priority",
+                    f"expected one of {list(PRIORITIES)} or a ({d}, {d}) matrix, got {priority!r}",
+                )
+            self._priority = priority
+            return
+        if isinstance(priority, bool) or priority is None:
+            raise InvalidInputError(
+                "priority",
+                f"expected one of {list(PRIORITIES)} or a ({d}, {d}) matrix, got {priority!r}",
+            )
+        fixed = as_covariance("priority", priority, d).copy()
+        try:
+            np.linalg.cholesky(fixed)
+        except np.linalg.LinAlgError:
+            raise NotPSDError("priority", "a fixed priority must be positive definite") from None
+        fixed.setflags(write=False)
+        self._priority = "fixed"
+        self._priority_fixed = fixed
+
+    def _priority_of(self, g: dict[str, np.ndarray]) -> np.ndarray:
+        """The priority covariance (L, d, d) from the gains ``g`` at L times."""
+        d = self._d
+        L = g["K"].shape[0]
+        if self._priority == "fixed":
+            return np.broadcast_to(self._priority_fixed, (L, d, d)).copy()
+        lit = g["cov_u"] / self._dt
+        if self._priority == "literal":
+            return lit.copy()
+        S = g["Sigma"]  # (L, 2d, 2d)
+        if self._priority == "command":
+            K = g["K"]
+            out = K @ S @ K.transpose(0, 2, 1) + lit
+        else:  # spread: K_ref Σ_t K_refᵀ, K_ref = [k_p I, k_d I]
+            kp, kd = self._priority_gains
+            Sxx, Sxv, Svv = S[:, :d, :d], S[:, :d, d:], S[:, d:, d:]
+            out = kp * kp * Sxx + kp * kd * (Sxv + Sxv.transpose(0, 2, 1)) + kd * kd * Svv
+        return 0.5 * (out + out.transpose(0, 2, 1))
+
+    def priority_cov(self, t: float) -> np.ndarray:
+        """The priority covariance (d, d) at time ``t`` [s]: the covariance of
+        :meth:`acceleration` at ``t`` (for any state). Returns a copy."""
+        return self._at(self._time(t))["prio"].copy()
+
+    def priority_series(self) -> np.ndarray:
+        """The priority covariance on :attr:`grid`, shape (n_grid, d, d). Returns a copy."""
+        if self._grid is not None:
+            return self._grid["prio"].copy()
+        tau = self._tau(self.grid)
+        return np.concatenate(
+            [self._compute(tau[i : i + _CHUNK])["prio"] for i in range(0, tau.shape[0], _CHUNK)]
+        )
+
+    def command_cov(self, t: float) -> np.ndarray:
+        """``Σ_u / dt`` (d, d) at time ``t`` [s]: the covariance of the sampled command noise
+        (the literal Eq. 3 covariance; not the priority unless ``priority="literal"``)."""
+        return self._at(self._time(t))["cov_u"] / self._dt
+
+    def with_priority(self, priority, priority_gains=None) -> ProMPController:
+        """A controller with the same primitive, step, robust tracking and ``rng`` (shared)
+        and another ``priority`` (a name or a fixed (d, d) matrix). The gains are reused."""
+        new = copy.copy(self)
+        new._set_priority(
+            priority, self._priority_gains if priority_gains is None else priority_gains
+        )
+        if self._grid is not None:
+            new._grid = dict(self._grid)
+            new._grid["prio"] = new._priority_of(new._grid)
+            new._grid_arrays = new._tick_arrays(new._grid)
+        return new
 
     # ------------------------------------------------------------------ gains
 
@@ -271,7 +426,9 @@ class ProMPController:
         k = (Bp @ (dmu - (ABK @ mu[..., None])[..., 0])[..., None])[..., 0]  # (L, d)
         cov_u = Bp @ Ss @ Bp.T  # (L, d, d)
         cov_u = 0.5 * (cov_u + cov_u.transpose(0, 2, 1))
-        return {
+        lam_u, vec_u = np.linalg.eigh(cov_u / dt)
+        noise = vec_u * np.sqrt(np.clip(lam_u, 0.0, None))[:, None, :]  # F Fᵀ = Σ_u / dt
+        g = {
             "K": K,
             "k": k,
             "cov_u": cov_u,
@@ -279,20 +436,26 @@ class ProMPController:
             "dmu": dmu,
             "Sinv": Sinv,
             "logdet": logdet,
+            "Sigma": Sigma,
+            "noise": noise,
         }
+        g["prio"] = self._priority_of(g)
+        return g
 
     def _tick_arrays(self, g: dict[str, np.ndarray]) -> tuple[np.ndarray, ...]:
-        """What one tick needs, per time (L, ...): ``K``, ``k``, the command covariance
-        ``Σ_u / dt``, ``μ_t``, the acceleration part of ``μ'_t``, ``Σ_t⁻¹``, ``log det Σ_t``."""
+        """What one tick needs, per time (L, ...): ``K``, ``k``, the priority covariance,
+        ``μ_t``, the acceleration part of ``μ'_t``, ``Σ_t⁻¹``, ``log det Σ_t``, and the factor
+        ``F`` (``F Fᵀ = Σ_u / dt``) of the sampled command noise."""
         d = self._d
         return (
             g["K"],
             g["k"],
-            g["cov_u"] / self._dt,
+            g["prio"],
             g["mu"],
             np.ascontiguousarray(g["dmu"][:, d:]),
             g["Sinv"],
             g["logdet"],
+            g["noise"],
         )
 
     def _time(self, t) -> float:
@@ -378,12 +541,10 @@ class ProMPController:
         return u[0] if single else u
 
     def acceleration(self, t: float, y):
-        """The command distribution ``N(K_t y + k_t, Σ_u / dt)`` over ``xdd`` at time ``t``
-        [s] and state ``y = [x; xd]`` (2d,), as a :class:`wbc.solvers.Gaussian`.
-
-        The covariance is ``Σ_u / dt`` (math.md §3 **choice**): finite and independent of
-        ``dt``; it tends to the ProMP's conditional ``Cov(xdd_t | y_t)`` as ``dt → 0``.
-        Returns fresh arrays.
+        """The command over ``xdd`` at time ``t`` [s] and state ``y = [x; xd]`` (2d,), as a
+        :class:`wbc.solvers.Gaussian`: mean ``K_t y + k_t`` (robust: with ``μ̃, μ̃'``; with
+        ``rng``: plus a draw of ``N(0, Σ_u / dt)``), covariance the priority
+        (:meth:`priority_cov`; ``Σ_u / dt`` for ``priority="literal"``). Returns fresh arrays.
         """
         two_d = 2 * self._d
         if not (
@@ -418,11 +579,14 @@ class ProMPController:
         if j < 0:  # off the grid (or no grid): the gains of this time, computed now
             arrays = self._tick_arrays(self._compute(self._tau(np.array([t]))))
             j = 0
-        K_all, k_all, cov_all, mu_all, acc_all, Sinv_all, logdet_all = arrays
+        K_all, k_all, cov_all, mu_all, acc_all, Sinv_all, logdet_all, noise_all = arrays
         K = K_all[j]  # (d, 2d)
-        cov = cov_all[j].copy()  # (d, d)  Σ_u / dt, a fresh array
+        cov = cov_all[j].copy()  # (d, d)  the priority, a fresh array
         if not self._robust:
-            return _gaussian(K.dot(y) + k_all[j], cov)
+            mean = K.dot(y) + k_all[j]
+            if self._rng is not None:
+                mean += noise_all[j].dot(self._rng.standard_normal(self._d))
+            return _gaussian(mean, cov)
         e = y - mu_all[j]  # (2d,)
         m2 = float(e.dot(Sinv_all[j].dot(e)))  # squared Mahalanobis distance
         if self._alpha is None:
@@ -432,4 +596,51 @@ class ProMPController:
             arg = logp / self._beta - self._alpha
         gam = _expit(arg)
         mean = acc_all[j] + gam * K.dot(e) - (1.0 - gam) * self._K_sc.dot(e)
+        if self._rng is not None:
+            mean += noise_all[j].dot(self._rng.standard_normal(self._d))
         return _gaussian(mean, cov)
+
+
+def _as_flag(name: str, value) -> bool:
+    """A bool, or a typed error (``"no"``, 0, 1 and None are not flags)."""
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    raise InvalidInputError(name, f"expected True or False, got {value!r}")
+
+
+def _as_rng(rng) -> np.random.Generator | None:
+    if rng is None or isinstance(rng, np.random.Generator):
+        return rng
+    if isinstance(rng, int | np.integer) and not isinstance(rng, bool):
+        return np.random.default_rng(int(rng))
+    raise InvalidInputError("rng", f"expected a numpy Generator, an int seed or None, got {rng!r}")
+
+
+def ablate_priorities(controllers, mode: str) -> list[ProMPController]:
+    """The controllers with their priorities ablated (the experiments' rows, issue 7).
+
+    ``mode``: ``"learned"`` the controllers as they are; ``"time_average"`` each one's
+    priority replaced by the time average of its own :meth:`~ProMPController.priority_series`
+    (priority fixed in time); ``"equal"`` every one gets ``c I_d`` with ``c`` the mean over the
+    controllers and the grid of ``tr(cov) / d`` (equal priorities, same overall scale);
+    ``"literal"`` every one with ``priority="literal"`` (``Σ_u / dt``).
+    """
+    if not isinstance(mode, str) or mode not in PRIORITY_ABLATIONS:
+        raise InvalidInputError("mode", f"expected one of {list(PRIORITY_ABLATIONS)}, got {mode!r}")
+    ctrls = list(controllers)
+    for i, c in enumerate(ctrls):
+        if not isinstance(c, ProMPController):
+            raise InvalidInputError(
+                f"controllers[{i}]", f"expected a ProMPController, got {type(c).__name__}"
+            )
+    if mode == "learned":
+        return ctrls
+    if mode == "literal":
+        return [c.with_priority("literal") for c in ctrls]
+    series = [c.priority_series() for c in ctrls]
+    if mode == "time_average":
+        return [c.with_priority(s.mean(axis=0)) for c, s in zip(ctrls, series)]
+    scale = float(
+        np.mean([np.trace(s, axis1=1, axis2=2).mean() / c.n_dims for c, s in zip(ctrls, series)])
+    )
+    return [c.with_priority(scale * np.eye(c.n_dims)) for c in ctrls]

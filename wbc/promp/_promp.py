@@ -49,6 +49,9 @@ _JITTERS = (0.0, 1e-12, 1e-10, 1e-8)
 
 _Demo = tuple[Any, Any]
 
+#: Regularisation targets of :meth:`ProMP.fit` (``cov_reg_target``).
+_COV_REG_TARGETS = ("diagonal", "isotropic")
+
 
 def _as_rng(rng) -> np.random.Generator:
     if isinstance(rng, np.random.Generator):
@@ -124,6 +127,7 @@ class ProMP:
         width_factor: float = 1.0,
         ridge: float = 1e-10,
         cov_reg: float = 1e-2,
+        cov_reg_target: str = "diagonal",
         duration: float | None = None,
         basis: GaussianBasis | None = None,
     ) -> ProMP:
@@ -133,12 +137,17 @@ class ProMP:
         and fitted by ridge regression on the positions,
         ``w_i = (ΦᵀΦ + λ I)⁻¹ Φᵀ Y_i`` with ``λ = ridge · tr(ΦᵀΦ) / N`` (relative, so it does
         not depend on the number of samples). Then ``μ_w = mean(w_i)`` and
-        ``Σ_w = cov(w_i) + diag(ε_a I)`` (sample covariance, ``ddof = 1``; zero for one
-        demonstration) with a ridge per dimension ``a``:
-        ``ε_a = cov_reg · tr(cov_aa) / N``, or ``cov_reg · mean(μ_a²)`` where the demonstrations
-        do not spread in that dimension, or ``cov_reg`` (absolute) where that is zero too.
-        The ridge keeps ``Σ_t`` invertible (the controller needs it) when there are fewer
-        demonstrations than weights.
+        ``Σ_w = C + cov_reg · D`` with ``C = cov(w_i)`` (sample covariance, ``ddof = 1``; zero
+        for one demonstration) and a regularisation target ``D`` (math.md §2, **choice**):
+        ``cov_reg_target="diagonal"`` (default) shrinks towards the diagonal of ``C``,
+        ``D = diag(max(C_kk, 1e-6 · tr(C_aa) / N))`` per dimension ``a``, so the added
+        variance at each time is proportional to the demonstrated one and the contrast between
+        precise and loose phases (which carries a task's priority) does not depend on
+        ``cov_reg``; ``"isotropic"`` adds ``ε_a I`` with ``ε_a = cov_reg · tr(C_aa) / N``.
+        Where the demonstrations do not spread in a dimension, both use
+        ``ε_a = cov_reg · mean(μ_a²)``, or ``cov_reg`` (absolute) where that is zero too.
+        The regularisation keeps ``Σ_t`` invertible (the controller needs it) when there are
+        fewer demonstrations than weights.
 
         Parameters
         ----------
@@ -152,7 +161,9 @@ class ProMP:
         ridge : float
             Relative ridge ``λ`` of the per-demonstration regression (>= 0).
         cov_reg : float
-            Relative ridge added to the weight covariance (>= 0).
+            Relative strength of the regularisation of the weight covariance (>= 0).
+        cov_reg_target : "diagonal" | "isotropic"
+            What it adds: the diagonal of the sample covariance (default) or ``ε_a I``.
         duration : float, optional
             Duration ``T`` [s] of the primitive; default the mean demonstration duration.
         basis : GaussianBasis, optional
@@ -176,6 +187,11 @@ class ProMP:
             raise InvalidInputError("basis", f"expected a GaussianBasis, got {got}")
         lam_rel = as_positive("ridge", ridge, allow_zero=True)
         reg = as_positive("cov_reg", cov_reg, allow_zero=True)
+        if not isinstance(cov_reg_target, str) or cov_reg_target not in _COV_REG_TARGETS:
+            raise InvalidInputError(
+                "cov_reg_target",
+                f"expected one of {list(_COV_REG_TARGETS)}, got {cov_reg_target!r}",
+            )
         if isinstance(demos, np.ndarray | str | bytes) or not isinstance(demos, Sequence):
             raise InvalidInputError(
                 "demos", f"expected a list of (times, positions) pairs, got {type(demos).__name__}"
@@ -232,12 +248,17 @@ class ProMP:
             cov_w = np.zeros((d * n, d * n))
         for a in range(d):
             sl = slice(a * n, (a + 1) * n)
-            eps = reg * np.trace(cov_w[sl, sl]) / n
-            if eps <= 0.0:
+            var = np.diag(cov_w[sl, sl]).copy()  # (N,) weight variances of dimension a
+            mean_var = float(np.mean(var))
+            if mean_var > 0.0:
+                if cov_reg_target == "diagonal":
+                    add = reg * np.maximum(var, 1e-6 * mean_var)
+                else:
+                    add = np.full(n, reg * mean_var)
+            else:  # no spread in this dimension
                 eps = reg * float(np.mean(mean_w[sl] ** 2))
-            if eps <= 0.0:
-                eps = reg
-            cov_w[sl, sl] += eps * np.eye(n)
+                add = np.full(n, eps if eps > 0.0 else reg)
+            cov_w[sl, sl] += np.diag(add)
         cov_w = 0.5 * (cov_w + cov_w.T)
         T = float(np.mean(durations)) if duration is None else as_positive("duration", duration)
         return cls(mean_w, cov_w, T, basis, d)

@@ -32,6 +32,7 @@ from wbc.solvers._damped import DampedSolver
 from wbc.solvers._nullspace import NullspaceSolver
 from wbc.solvers._qp import QPSolver, available_backends
 from wbc.solvers._registry import Solver, available_solvers, get_solver, register_solver
+from wbc.solvers._shares import weight_shares
 from wbc.solvers._types import (
     Gaussian,
     Limits,
@@ -59,4 +60,5 @@ __all__ = [
     "joint_limits",
     "register_solver",
     "torque_limits",
+    "weight_shares",
 ]
