@@ -27,11 +27,20 @@ def records():
 
 @pytest.fixture(scope="module")
 def small():
-    """A reduced demonstration set (3 per combination) and its primitives."""
+    """A reduced demonstration set (3 per combination), the primitives of combination
+    (0, 1) and their deterministic controllers."""
     c = cfg("dt=0.01")
     robot = get_robot(run.ROBOT)
     pool = run.demonstrations(c, robot, np.random.default_rng(0), 3)
-    return c, robot, run.learn(c, pool)
+    prims = run.learn(c, pool)
+    keys = [("left_hand", 0), ("right_hand", 1)]
+    prims = {
+        "joint": prims["joint"],
+        "hand": {k: prims["hand"][k] for k in keys},
+        "combo_hand": {},
+        "combo_joint": {},
+    }
+    return c, robot, prims, run.controllers(c, prims)
 
 
 def test_prioritisation_beats_both_per_combination_baselines_at_5_demos(records):
@@ -53,25 +62,29 @@ def test_prioritisation_beats_both_per_combination_baselines_at_5_demos(records)
             assert r["final"][0][0] < 0 < r["final"][1][0]
 
 
-def _task_covs(c, robot, prims, mode, t, rng=None):
-    prior, tasks = run.build(c, prims, (0, 1), "prioritised", mode, rng)
+def _task_covs(c, robot, ctrls, mode, t):
+    prior, tasks = run.build(ctrls, (0, 1), "prioritised", mode)
     ctrl = run._controller(robot, c, prior, tasks)
     problem = ctrl.problem(t, robot.q_home, np.zeros(robot.model.nv))
     return {term.name: term for term in problem.tasks}, problem
 
 
 def test_priority_ablation_changes_what_the_solver_receives(small):
-    c, robot, prims = small
+    c, robot, prims, ctrls = small
     dt = float(c.dt)
     pms = [prims["hand"][("left_hand", 0)], prims["hand"][("right_hand", 1)]]
     fresh = [ProMPController(pm, dt) for pm in pms]
     for t in (0.3, 0.9):
-        learned, _ = _task_covs(c, robot, prims, "learned", t)
-        equal, _ = _task_covs(c, robot, prims, "equal", t)
-        literal, _ = _task_covs(c, robot, prims, "literal", t)
-        avg, _ = _task_covs(c, robot, prims, "time_average", t)
-        for name, ctrl in zip(run.HANDS, fresh):
+        learned, _ = _task_covs(c, robot, ctrls, "learned", t)
+        equal, _ = _task_covs(c, robot, ctrls, "equal", t)
+        literal, _ = _task_covs(c, robot, ctrls, "literal", t)
+        avg, _ = _task_covs(c, robot, ctrls, "time_average", t)
+        for name, ctrl, pm in zip(run.HANDS, fresh, pms):
             np.testing.assert_allclose(learned[name].target.cov, ctrl.priority_cov(t))
+            K_ref = np.hstack([400.0 * np.eye(2), 40.0 * np.eye(2)])  # the default model
+            np.testing.assert_allclose(
+                learned[name].target.cov, K_ref @ pm.cov(t) @ K_ref.T, rtol=1e-8
+            )
             np.testing.assert_allclose(literal[name].target.cov, ctrl.command_cov(t))
             np.testing.assert_allclose(
                 avg[name].target.cov, ctrl.priority_series().mean(axis=0), rtol=1e-10
@@ -83,26 +96,28 @@ def test_priority_ablation_changes_what_the_solver_receives(small):
         np.testing.assert_allclose(a, b)
         np.testing.assert_allclose(a, a[0, 0] * np.eye(2))
     # the learned priority follows the spread: it changes over the motion, the average not
-    l1, _ = _task_covs(c, robot, prims, "learned", 0.3)
-    l2, _ = _task_covs(c, robot, prims, "learned", 0.9)
-    a1, _ = _task_covs(c, robot, prims, "time_average", 0.3)
-    a2, _ = _task_covs(c, robot, prims, "time_average", 0.9)
-    ratio = np.trace(l1["left_hand"].target.cov) / np.trace(l2["left_hand"].target.cov)
-    assert not 0.5 < ratio < 2.0
+    l1, _ = _task_covs(c, robot, ctrls, "learned", 0.05)
+    l2, _ = _task_covs(c, robot, ctrls, "learned", 0.5)
+    a1, _ = _task_covs(c, robot, ctrls, "time_average", 0.05)
+    a2, _ = _task_covs(c, robot, ctrls, "time_average", 0.5)
+    # demonstrated near q_home at the start (sd < 2 cm), loosely at mid-time (sd ≈ 20 cm)
+    ratio = np.trace(l2["left_hand"].target.cov) / np.trace(l1["left_hand"].target.cov)
+    assert ratio > 20
     np.testing.assert_allclose(a1["left_hand"].target.cov, a2["left_hand"].target.cov)
 
 
 def test_stochastic_switch_samples_the_commands_around_the_mean(small):
     """Sampled commands: seeded (same seed, same draw), around the deterministic mean with
     the controller's command covariance (Monte Carlo vs analytic)."""
-    c, robot, prims = small
+    c, robot, prims, det_ctrls = small
     t = 0.5
-    det, _ = _task_covs(c, robot, prims, "learned", t)
+    det, _ = _task_covs(c, robot, det_ctrls, "learned", t)
     rng = np.random.default_rng(3)
-    prior, tasks = run.build(c, prims, (0, 1), "prioritised", "learned", rng)
+    ctrls = run.controllers(c, prims, rng)
+    prior, tasks = run.build(ctrls, (0, 1), "prioritised", "learned")
     ctrl = run._controller(robot, c, prior, tasks)
     draws = []
-    for _ in range(4000):
+    for _ in range(1500):
         p = ctrl.problem(t, robot.q_home, np.zeros(robot.model.nv))
         draws.append(p.tasks[0].target.mean)
         np.testing.assert_allclose(p.tasks[0].target.cov, det["left_hand"].target.cov)

@@ -18,14 +18,20 @@ from wbc.robots import get_robot
 BOUND_CM = 5.0  # both task errors at the end of the primitives
 
 
+@pytest.fixture(scope="module")
+def out(tmp_path_factory):
+    """One output folder for the module: the library is learned once."""
+    return tmp_path_factory.mktemp("v_d")
+
+
 def _cfg(tmp_path, *overrides):
     return compose_config(
         "v_d", [f"out={tmp_path}", "demos.n_demos=5", "n_reproductions=2", *overrides]
     )
 
 
-def test_left_hand_touches_table_and_both_reach(tmp_path):
-    cfg = _cfg(tmp_path, "contact=blue", "object=marker", "solver=qp")
+def test_left_hand_touches_table_and_both_reach(out):
+    cfg = _cfg(out, "contact=blue", "object=marker", "solver=qp")
     records = run.run(cfg, quiet=True)
     assert len(records) == 2
     for r in records:
@@ -37,7 +43,7 @@ def test_left_hand_touches_table_and_both_reach(tmp_path):
     again = run.run(cfg, quiet=True)
     assert [r["left_error_cm"] for r in again] == [r["left_error_cm"] for r in records]
     # another priority variant is another file, not the saved one
-    other = run.rep_path(_cfg(tmp_path, "contact=blue", "object=marker", "priorities=equal"), 0)
+    other = run.rep_path(_cfg(out, "contact=blue", "object=marker", "priorities=equal"), 0)
     assert other != run.rep_path(cfg, 0)
 
 
@@ -46,16 +52,15 @@ def _problem(cfg, robot, prims, i=0, t=1.0):
     return ctrl.problem(t, robot.q_home, np.zeros(robot.model.nv))
 
 
-def test_priority_ablation_and_sampling_change_what_the_solver_receives(tmp_path):
+def test_priority_ablation_and_sampling_change_what_the_solver_receives(out):
     robot = get_robot("icub")
-    base = _cfg(tmp_path, "contact=green", "object=cake")
+    cell = ["contact=green", "object=cake", "dt=0.05"]  # no simulation: a coarse grid
+    base = _cfg(out, *cell)
     prims = run.load_library(base, robot)
     t = 1.0
     covs = {}
     for mode in ("learned", "time_average", "equal", "literal"):
-        p = _problem(
-            _cfg(tmp_path, "contact=green", "object=cake", f"priorities={mode}"), robot, prims
-        )
+        p = _problem(_cfg(out, *cell, f"priorities={mode}"), robot, prims)
         covs[mode] = {term.name: term.target.cov for term in p.tasks}
         prior_cov = p.prior.cov
         if mode == "learned":
@@ -76,7 +81,7 @@ def test_priority_ablation_and_sampling_change_what_the_solver_receives(tmp_path
     for a, b in (("learned", "time_average"), ("learned", "equal"), ("learned", "literal")):
         assert not np.allclose(covs[a]["left"], covs[b]["left"], rtol=0.1)
     # sampled commands: seeded per reproduction, away from the mean command
-    s = _cfg(tmp_path, "contact=green", "object=cake", "stochastic=true")
+    s = _cfg(out, *cell, "stochastic=true")
     m0 = _problem(s, robot, prims, 0).tasks[0].target.mean
     m0_again = _problem(s, robot, prims, 0).tasks[0].target.mean
     m1 = _problem(s, robot, prims, 1).tasks[0].target.mean

@@ -32,6 +32,7 @@ expert:                    # the demonstrator: IK of smooth hand paths, both han
 promp:
   n_basis: 8               # per dimension, task and joint primitives alike
   cov_reg: 1.0e-2
+  robust: false            # robust tracking (paper Sec. III-D) of the hand primitives
 # The hand tasks' priorities of the `prioritised` rows, one row each (wbc.promp
 # PRIORITY_ABLATIONS): learned (time-varying, from the demonstrated spread; the default),
 # time_average (each task's priority fixed at its time-average), equal, literal (Sigma_u/dt).

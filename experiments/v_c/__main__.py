@@ -160,9 +160,12 @@ def plot_trace(tr: dict, path: Path) -> None:
     for mode, ls in (("learned", "-"), ("time_average", "--")):
         for name, share in tr["shares"].get(mode, {}).items():
             ax_s.plot(t, share, ls, color=colors.get(name, "k"), label=f"{name} ({mode})")
+    n = tr.get("n_joints")
+    if n:
+        ax_s.axhline(2 / n, color="k", lw=0.8, ls=":", label=f"2/{n}: a 2-D task fully in charge")
     ax_s.set_yscale("log")
     ax_s.set_xlabel("t [s]")
-    ax_s.set_ylabel("share of the 13 joint-acceleration directions")
+    ax_s.set_ylabel("share of the joint-acceleration directions")
     ax_s.set_title("weight shares along the reproduction (weight_shares)")
     ax_s.legend(fontsize=7)
     for hand, sd in tr["sd"].items():

@@ -23,8 +23,8 @@ Three ways of learning from them (the rows of Fig. 7):
 ``prioritised`` is run once per entry of ``priorities`` (:data:`wbc.promp.PRIORITY_ABLATIONS`:
 the hand tasks' controllers ablated by :func:`wbc.promp.ablate_priorities`, the prior kept);
 the two baselines use the learned priorities. ``stochastic: true`` builds every controller
-with a generator seeded per (seed, trial, n, combination, row): the commands are then sampled
-from their Gaussians instead of taken at their means.
+with one generator seeded per (seed, trial, n): the commands are then sampled from their
+Gaussians instead of taken at their means.
 
 Both are simulated in MuJoCo from ``q_home`` at rest for 1 s. Score of a trial: the negative
 squared deviation of the two hands from their true end-points at t = 1 s, summed over the
@@ -178,23 +178,43 @@ def learn(cfg: DictConfig, sub: dict[tuple[int, int], list[dict]]) -> dict:
     }
 
 
-def build(cfg: DictConfig, prims: dict, combo, method: str, priorities: str, rng=None):
-    """``(prior, tasks)`` of one reproduction: ``rng`` (a Generator or None) is given to
-    every controller (None: the deterministic mean command); ``priorities`` ablates the hand
-    tasks' controllers (:func:`wbc.promp.ablate_priorities`), never the prior's."""
-    dt = float(cfg.dt)
+def controllers(cfg: DictConfig, prims: dict, rng=None) -> dict:
+    """:func:`learn`'s primitives as :class:`~wbc.promp.ProMPController` s (same keys), all
+    sharing ``rng`` (a Generator: commands sampled; None: the mean command). Built once per
+    demonstration set and reused by every combination and row (deterministic controllers
+    are stateless; sampled ones draw in the fixed order of the runs). The hand controllers
+    use robust tracking (Sec. III-D) when ``promp.robust``; the joint ones never."""
+    dt, robust = float(cfg.dt), bool(cfg.promp.robust)
+
+    def task(pm):
+        return ProMPController(pm, dt, robust=robust, rng=rng)
+
+    return {
+        "joint": ProMPController(prims["joint"], dt, rng=rng),
+        "hand": {k: task(pm) for k, pm in prims["hand"].items()},
+        "combo_hand": {k: task(pm) for k, pm in prims["combo_hand"].items()},
+        "combo_joint": {
+            k: ProMPController(pm, dt, rng=rng) for k, pm in prims["combo_joint"].items()
+        },
+    }
+
+
+def build(ctrls: dict, combo, method: str, priorities: str):
+    """``(prior, tasks)`` of one reproduction from :func:`controllers`: ``priorities``
+    ablates the two hand tasks' controllers (:func:`wbc.promp.ablate_priorities`), never
+    the prior's."""
+    combo = tuple(combo)
     if method == "joint_per_combination":
-        return JointPrior(ProMPController(prims["combo_joint"][tuple(combo)], dt, rng=rng)), []
+        return JointPrior(ctrls["combo_joint"][combo]), []
     if method == "task_per_combination":
-        hand_pms = [prims["combo_hand"][(tuple(combo), hand)] for hand in HANDS]
+        hand = [ctrls["combo_hand"][(combo, h)] for h in HANDS]
     elif method == "prioritised":
-        hand_pms = [prims["hand"][(hand, i)] for hand, i in zip(HANDS, combo)]
+        hand = [ctrls["hand"][(h, i)] for h, i in zip(HANDS, combo)]
     else:
         raise UnknownNameError("method", method, list(METHODS))
-    ctrls = [ProMPController(pm, dt, rng=rng) for pm in hand_pms]
-    ctrls = ablate_priorities(ctrls, priorities)
-    tasks = [FrameProMPTask(hand, hand, c, axes=(0, 1)) for hand, c in zip(HANDS, ctrls)]
-    return JointPrior(ProMPController(prims["joint"], dt, rng=rng)), tasks
+    hand = ablate_priorities(hand, priorities)
+    tasks = [FrameProMPTask(h, h, c, axes=(0, 1)) for h, c in zip(HANDS, hand)]
+    return JointPrior(ctrls["joint"]), tasks
 
 
 def _rng(cfg: DictConfig, *key: int):
@@ -211,15 +231,15 @@ def trial(cfg: DictConfig, k: int) -> list[dict]:
     tg = targets(cfg)
     records = []
     for n in sorted(int(n) for n in cfg.n_demos):
-        prims = learn(cfg, {c: d[:n] for c, d in pool.items()})
-        for ci, combo in enumerate(combinations(cfg)):
+        ctrls = controllers(
+            cfg, learn(cfg, {c: d[:n] for c, d in pool.items()}), _rng(cfg, 1, k, n)
+        )
+        for combo in combinations(cfg):
             truth = np.array([tg[hand][i] for hand, i in zip(HANDS, combo)])  # (2, 2)
-            for ri, (method, priorities) in enumerate(rows(cfg)):
+            for method, priorities in rows(cfg):
                 failure = ""
                 try:
-                    prior, tasks = build(
-                        cfg, prims, combo, method, priorities, _rng(cfg, 1, k, n, ci, ri)
-                    )
+                    prior, tasks = build(ctrls, combo, method, priorities)
                     final = _simulate_final(robot, cfg, prior, tasks)
                     sq = np.sum((final - truth) ** 2, axis=1)  # (2,) [m²]
                 except WbcError as exc:  # recorded, counted as failed
@@ -255,10 +275,12 @@ def trace(cfg: DictConfig, k: int, n: int, combo, priorities=("learned", "time_a
     robot = get_robot(ROBOT)
     pool = demonstrations(cfg, robot, np.random.default_rng([int(cfg.seed), k]), n)
     prims = learn(cfg, pool)
+    ctrls = controllers(cfg, prims, _rng(cfg, 2, k, n))
     combo = tuple(combo)
     out = {"combination": list(combo), "trial": k, "n_demos": n, "shares": {}, "final": {}}
+    out["n_joints"] = int(robot.model.nv)
     for mode in priorities:
-        prior, tasks = build(cfg, prims, combo, "prioritised", mode, _rng(cfg, 2, k, n))
+        prior, tasks = build(ctrls, combo, "prioritised", mode)
         ctrl = _controller(robot, cfg, prior, tasks)
         roll = simulate(robot, ctrl, float(cfg.duration), record=())
         shares: dict[str, list[float]] = {}

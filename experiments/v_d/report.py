@@ -224,6 +224,9 @@ def plot_trace(tr: dict, path: Path) -> None:
         t = np.asarray(tr[mode]["times"])
         for name, share in tr[mode]["shares"].items():
             ax_s.plot(t, share, ls, color=colors.get(name, "k"), label=f"{name} ({mode})")
+    n = tr["learned"].get("n_joints")
+    if n:
+        ax_s.axhline(3 / n, color="k", lw=0.8, ls=":", label=f"3/{n}: a 3-D task fully in charge")
     ax_s.set_yscale("log")
     ax_s.set_ylabel("share of the joint-acceleration directions")
     ax_s.set_title("weight shares along the reproduction")

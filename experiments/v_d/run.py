@@ -299,6 +299,7 @@ def trace(cfg: DictConfig, i: int = 0) -> dict:
         "object": str(cfg.object),
         "priorities": str(cfg.priorities),
         "times": times,
+        "n_joints": int(robot.model.nv),
         "shares": {k: np.asarray(v) for k, v in shares.items()},
         "priority_sd": prio,
         "priority_times": {t.name: t.controller.grid for t in tasks},
