@@ -147,8 +147,9 @@ def plot(rows: list[dict], path: Path, title: str = "") -> None:
 
 
 def plot_trace(tr: dict, path: Path) -> None:
-    """The tasks' shares over time (learned solid, time-averaged dashed) beside the
-    demonstrated position sd of each hand primitive."""
+    """The part of each hand task's directions the prior takes over time, ``1 − n s_i / 2``
+    from :func:`wbc.solvers.weight_shares` (learned solid, time-averaged dashed), beside
+    the demonstrated position sd of each hand primitive."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -157,16 +158,18 @@ def plot_trace(tr: dict, path: Path) -> None:
     t = np.asarray(tr["times"])
     fig, (ax_s, ax_d) = plt.subplots(1, 2, figsize=(12, 4.2))
     colors = {"left_hand": "tab:blue", "right_hand": "tab:red", "prior": "0.4"}
+    n = int(tr.get("n_joints", 13))
     for mode, ls in (("learned", "-"), ("time_average", "--")):
         for name, share in tr["shares"].get(mode, {}).items():
-            ax_s.plot(t, share, ls, color=colors.get(name, "k"), label=f"{name} ({mode})")
-    n = tr.get("n_joints")
-    if n:
-        ax_s.axhline(2 / n, color="k", lw=0.8, ls=":", label=f"2/{n}: a 2-D task fully in charge")
+            if name == "prior":
+                continue
+            # the part of its 2 directions the task leaves to the prior: 1 − n s_i / 2
+            yielded = np.clip(1.0 - n * np.asarray(share) / 2.0, 1e-6, None)
+            ax_s.plot(t, yielded, ls, color=colors.get(name, "k"), label=f"{name} ({mode})")
     ax_s.set_yscale("log")
     ax_s.set_xlabel("t [s]")
-    ax_s.set_ylabel("share of the joint-acceleration directions")
-    ax_s.set_title("weight shares along the reproduction (weight_shares)")
+    ax_s.set_ylabel("1 − n·s_i / m_i  (yielded to the prior)")
+    ax_s.set_title("part of each hand's directions the prior takes (weight_shares)")
     ax_s.legend(fontsize=7)
     for hand, sd in tr["sd"].items():
         sd = np.asarray(sd)

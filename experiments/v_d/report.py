@@ -218,18 +218,19 @@ def plot_trace(tr: dict, path: Path) -> None:
 
     fig, (ax_s, ax_p, ax_d) = plt.subplots(1, 3, figsize=(16, 4.2))
     colors = {"left": "tab:blue", "right": "tab:red", "prior": "0.4"}
+    n = int(tr["learned"].get("n_joints", 17))
     for mode, ls in (("learned", "-"), ("time_average", "--")):
         if mode not in tr:
             continue
         t = np.asarray(tr[mode]["times"])
         for name, share in tr[mode]["shares"].items():
-            ax_s.plot(t, share, ls, color=colors.get(name, "k"), label=f"{name} ({mode})")
-    n = tr["learned"].get("n_joints")
-    if n:
-        ax_s.axhline(3 / n, color="k", lw=0.8, ls=":", label=f"3/{n}: a 3-D task fully in charge")
-    ax_s.set_yscale("log")
-    ax_s.set_ylabel("share of the joint-acceleration directions")
-    ax_s.set_title("weight shares along the reproduction")
+            if name == "prior":
+                continue
+            # the part of its 3 directions the task leaves to the prior: 1 − n s_i / 3
+            yielded = np.clip(1.0 - n * np.asarray(share) / 3.0, 1e-6, None)
+            ax_s.plot(t, yielded, ls, color=colors.get(name, "k"), label=f"{name} ({mode})")
+    ax_s.set_ylabel("1 − n·s_i / m_i  (yielded to the prior)")
+    ax_s.set_title("part of each hand's directions the prior takes")
     learned = tr["learned"]
     for name, sd in learned["priority_sd"].items():
         g = np.asarray(learned["priority_times"][name])
