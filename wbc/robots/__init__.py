@@ -88,8 +88,19 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from wbc.robots import _catalog  # noqa: F401  (registers the robots)
+from wbc.robots._builder import register_robot, robot_from_mjcf, robot_from_urdf
 from wbc.robots._model import RobotModel
 from wbc.robots._plant import Contact, Plant
 from wbc.robots._robot import Robot, available_robots, get_robot
 
-__all__ = ["Contact", "Plant", "Robot", "RobotModel", "available_robots", "get_robot"]
+__all__ = [
+    "Contact",
+    "Plant",
+    "Robot",
+    "RobotModel",
+    "available_robots",
+    "get_robot",
+    "register_robot",
+    "robot_from_mjcf",
+    "robot_from_urdf",
+]

@@ -30,8 +30,9 @@ import mujoco
 import numpy as np
 
 from wbc.errors import FileFormatError
-from wbc.robots._panda import _look_at, robots_dir
+from wbc.robots._panda import robots_dir
 from wbc.robots._pin import pin
+from wbc.robots._recipe import add_motors, add_site, keep_frames, look_at, set_joint_dynamics
 
 _URDF = "icub_description/robots/icub.urdf"
 
@@ -230,11 +231,10 @@ def build_spec(joint_names: tuple[str, ...], tau_max: np.ndarray) -> mujoco.MjSp
         raise FileFormatError(urdf_path(), f"MuJoCo cannot read the URDF: {exc}") from exc
     spec.modelname = "icub"
     # Keep the URDF's fixed links (hands' gripper frames, chest, root_link, ...) as bodies.
-    spec.compiler.fusestatic = False
+    keep_frames(spec)
     # The masses and inertias are the URDF's (repaired); the geoms added below carry none.
     spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
     spec.option.timestep = TIMESTEP
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.visual.global_.offwidth = 1920
     spec.visual.global_.offheight = 1080
 
@@ -242,11 +242,7 @@ def build_spec(joint_names: tuple[str, ...], tau_max: np.ndarray) -> mujoco.MjSp
         spec.delete(spec.joint(name))
     # Rigid-body parity with Pinocchio: no joint damping (the URDF's 1 N m s/rad), friction
     # loss, armature, or joint-level force limits (the motors' ctrlrange limits the torque).
-    for joint in spec.joints:
-        joint.damping = np.zeros_like(joint.damping)
-        joint.frictionloss = 0.0
-        joint.armature = 0.0
-        joint.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE
+    set_joint_dynamics(spec)
 
     # Primitive geometry: capsules along the links, boxes for the hands. Robot geoms collide
     # with the environment (conaffinity = 1), not with each other; the legs and the head are
@@ -293,16 +289,8 @@ def build_spec(joint_names: tuple[str, ...], tau_max: np.ndarray) -> mujoco.MjSp
         conaffinity=0,
     )
     for frame in TASK_FRAMES:
-        body = spec.body("root_link" if frame == HIP_FRAME else frame)
-        body.add_site(name=frame, size=[0.01, 0.01, 0.01], rgba=[0.9, 0.3, 0.2, 1])
-
-    for name, limit in zip(joint_names, tau_max, strict=True):
-        act = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        if np.isfinite(limit):
-            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-            act.ctrlrange = [-float(limit), float(limit)]
-        else:
-            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        add_site(spec.body("root_link" if frame == HIP_FRAME else frame), frame)
+    add_motors(spec, joint_names, tau_max)
 
     world = spec.worldbody
     world.add_geom(
@@ -329,5 +317,5 @@ def build_spec(joint_names: tuple[str, ...], tau_max: np.ndarray) -> mujoco.MjSp
     look = np.array([0.25, 0.0, 0.55])
     for name, pos in (("front", [1.4, 0.7, 1.1]), ("side", [0.3, 1.5, 0.8])):
         p = np.array(pos)
-        world.add_camera(name=name, pos=p, quat=_look_at(p, look), fovy=45)
+        world.add_camera(name=name, pos=p, quat=look_at(p, look), fovy=45)
     return spec

@@ -18,6 +18,7 @@ import numpy as np
 
 from wbc.errors import FileFormatError
 from wbc.robots._pin import pin
+from wbc.robots._recipe import add_motors, add_site, keep_frames, look_at, set_joint_dynamics
 
 FINGER_JOINTS = ("panda_finger_joint1", "panda_finger_joint2")
 EE_FRAME = "panda_hand_tcp"
@@ -65,18 +66,6 @@ def build_pinocchio() -> pin.Model:
     return model
 
 
-def _look_at(pos: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """Quaternion (w, x, y, z) of a camera at ``pos`` looking at ``target``, z up."""
-    z = pos - target
-    z = z / np.linalg.norm(z)
-    x = np.cross([0.0, 0.0, 1.0], z)
-    x = x / np.linalg.norm(x)
-    y = np.cross(z, x)
-    quat = np.zeros(4)
-    mujoco.mju_mat2Quat(quat, np.column_stack([x, y, z]).flatten())
-    return quat
-
-
 def build_spec(joint_names: tuple[str, ...], tau_max: np.ndarray) -> mujoco.MjSpec:
     """The MuJoCo scene: the Panda from its URDF on a table, torque motors, task sites.
 
@@ -97,9 +86,8 @@ def build_spec(joint_names: tuple[str, ...], tau_max: np.ndarray) -> mujoco.MjSp
     spec.compiler.discardvisual = True
     # Keep the URDF's fixed links (panda_link8, panda_hand, panda_hand_tcp, the fingers) as
     # bodies, so that their frames exist in MuJoCo independently of Pinocchio.
-    spec.compiler.fusestatic = False
+    keep_frames(spec)
     spec.option.timestep = TIMESTEP
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.visual.global_.offwidth = 1920
     spec.visual.global_.offheight = 1080
 
@@ -111,10 +99,7 @@ def build_spec(joint_names: tuple[str, ...], tau_max: np.ndarray) -> mujoco.MjSp
         spec.delete(eq)
     # Rigid-body parity with Pinocchio: no joint damping (the URDF's 0.003 N m s/rad),
     # friction loss or armature.
-    for joint in spec.joints:
-        joint.damping = np.zeros_like(joint.damping)
-        joint.frictionloss = 0.0
-        joint.armature = 0.0
+    set_joint_dynamics(spec)
 
     # Robot geoms collide with the environment, not with each other.
     for body in spec.bodies:
@@ -125,15 +110,8 @@ def build_spec(joint_names: tuple[str, ...], tau_max: np.ndarray) -> mujoco.MjSp
             finger = "finger" in body.name
             geom.rgba = [0.25, 0.25, 0.25, 1.0] if finger else [0.92, 0.92, 0.92, 1.0]
     for frame in TASK_FRAMES:
-        spec.body(frame).add_site(name=frame, size=[0.01, 0.01, 0.01], rgba=[0.9, 0.3, 0.2, 1])
-
-    for name, limit in zip(joint_names, tau_max, strict=True):
-        act = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        if np.isfinite(limit):
-            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-            act.ctrlrange = [-float(limit), float(limit)]
-        else:
-            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        add_site(spec.body(frame), frame)
+    add_motors(spec, joint_names, tau_max)
 
     world = spec.worldbody
     world.add_geom(
@@ -159,5 +137,5 @@ def build_spec(joint_names: tuple[str, ...], tau_max: np.ndarray) -> mujoco.MjSp
     world.add_light(name="top", pos=[0.5, 0.0, 3.0], dir=[0.0, 0.0, -1.0])
     for name, pos in (("front", [2.0, 0.6, 0.9]), ("side", [0.4, 2.2, 0.7])):
         p = np.array(pos)
-        world.add_camera(name=name, pos=p, quat=_look_at(p, np.array([0.3, 0.0, 0.35])), fovy=45)
+        world.add_camera(name=name, pos=p, quat=look_at(p, np.array([0.3, 0.0, 0.35])), fovy=45)
     return spec

@@ -46,10 +46,20 @@ Every task takes a unique ``name`` and, keyword-only, ``active``: None (always),
     The same on the centre of mass.
 ``Posture(name, q_ref, kp, kd=None, cov=1.0, joints=None, *, active=None)``
     Joint PD law ``q̈* = kp (q_ref − q) − kd q̇``.
+``OrientationAttractor(name, frame, target, kp, kd=None, cov=1e-3, *, active=None)``
+    ``ω̇* = kp log3(R* Rᵀ) − kd ω`` on a frame's angular acceleration (3 rows, world axes);
+    ``target`` a rotation (3, 3) or ``t -> (3, 3)``.
+``PoseAttractor(name, frame, target, kp, kd=None, cov=1e-3, *, error="decoupled", active=None)``
+    ``[p̈*; ω̇*] = kp e(T*, T) − kd [v; ω]`` (6 rows), ``e`` = :func:`pose_error`
+    (``"decoupled"``: ``[p* − p; log3(R* Rᵀ)]``; ``"se3"``: ``log6(T⁻¹ T*)`` in world axes);
+    ``target`` a ``pinocchio.SE3``, a (4, 4) transform, ``(p, R)`` or a callable.
+    For a ProMP on the position and an attractor on the orientation, use a
+    ``FrameProMPTask`` and an ``OrientationAttractor`` on the same frame.
 
 Writing a task
 --------------
-Subclass :class:`FrameTask`, :class:`ComTask` or :class:`JointTask` (the geometry is done)
+Subclass :class:`FrameTask`, :class:`ComTask`, :class:`JointTask`, :class:`OrientationTask`
+or :class:`PoseTask` (the geometry is done)
 and implement ``compute_target(t, x, xd) -> Gaussian``; or subclass :class:`Task` and
 implement ``compute_position(model)`` (m,), ``compute_jacobian(model)`` (m, n),
 ``compute_bias(model)`` (m,) ``= J̇ q̇`` and ``compute_target``. :meth:`Task.compute_term`
@@ -67,6 +77,14 @@ tick only user callables are checked (``target``, ``cov``, ``q_ref``). See docs/
 from wbc.tasks._base import Prior, Task
 from wbc.tasks._geometry import ComTask, FrameTask, JointTask
 from wbc.tasks._pd import Attractor, ComAttractor, Posture
+from wbc.tasks._pose import (
+    OrientationAttractor,
+    OrientationTask,
+    PoseAttractor,
+    PoseTask,
+    orientation_error,
+    pose_error,
+)
 from wbc.tasks._priors import DefaultPrior, JointPrior
 from wbc.tasks._promp_tasks import ComProMPTask, FrameProMPTask, JointProMPTask
 
@@ -81,7 +99,13 @@ __all__ = [
     "JointPrior",
     "JointProMPTask",
     "JointTask",
+    "OrientationAttractor",
+    "OrientationTask",
+    "PoseAttractor",
+    "PoseTask",
     "Posture",
     "Prior",
     "Task",
+    "orientation_error",
+    "pose_error",
 ]
