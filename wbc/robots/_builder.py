@@ -445,9 +445,12 @@ def _reduce(full: pin.Model, locked: dict[str, float]) -> pin.Model:
     q = pin.neutral(full)
     for joint, value in locked.items():
         jm = full.joints[full.getJointId(joint)]
-        if jm.nq != 1:
+        if jm.nq == 1:
+            q[jm.idx_q] = value
+        elif jm.nq == 2 and jm.nv == 1:  # a continuous joint: (cos, sin) of the angle
+            q[jm.idx_q : jm.idx_q + 2] = math.cos(value), math.sin(value)
+        else:
             raise InvalidInputError("locked_joints", f"{joint}: only 1-DoF joints can be locked")
-        q[jm.idx_q] = value
     reduced = pin.buildReducedModel(full, [full.getJointId(j) for j in locked], q)
     reduced.name = full.name
     return reduced

@@ -30,11 +30,14 @@ def keep_frames(spec: mujoco.MjSpec) -> None:
 
 
 def set_joint_dynamics(spec: mujoco.MjSpec, damping: float = 0.0) -> None:
-    """Every joint of ``spec``: viscous ``damping`` [N m s/rad or N s/m], no friction loss,
+    """Every joint of ``spec``: linear viscous ``damping`` [N m s/rad or N s/m] (no
+    polynomial terms), no friction loss,
     no armature, no joint-level actuator force limit (the motors' ``ctrlrange`` limits the
     torque). ``damping = 0`` is the rigid body the controller's Pinocchio model describes."""
     for joint in spec.joints:
-        joint.damping = np.full_like(np.asarray(joint.damping, dtype=float), damping)
+        coeffs = np.zeros_like(np.asarray(joint.damping, dtype=float))  # linear, polynomial
+        coeffs[0] = damping
+        joint.damping = coeffs
         joint.frictionloss = 0.0
         joint.armature = 0.0
         joint.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE
