@@ -39,6 +39,14 @@ torso (3) and both arms (7 each), legs and neck locked; end effectors ``l_grippe
 front (top at z = 0.55 m). Its MuJoCo model has repaired inertias and primitive geometry.
 See ``docs/robots.md``.
 
+Your own robot: ``robot_from_urdf(path, *, ee_frames=None, task_frames=(),
+locked_joints=None, q_home=None, package_dirs=(), geometry="collision", timestep=0.002,
+dt=None, damping=0.0, floor=0.0, ...) -> Robot`` and ``robot_from_mjcf(path, ...)`` build
+both models with the shipped robots' recipe (mesh paths resolved, every link a frame, a
+site per task frame, no armature or friction, one torque motor per joint, a timestep that
+divides ``dt``); ``register_robot(name, builder, *, replace=False)`` makes
+``get_robot(name, **options)`` call ``builder(**options)``.
+
 ``Robot``
     ``.name``, ``.model: RobotModel``, ``.ee_frame`` (default end effector),
     ``.ee_frames``, ``.task_frames`` (each also a MuJoCo site of the same name),
