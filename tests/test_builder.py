@@ -1,7 +1,8 @@
 """wbc.robots.robot_from_urdf / robot_from_mjcf / register_robot: your own robot.
 
 The robots built here (example-robot-data's UR5 from its URDF and from an MJCF file, each
-with and without locked joints; the xArm 7) go through the parity checks of
+with and without locked joints; the xArm 7; a small MJCF arm whose inertias come from its
+geoms) go through the parity checks of
 tests/test_robots.py (Pinocchio against MuJoCo: frame positions and rotations, Jacobians,
 drifts, centre of mass, mass matrix, nonlinear effects, inverse dynamics reproduced in
 MuJoCo), imported from there and run on the ``case`` fixture below; then the recipe's own
@@ -76,10 +77,29 @@ def _ur5_mjcf(folder) -> str:
     return str(path)
 
 
+#: A two-link arm whose inertias come from its geoms (no <inertial>), with a site of its own.
+GEOM_ARM = """<mujoco model="geom_arm">
+  <worldbody>
+    <body name="upper" pos="0 0 0.1">
+      <joint name="shoulder" axis="0 1 0" range="-2 2"/>
+      <geom type="capsule" fromto="0 0 0 0.5 0 0" size="0.05"/>
+      <body name="lower" pos="0.5 0 0">
+        <joint name="elbow" axis="0 1 0" range="-2 2"/>
+        <geom type="box" size="0.1 0.05 0.05" pos="0.1 0 0"/>
+        <site name="tip" pos="0.2 0 0.01"/>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
 @pytest.fixture(scope="module", autouse=True)
 def registered(tmp_path_factory):
     """The test robots, registered by name for the parity suite's ``Case`` (and removed)."""
-    mjcf = _ur5_mjcf(tmp_path_factory.mktemp("mjcf"))
+    folder = tmp_path_factory.mktemp("mjcf")
+    mjcf = _ur5_mjcf(folder)
+    (folder / "geom_arm.xml").write_text(GEOM_ARM)
     builders = {
         "test_ur5": lambda: robot_from_urdf(
             UR5, ee_frames="tool0", task_frames=UR5_FRAMES, q_home=UR5_HOME
@@ -95,6 +115,7 @@ def registered(tmp_path_factory):
             mjcf, ee_frames="tool0", locked_joints={"wrist_3_joint": 0.7, "elbow_joint": 0.0}
         ),
         "test_xarm7": lambda: robot_from_urdf(XARM7),
+        "test_geom_arm": lambda: robot_from_mjcf(folder / "geom_arm.xml", ee_frames="tip"),
     }
     for name, builder in builders.items():
         register_robot(name, builder, replace=True)
@@ -103,7 +124,14 @@ def registered(tmp_path_factory):
         _REGISTRY.pop(name, None)
 
 
-CASES = ["test_ur5", "test_ur5_locked", "test_ur5_mjcf", "test_ur5_mjcf_locked", "test_xarm7"]
+CASES = [
+    "test_ur5",
+    "test_ur5_locked",
+    "test_ur5_mjcf",
+    "test_ur5_mjcf_locked",
+    "test_xarm7",
+    "test_geom_arm",
+]
 
 
 @pytest.fixture(scope="module", params=CASES)

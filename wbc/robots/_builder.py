@@ -505,7 +505,10 @@ def _body_of(spec: mujoco.MjSpec, name: str):
 
 def _site(spec: mujoco.MjSpec, pm: pin.Model, frame: str, source: Path) -> None:
     """A site named ``frame`` where the Pinocchio frame is: on the MuJoCo body of that name,
-    or on a body moved by the same joint, at the constant placement between the two."""
+    or on a body moved by the same joint, at the constant placement between the two. A site
+    of the file's own (an MJCF site, which Pinocchio reads as a frame) is kept as it is."""
+    if spec.site(frame) is not None:
+        return
     body = _body_of(spec, frame)
     if body is not None:
         add_site(body, frame)
