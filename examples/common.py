@@ -7,8 +7,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from wbc.robots import Robot, available_robots, get_robot, register_robot, robot_from_urdf
-from wbc.robots._panda import robots_dir
+from wbc.robots import (
+    Robot,
+    available_robots,
+    example_robot_data_dir,
+    get_robot,
+    register_robot,
+    robot_from_urdf,
+)
 
 #: [rad] a home pose with the elbow bent and the tool pointing down.
 UR5_HOME = [0.0, -1.2, 1.6, -1.9, -1.5708, 0.0]
@@ -18,7 +24,7 @@ DT = 0.01  # [s] the control step
 def ur5() -> Robot:
     """The UR5 of example-robot-data, registered as ``"ur5"`` (so a config can name it)."""
     if "ur5" not in available_robots():
-        urdf = robots_dir() / "ur_description/urdf/ur5_robot.urdf"
+        urdf = example_robot_data_dir() / "ur_description/urdf/ur5_robot.urdf"
         register_robot(
             "ur5", lambda: robot_from_urdf(urdf, ee_frames="tool0", q_home=UR5_HOME, dt=DT)
         )

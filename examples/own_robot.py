@@ -17,11 +17,10 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from wbc.control import Controller, simulate
-from wbc.robots import get_robot, register_robot, robot_from_urdf
-from wbc.robots._panda import robots_dir
+from wbc.robots import example_robot_data_dir, get_robot, register_robot, robot_from_urdf
 from wbc.tasks import DefaultPrior, PoseAttractor, Posture, pose_error
 
-XARM7 = robots_dir() / "xarm_description/urdf/xarm7.urdf"
+XARM7 = example_robot_data_dir() / "xarm_description/urdf/xarm7.urdf"
 HOME = [0.0, -0.3, 0.0, 0.6, 0.0, 0.9, 0.0]  # [rad]
 
 

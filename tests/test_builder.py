@@ -32,8 +32,14 @@ from test_robots import (  # the parity suite, run here on the built robots
 )
 
 from wbc.errors import FileFormatError, InvalidInputError, UnknownNameError
-from wbc.robots import Robot, get_robot, register_robot, robot_from_mjcf, robot_from_urdf
-from wbc.robots._panda import robots_dir
+from wbc.robots import (
+    Robot,
+    example_robot_data_dir,
+    get_robot,
+    register_robot,
+    robot_from_mjcf,
+    robot_from_urdf,
+)
 from wbc.robots._robot import _REGISTRY
 
 PARITY = (
@@ -50,8 +56,8 @@ PARITY = (
     test_total_mass,
 )
 
-UR5 = robots_dir() / "ur_description/urdf/ur5_robot.urdf"
-XARM7 = robots_dir() / "xarm_description/urdf/xarm7.urdf"
+UR5 = example_robot_data_dir() / "ur_description/urdf/ur5_robot.urdf"
+XARM7 = example_robot_data_dir() / "xarm_description/urdf/xarm7.urdf"
 UR5_HOME = [0.0, -1.2, 1.6, -1.9, -1.5708, 0.0]
 # Frames of every kind: a link, a fixed link, a joint frame, a fixed joint's frame.
 UR5_FRAMES = ("tool0", "ee_link", "wrist_3_joint", "ee_fixed_joint", "forearm_link")
@@ -61,7 +67,8 @@ def _ur5_mjcf(folder) -> str:
     """An MJCF file of the UR5 as a user might have it: converted by MuJoCo from the URDF,
     with a position servo, joint armature and damping, a keyframe (all replaced by the
     builder)."""
-    text = UR5.read_text().replace("package://example-robot-data/robots/", f"{robots_dir()}/")
+    robots = example_robot_data_dir()
+    text = UR5.read_text().replace("package://example-robot-data/robots/", f"{robots}/")
     spec = mujoco.MjSpec.from_string(text)
     spec.compiler.discardvisual = True
     spec.compiler.fusestatic = False
@@ -217,10 +224,10 @@ def test_mesh_packages_are_looked_up(tmp_path):
     path.write_text(text)
     with pytest.raises(FileFormatError, match="package://ur_description"):
         robot_from_urdf(path)
-    robot = robot_from_urdf(path, package_dirs=[robots_dir()])
+    robot = robot_from_urdf(path, package_dirs=[example_robot_data_dir()])
     assert robot.mj_model().nmesh == 7
     # relative mesh paths are read against the URDF's folder
-    (tmp_path / "meshes").symlink_to(robots_dir() / "ur_description/meshes")
+    (tmp_path / "meshes").symlink_to(example_robot_data_dir() / "ur_description/meshes")
     rel = re.sub(r"package://ur_description/", "", text)
     (tmp_path / "rel.urdf").write_text(rel)
     assert robot_from_urdf(tmp_path / "rel.urdf").mj_model().nmesh == 7
@@ -228,11 +235,11 @@ def test_mesh_packages_are_looked_up(tmp_path):
 
 def test_unreadable_meshes_and_models_are_file_errors():
     # iCub's collision meshes are COLLADA: MuJoCo cannot read them.
-    icub = robots_dir() / "icub_description/robots/icub.urdf"
+    icub = example_robot_data_dir() / "icub_description/robots/icub.urdf"
     with pytest.raises(FileFormatError, match='geometry="none"'):
         robot_from_urdf(icub)
     with pytest.raises(FileFormatError, match="no such file"):
-        robot_from_urdf(robots_dir() / "nope.urdf")
+        robot_from_urdf(example_robot_data_dir() / "nope.urdf")
     with pytest.raises(InvalidInputError):
         robot_from_urdf(3)
 

@@ -13,8 +13,7 @@ from scipy.spatial.transform import Rotation
 
 from wbc.control import Controller, simulate
 from wbc.errors import InvalidInputError, NonFiniteError, UnknownNameError
-from wbc.robots import get_robot, robot_from_urdf
-from wbc.robots._panda import robots_dir
+from wbc.robots import example_robot_data_dir, get_robot, robot_from_urdf
 from wbc.robots._pin import pin
 from wbc.solvers import Gaussian, Problem, TaskTerm, get_solver
 from wbc.tasks import (
@@ -39,7 +38,7 @@ FD2_TOL = 1e-5
 @pytest.fixture(scope="module")
 def ur5():
     return robot_from_urdf(
-        robots_dir() / "ur_description/urdf/ur5_robot.urdf",
+        example_robot_data_dir() / "ur_description/urdf/ur5_robot.urdf",
         ee_frames="tool0",
         q_home=[0.0, -1.2, 1.6, -1.9, -1.5708, 0.0],
         dt=0.01,

@@ -45,7 +45,8 @@ dt=None, damping=0.0, floor=0.0, ...) -> Robot`` and ``robot_from_mjcf(path, ...
 both models with the shipped robots' recipe (mesh paths resolved, every link a frame, a
 site per task frame, no armature or friction, one torque motor per joint, a timestep that
 divides ``dt``); ``register_robot(name, builder, *, replace=False)`` makes
-``get_robot(name, **options)`` call ``builder(**options)``.
+``get_robot(name, **options)`` call ``builder(**options)``; ``example_robot_data_dir()`` is
+the folder of example-robot-data's robots (URDFs to start from).
 
 ``Robot``
     ``.name``, ``.model: RobotModel``, ``.ee_frame`` (default end effector),
@@ -96,7 +97,12 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from wbc.robots import _catalog  # noqa: F401  (registers the robots)
-from wbc.robots._builder import register_robot, robot_from_mjcf, robot_from_urdf
+from wbc.robots._builder import (
+    example_robot_data_dir,
+    register_robot,
+    robot_from_mjcf,
+    robot_from_urdf,
+)
 from wbc.robots._model import RobotModel
 from wbc.robots._plant import Contact, Plant
 from wbc.robots._robot import Robot, available_robots, get_robot
@@ -107,6 +113,7 @@ __all__ = [
     "Robot",
     "RobotModel",
     "available_robots",
+    "example_robot_data_dir",
     "get_robot",
     "register_robot",
     "robot_from_mjcf",

@@ -39,7 +39,7 @@ from wbc.robots._pin import pin
 from wbc.robots._recipe import add_motors, add_site, keep_frames, look_at, set_joint_dynamics
 from wbc.robots._robot import _REGISTRY, Robot
 
-__all__ = ["register_robot", "robot_from_mjcf", "robot_from_urdf"]
+__all__ = ["example_robot_data_dir", "register_robot", "robot_from_mjcf", "robot_from_urdf"]
 
 #: Mesh formats MuJoCo reads.
 MESH_FORMATS = (".stl", ".obj", ".msh")
@@ -55,6 +55,13 @@ _GAZEBO = re.compile(r"\s*<gazebo\b.*?</gazebo>", re.S)
 
 
 # ------------------------------------------------------------------------------- public
+
+
+def example_robot_data_dir() -> Path:
+    """The ``robots`` folder of the installed example-robot-data package (its URDFs, e.g.
+    ``ur_description/urdf/ur5_robot.urdf``, ``xarm_description/urdf/xarm7.urdf``);
+    :class:`~wbc.errors.FileFormatError` if the package is missing."""
+    return robots_dir()
 
 
 def robot_from_urdf(
