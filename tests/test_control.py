@@ -401,6 +401,73 @@ def test_dt_from_the_promp_controllers(planar):
         Controller(model, DefaultPrior(), [t1], dt=0.01)
 
 
+# ---------------------------------------------------------------------- torques as applied
+
+
+def _panda_reach(panda, offset, kp):
+    model = panda.model
+    model.update(panda.q_home, np.zeros(7))
+    x0 = model.frame_position(panda.ee_frame)
+    reach = Attractor("reach", panda.ee_frame, x0 + np.asarray(offset), kp=kp)
+    ctrl = Controller(model, DefaultPrior(kd=2.0), [reach], "bayesian", dt=DT)
+    return simulate(panda, ctrl, 0.5, record=())
+
+
+def test_unreachable_target_records_saturation(panda):
+    """A target 3 m away (the Panda reaches ~0.85 m) at kp = 400: the commanded torques are
+    far over the limits and MuJoCo clips them; the rollout says so, tick by tick."""
+    roll = _panda_reach(panda, [3.0, 0.0, 0.0], 400.0)
+    tau_max = panda.model.tau_max  # the URDF's limits, [87]*4 + [12]*3 N m
+    np.testing.assert_array_equal(roll.tau_max, tau_max)
+    np.testing.assert_array_equal(roll.qd_max, panda.model.qd_max)
+    # Independently of the rollout's own test: MuJoCo clipped the command to ±tau_max.
+    np.testing.assert_array_equal(roll.tau_applied, np.clip(roll.tau, -tau_max, tau_max))
+    over = np.any(np.abs(roll.tau) > tau_max, axis=1)
+    np.testing.assert_array_equal(roll.saturated, over)
+    assert roll.n_saturated == int(over.sum()) > 0.9 * roll.n_ticks
+    fast = np.any(np.abs(roll.qd) > panda.model.qd_max, axis=1)
+    np.testing.assert_array_equal(roll.velocity_exceeded, fast)
+    assert roll.n_velocity_exceeded == int(fast.sum()) > 0
+    s = roll.limits_summary()
+    assert s["saturated_ticks"] == roll.n_saturated
+    assert s["saturated_fraction"] == roll.n_saturated / roll.n_ticks
+    assert s["velocity_exceeded_ticks"] == roll.n_velocity_exceeded
+    assert s["peak_torque_ratio"] == np.max(np.abs(roll.tau) / tau_max) > 10.0
+    assert s["peak_velocity_ratio"] > 1.0
+
+
+def test_reachable_target_records_no_saturation(panda):
+    """2 cm at kp = 10: within every limit; MuJoCo applies the command exactly."""
+    roll = _panda_reach(panda, [0.02, 0.0, 0.0], 10.0)
+    np.testing.assert_array_equal(roll.tau_applied, roll.tau)
+    assert np.all(np.abs(roll.tau) < panda.model.tau_max)
+    assert roll.n_saturated == 0 and not roll.saturated.any()
+    assert roll.n_velocity_exceeded == 0
+    s = roll.limits_summary()
+    assert s["saturated_ticks"] == s["velocity_exceeded_ticks"] == 0
+    assert 0.0 < s["peak_torque_ratio"] < 1.0
+
+
+def test_limits_unknown_for_a_hand_made_rollout():
+    roll = Rollout(
+        times=np.zeros(2),
+        q=np.zeros((2, 1)),
+        qd=np.zeros((2, 1)),
+        qdd=np.zeros((2, 1)),
+        tau=np.zeros((2, 1)),
+        joint_names=("a",),
+        dt=0.1,
+    )
+    with pytest.raises(ValueError, match="not recorded"):
+        _ = roll.saturated
+    with pytest.raises(ValueError, match="unknown"):
+        _ = roll.velocity_exceeded
+    with pytest.raises(ValueError):
+        roll.limits_summary()
+    with pytest.raises(InvalidInputError):
+        Rollout(**{**roll.to_dict(), "qd_max": [0.0]})  # a limit must be > 0 (inf: none)
+
+
 # ---------------------------------------------------------------------------------- files
 
 
@@ -485,7 +552,8 @@ def test_rollout_load_errors(contact_rollout, tmp_path):
             Rollout.load(tmp_path / name)
         assert err.value.path.name == name
     bad = {  # name: (changed fields, part of the message)
-        "version": ({"version": np.array(2)}, "version 2 is not supported"),
+        "version": ({"version": np.array(3)}, "version 3 is not supported"),
+        "version_1": ({"version": np.array(1)}, "version 1 is not supported"),
         "no_version": ({"version": None}, "no integer version"),
         "format": ({"format": np.array("wbc.promp.ProMP")}, "holds a 'wbc.promp.ProMP'"),
         "no_q": ({"q": None}, "missing fields"),

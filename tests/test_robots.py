@@ -422,6 +422,41 @@ def test_plant_checks_its_model():
         Plant(spec.compile(), robot.joint_names)
 
 
+def test_plant_applies_the_clipped_torque():
+    """Each kind of MuJoCo torque bound (ctrlrange, forcerange, the joint's actuatorfrcrange)
+    is in tau_max, and tau_applied is the command clipped to it (numpy's clip, independent)."""
+    robot = get_robot("planar", n_links=3)
+    spec = robot.mj_spec()
+    acts = {a.name: a for a in spec.actuators}
+    acts["joint1"].ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    acts["joint1"].ctrlrange = [-30.0, 50.0]  # the smaller side bounds both ways
+    acts["joint2"].forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    acts["joint2"].forcerange = [-20.0, 20.0]
+    spec.joint("joint3").actfrclimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    spec.joint("joint3").actfrcrange = [-5.0, 5.0]
+    plant = Plant(spec.compile(), robot.joint_names, dt=0.01)
+    np.testing.assert_array_equal(plant.tau_max, [30.0, 20.0, 5.0])
+    plant.reset(robot.q_home)
+    np.testing.assert_array_equal(plant.tau_applied, np.zeros(3))  # nothing applied yet
+    for tau in ([10.0, -3.0, 1.0], [-45.0, 25.0, -9.0], [45.0, -25.0, 9.0]):
+        plant.step(tau)
+        expect = np.clip(tau, [-30.0, -20.0, -5.0], [50.0, 20.0, 5.0])
+        np.testing.assert_array_equal(plant.tau_applied, expect)
+    free = robot.plant(dt=0.01)
+    assert np.all(np.isinf(free.tau_max))
+    free.step([1e3, -1e3, 5e2])
+    np.testing.assert_array_equal(free.tau_applied, [1e3, -1e3, 5e2])
+
+
+def test_plant_refuses_gravity_compensation():
+    robot = get_robot("planar", n_links=2)
+    spec = robot.mj_spec()
+    spec.joint("joint2").actgravcomp = True
+    with pytest.raises(InvalidInputError, match="gravity compensation") as err:
+        Plant(spec.compile(), robot.joint_names)
+    assert err.value.param == "model"
+
+
 def test_render():
     plant = get_robot("planar", n_links=3).plant()
     img = plant.render(width=64, height=48)

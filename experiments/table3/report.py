@@ -57,6 +57,7 @@ def stats(records: list[dict]) -> dict:
         "avoidance_rate": float(np.mean(avoided)) if records else math.nan,
         "final_error_cm_mean": float(np.mean(errors)) if errors.size else math.nan,
         "final_error_cm_std": float(np.std(errors, ddof=1)) if errors.size > 1 else math.nan,
+        "saturated_ticks": sum(int(r.get("saturated_ticks") or 0) for r in records),
     }
 
 

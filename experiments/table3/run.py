@@ -37,7 +37,7 @@ from wbc.solvers import available_solvers
 from wbc.tasks import DefaultPrior, FrameProMPTask
 
 REP_KIND = "wbc.experiments.table3.reproduction"
-REP_VERSION = 1
+REP_VERSION = 2  # 2: the limits summary (saturated ticks, velocity limits) in each record
 PATH_STRIDE = 10  # keep every 10th tick of the end-effector path in the result file
 
 
@@ -168,6 +168,7 @@ def reproduce(cfg: DictConfig, robot, prims: dict[str, ProMP], i: int) -> dict:
         "final_position": path[-1],
         "final_error_cm": 100.0 * float(np.linalg.norm(path[-1] - goal)),
         "mean_solve_time_us": 1e6 * float(np.mean(roll.solve_time)),
+        **roll.limits_summary(),  # saturated_ticks, velocity_exceeded_ticks, peak ratios
         "path": path[::PATH_STRIDE],
     }
 

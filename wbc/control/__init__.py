@@ -37,10 +37,14 @@ record=("tasks", "contacts", "timing"), progress=False) -> Rollout``
     the message) when a command or the state turns non-finite or unstable.
 ``Rollout``
     One row per tick ``k`` (``times[k] = k dt``): ``times`` (N,), ``q``, ``qd`` (N, n) measured,
-    ``qdd``, ``tau`` (N, n) commanded; ``task_positions`` {name: (N, m)}, ``task_active``
-    (N, k); contacts as a table ``contact_tick`` (K,), ``contact_geoms``, ``contact_bodies``
-    (K, 2), ``contact_distance`` (K,), ``contact_position`` (K, 3); ``timing`` (N, 5)
-    [s] (:data:`ROLLOUT_TIMING`), ``solve_time``, ``control_time``; ``meta``.
+    ``qdd``, ``tau`` (N, n) commanded; ``tau_applied`` (N, n) what MuJoCo applied (clipped
+    to the limits), ``tau_max``, ``qd_max`` (n,) the limits; ``saturated``,
+    ``velocity_exceeded`` (N,) bool, ``n_saturated``, ``n_velocity_exceeded``,
+    ``limits_summary()`` (the dict for an experiment's row); ``task_positions``
+    {name: (N, m)}, ``task_active`` (N, k); contacts as a table ``contact_tick`` (K,),
+    ``contact_geoms``, ``contact_bodies`` (K, 2), ``contact_distance`` (K,),
+    ``contact_position`` (K, 3); ``timing`` (N, 5) [s] (:data:`ROLLOUT_TIMING`),
+    ``solve_time``, ``control_time``; ``meta``.
     ``to_dict()``, ``save(path)`` (``.npz``, no pickle, versioned, atomic),
     ``Rollout.load(path)`` (``FileFormatError`` for a corrupt or foreign file).
 
@@ -48,13 +52,22 @@ See docs/tasks.md.
 """
 
 from wbc.control._controller import TIMING_FIELDS, Command, Controller, RobotLimits
-from wbc.control._rollout import ROLLOUT_FORMAT, ROLLOUT_TIMING, ROLLOUT_VERSION, Rollout
+from wbc.control._rollout import (
+    LIMITS_SUMMARY_KEYS,
+    ROLLOUT_FORMAT,
+    ROLLOUT_TIMING,
+    ROLLOUT_VERSION,
+    SATURATION_RTOL,
+    Rollout,
+)
 from wbc.control._simulate import simulate
 
 __all__ = [
+    "LIMITS_SUMMARY_KEYS",
     "ROLLOUT_FORMAT",
     "ROLLOUT_TIMING",
     "ROLLOUT_VERSION",
+    "SATURATION_RTOL",
     "TIMING_FIELDS",
     "Command",
     "Controller",

@@ -13,16 +13,50 @@ import numpy as np
 from wbc._io import atomic_open, load_npz
 from wbc.errors import FileFormatError, InvalidInputError, ShapeError
 
-__all__ = ["ROLLOUT_FORMAT", "ROLLOUT_TIMING", "ROLLOUT_VERSION", "Rollout"]
+__all__ = [
+    "LIMITS_SUMMARY_KEYS",
+    "ROLLOUT_FORMAT",
+    "ROLLOUT_TIMING",
+    "ROLLOUT_VERSION",
+    "SATURATION_RTOL",
+    "Rollout",
+]
 
 ROLLOUT_FORMAT = "wbc.control.Rollout"
-ROLLOUT_VERSION = 1
+#: Version 2 added the applied torques and the torque and velocity limits; files of version
+#: 1 are refused (``FileFormatError``): they cannot say whether MuJoCo clipped the torques.
+ROLLOUT_VERSION = 2
 #: Columns of :attr:`Rollout.timing`: the controller's phases, then the MuJoCo step.
 ROLLOUT_TIMING = ("update", "terms", "solve", "dynamics", "plant")
 #: Channels :func:`wbc.control.simulate` can record besides the state and the commands.
 CHANNELS = ("tasks", "contacts", "timing")
 
-_ARRAYS = ("times", "q", "qd", "qdd", "tau", "timing", "task_active")
+#: A joint is saturated at a tick when the applied torque differs from the commanded one by
+#: more than this, relative to ``max(1 N m, |tau|)`` (MuJoCo applies an unclipped motor
+#: command exactly).
+SATURATION_RTOL = 1e-9
+#: The keys of :meth:`Rollout.limits_summary`.
+LIMITS_SUMMARY_KEYS = (
+    "saturated_ticks",
+    "saturated_fraction",
+    "velocity_exceeded_ticks",
+    "velocity_exceeded_fraction",
+    "peak_torque_ratio",
+    "peak_velocity_ratio",
+)
+
+_ARRAYS = (
+    "times",
+    "q",
+    "qd",
+    "qdd",
+    "tau",
+    "tau_applied",
+    "tau_max",
+    "qd_max",
+    "timing",
+    "task_active",
+)
 _CONTACT = ("contact_tick", "contact_geoms", "contact_bodies", "contact_distance")
 
 
@@ -44,6 +78,12 @@ class Rollout:
     q, qd : (N, n) measured joint positions [rad] and velocities [rad/s]
     qdd : (N, n) commanded joint accelerations [rad/s²]
     tau : (N, n) commanded torques [N m] (``M qdd + h``)
+    tau_applied : (N, n) torques MuJoCo applied over ``[t_k, t_k + dt)`` [N m]: ``tau``
+        clipped to the plant's limits (:attr:`wbc.robots.Plant.tau_applied`); (0, n) when
+        not recorded (a rollout made by hand)
+    tau_max : (n,) the plant's torque limits [N m] (``inf``: none); (0,) when unknown
+    qd_max : (n,) the robot model's joint velocity limits [rad/s] (``inf``: none); (0,) when
+        unknown
     joint_names : tuple of n str
     dt : float, control step [s]
     task_names : tuple of k str, the controller's tasks by priority
@@ -76,6 +116,9 @@ class Rollout:
     contact_distance: np.ndarray | None = None
     contact_position: np.ndarray | None = None
     timing: np.ndarray | None = None
+    tau_applied: np.ndarray | None = None
+    tau_max: np.ndarray | None = None
+    qd_max: np.ndarray | None = None
     recorded: tuple[str, ...] = ()
     meta: dict[str, Any] = field(default_factory=dict)
 
@@ -91,6 +134,18 @@ class Rollout:
             a = f(getattr(self, name), dtype=float)
             if a.shape != (N, n):
                 raise ShapeError(name, f"expected ({N}, {n}), got {a.shape}")
+            setattr(self, name, a)
+        self.tau_applied = f(
+            np.zeros((0, n)) if self.tau_applied is None else self.tau_applied, dtype=float
+        )
+        if self.tau_applied.shape not in ((N, n), (0, n)):
+            raise ShapeError("tau_applied", f"expected ({N}, {n}), got {self.tau_applied.shape}")
+        for name in ("tau_max", "qd_max"):
+            a = f(np.zeros(0) if getattr(self, name) is None else getattr(self, name), dtype=float)
+            if a.shape not in ((n,), (0,)):
+                raise ShapeError(name, f"expected ({n},), got {a.shape}")
+            if np.isnan(a).any() or (a <= 0).any():
+                raise InvalidInputError(name, "expected limits > 0 (inf: none)")
             setattr(self, name, a)
         self.dt = float(self.dt)
         self.task_names = tuple(str(s) for s in self.task_names)
@@ -168,6 +223,70 @@ class Rollout:
         self._timing_column("solve")
         return self.timing[:, :4].sum(axis=1)
 
+    @property
+    def saturated(self) -> np.ndarray:
+        """(N,) bool: at tick ``k`` MuJoCo applied another torque than the commanded one on
+        some joint (it clipped the command to its limits; :data:`SATURATION_RTOL`)."""
+        if self.tau_applied.shape[0] != self.n_ticks:
+            raise ValueError("the applied torques were not recorded (made by wbc.simulate)")
+        gap = np.abs(self.tau_applied - self.tau)
+        return np.any(gap > SATURATION_RTOL * np.maximum(1.0, np.abs(self.tau)), axis=1)
+
+    @property
+    def n_saturated(self) -> int:
+        """The number of saturated ticks (:attr:`saturated`)."""
+        return int(np.count_nonzero(self.saturated))
+
+    @property
+    def velocity_exceeded(self) -> np.ndarray:
+        """(N,) bool: at tick ``k`` some measured joint speed ``|qd|`` exceeds ``qd_max``."""
+        if self.qd_max.shape[0] != len(self.joint_names):
+            raise ValueError("the joint velocity limits are unknown (made by wbc.simulate)")
+        return np.any(np.abs(self.qd) > self.qd_max, axis=1)
+
+    @property
+    def n_velocity_exceeded(self) -> int:
+        """The number of ticks with a joint over its velocity limit (:attr:`velocity_exceeded`)."""
+        return int(np.count_nonzero(self.velocity_exceeded))
+
+    def limits_summary(self) -> dict[str, int | float | None]:
+        """How the run stood against the robot's limits, for an experiment's row.
+
+        Returns
+        -------
+        dict (:data:`LIMITS_SUMMARY_KEYS`)
+            ``saturated_ticks`` (int) and ``saturated_fraction`` (of N): ticks where MuJoCo
+            clipped a torque; ``velocity_exceeded_ticks``, ``velocity_exceeded_fraction``:
+            ticks with a joint over its velocity limit; ``peak_torque_ratio``: the largest
+            commanded ``|tau| / tau_max`` over ticks and joints (> 1: saturated);
+            ``peak_velocity_ratio``: the largest ``|qd| / qd_max``. A ratio is ``None``
+            where no joint has a finite limit.
+
+        Raises
+        ------
+        ValueError
+            The applied torques or the limits were not recorded.
+        """
+        n_sat, n_vel = self.n_saturated, self.n_velocity_exceeded
+        N = max(self.n_ticks, 1)
+
+        def peak(x: np.ndarray, limit: np.ndarray) -> float | None:
+            finite = np.isfinite(limit)
+            if not finite.any() or x.shape[0] == 0:
+                return None
+            return float(np.max(np.abs(x[:, finite]) / limit[finite]))
+
+        if self.tau_max.shape[0] != len(self.joint_names):
+            raise ValueError("the torque limits are unknown (made by wbc.simulate)")
+        return {
+            "saturated_ticks": n_sat,
+            "saturated_fraction": n_sat / N,
+            "velocity_exceeded_ticks": n_vel,
+            "velocity_exceeded_fraction": n_vel / N,
+            "peak_torque_ratio": peak(self.tau, self.tau_max),
+            "peak_velocity_ratio": peak(self.qd, self.qd_max),
+        }
+
     def _timing_column(self, name: str) -> np.ndarray:
         if self.timing.shape[0] != self.n_ticks:
             raise ValueError("timing was not recorded (record=(..., 'timing'))")
@@ -204,7 +323,7 @@ class Rollout:
     def save(self, path: str | os.PathLike) -> None:
         """Write the rollout to ``path`` (an ``.npz`` archive, no pickle), atomically.
 
-        Fields: ``format`` (``"wbc.control.Rollout"``), ``version`` (1), every attribute
+        Fields: ``format`` (``"wbc.control.Rollout"``), ``version`` (2), every attribute
         (strings as unicode arrays, ``meta`` as a JSON string, task positions as
         ``task_position_<i>`` in the order of ``task_names``). Written to a temporary file in
         the same folder and moved into place with ``os.replace``; ``path`` is used as given.
@@ -247,7 +366,10 @@ class Rollout:
         ------
         FileFormatError
             The file is missing, unreadable, not such an archive, of another kind, of an
-            unsupported version, or holds inconsistent data (``.path`` names it).
+            unsupported version (version 1, without the applied torques, included), or holds
+            inconsistent data: a missing field, one of the wrong shape or dtype (numbers
+            must be real integers, floats of at least 32 bits, or booleans: no complex,
+            float16 or object arrays) (``.path`` names it).
         """
         p = Path(os.fspath(path))
         fields = load_npz(p, "Rollout")
@@ -260,6 +382,12 @@ class Rollout:
         version = fields.get("version")
         if version is None or version.shape != () or version.dtype.kind not in "iu":
             raise FileFormatError(p, "no integer version field")
+        if int(version) == 1:
+            raise FileFormatError(
+                p,
+                "format version 1 is not supported: it predates the applied torques "
+                f"(this wbc reads version {ROLLOUT_VERSION}; record the rollout again)",
+            )
         if int(version) != ROLLOUT_VERSION:
             raise FileFormatError(
                 p,
@@ -300,6 +428,9 @@ class Rollout:
                 qd=fields["qd"],
                 qdd=fields["qdd"],
                 tau=fields["tau"],
+                tau_applied=fields["tau_applied"],
+                tau_max=fields["tau_max"],
+                qd_max=fields["qd_max"],
                 joint_names=tuple(str(s) for s in fields["joint_names"]),
                 dt=float(fields["dt"]),
                 task_names=tuple(task_names),

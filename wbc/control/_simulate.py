@@ -56,7 +56,10 @@ def simulate(
 
     Each tick ``k`` (time ``t_k = k dt``, ``dt = controller.dt``): read ``q, qd`` from the
     plant, ``qdd, tau, _ = controller.step(t_k, q, qd)``, record, and advance the plant one
-    control step holding ``tau``. ``N = round(duration / dt)`` ticks.
+    control step holding ``tau``. ``N = round(duration / dt)`` ticks. The torque MuJoCo
+    applied (``tau`` clipped to the plant's limits) is recorded beside the command
+    (``Rollout.tau_applied``, ``saturated``), with the plant's torque limits and the
+    controller model's velocity limits (``Rollout.velocity_exceeded``).
 
     Parameters
     ----------
@@ -138,6 +141,7 @@ def simulate(
     QD = np.empty((N, n))
     QDD = np.empty((N, n))
     TAU = np.empty((N, n))
+    TAU_APPLIED = np.empty((N, n))
     rec_tasks = "tasks" in chans
     rec_contacts = "contacts" in chans
     rec_timing = "timing" in chans
@@ -195,6 +199,7 @@ def simulate(
         if rec_timing:
             timing[k, :4] = controller.last_timing
             timing[k, 4] = perf_counter() - c0
+        TAU_APPLIED[k] = plant.tau_applied
         if progress and (k + 1) % every == 0:
             sys.stderr.write(f"simulate: {k + 1}/{N} ticks, t = {t + dt:.3f} s\n")
 
@@ -205,12 +210,16 @@ def simulate(
         tasks=[repr(t) for t in tasks],
     )
     K = len(c_tick)
+    qd_max = getattr(model, "qd_max", None)  # a stand-in model may have none: unknown
     return Rollout(
         times=times,
         q=Q,
         qd=QD,
         qdd=QDD,
         tau=TAU,
+        tau_applied=TAU_APPLIED,
+        tau_max=plant.tau_max,
+        qd_max=None if qd_max is None else np.asarray(qd_max, dtype=float),
         joint_names=tuple(model.joint_names),
         dt=dt,
         task_names=tuple(t.name for t in tasks),

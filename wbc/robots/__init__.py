@@ -71,7 +71,9 @@ See ``docs/robots.md``.
     Torque control of the listed joints (mapped by name onto MuJoCo's ``qpos``/``qvel``),
     one unit-gain motor per joint, command held over ``n_substeps`` MuJoCo steps of one
     control step ``dt`` [s]. ``reset(q=None, qd=None)``, ``step(tau)``, ``q``, ``qd``,
-    ``qdd`` (last MuJoCo acceleration), ``time`` [s], ``dt``, ``n_substeps``, ``tau_max``,
+    ``qdd`` (last MuJoCo acceleration), ``time`` [s], ``dt``, ``n_substeps``, ``tau_max``
+    (the tightest of ctrlrange, forcerange, actuatorfrcrange), ``tau_applied`` (the torque
+    MuJoCo applied in the last step: the command clipped to ``tau_max``),
     ``contacts() -> list[Contact]`` (``geom1``, ``geom2``, ``body1``, ``body2``,
     ``distance`` [m], ``position`` (3,) [m]), ``site_position(name)`` (3,) [m],
     ``render(camera=None, width=640, height=480) -> (height, width, 3) uint8``,

@@ -68,7 +68,9 @@ class Plant:
     alike. Each controlled joint must be a hinge or slide joint driven by exactly one motor
     actuator (joint transmission, unit gain and gear, no bias); the torque command is held
     constant over the ``n_substeps`` MuJoCo steps of one control step. Where the actuator
-    has a ``ctrlrange`` (the robot's torque limits), MuJoCo clips the command to it.
+    has a ``ctrlrange`` or ``forcerange``, or the joint an ``actuatorfrcrange`` (the robot's
+    torque limits), MuJoCo clips the command to it: :attr:`tau_applied` is the torque it
+    applied in the last step, :attr:`tau_max` the bound.
 
     Parameters
     ----------
@@ -104,6 +106,12 @@ class Plant:
             if int(model.jnt_type[jid]) not in _HINGE_OR_SLIDE:
                 raise InvalidInputError(
                     "joint_names", f"joint {name!r} is not a hinge or slide joint"
+                )
+            if bool(model.jnt_actgravcomp[jid]):
+                raise InvalidInputError(
+                    "model",
+                    f"joint {name!r} has actuator gravity compensation (actuatorgravcomp): "
+                    "MuJoCo would add torques the controller does not command",
                 )
             qadr.append(int(model.jnt_qposadr[jid]))
             vadr.append(int(model.jnt_dofadr[jid]))
@@ -191,11 +199,34 @@ class Plant:
 
     @property
     def tau_max(self) -> np.ndarray:
-        """Torque limits of the actuators (nv,) [N m]; ``inf`` where there is none."""
+        """Torque limits of the joints (nv,) [N m]; ``inf`` where there is none.
+
+        The tightest of the actuator's ``ctrlrange`` and ``forcerange`` and the joint's
+        ``actuatorfrcrange`` (each where limited), as the smaller of the bound's two sides
+        in magnitude: within ``[-tau_max, tau_max]`` MuJoCo applies the command unchanged.
+        """
         m = self._model
-        limited = m.actuator_ctrllimited[self._act].astype(bool)
-        hi = np.abs(m.actuator_ctrlrange[self._act]).min(axis=1)
-        return np.where(limited, hi, np.inf)
+        out = np.full(self.nv, np.inf)
+        jid = m.actuator_trnid[self._act, 0]
+        for limited, ranges in (
+            (m.actuator_ctrllimited[self._act], m.actuator_ctrlrange[self._act]),
+            (m.actuator_forcelimited[self._act], m.actuator_forcerange[self._act]),
+            (m.jnt_actfrclimited[jid], m.jnt_actfrcrange[jid]),
+        ):
+            hi = np.abs(ranges).min(axis=1)
+            out = np.where(limited.astype(bool), np.minimum(out, hi), out)
+        return out
+
+    @property
+    def tau_applied(self) -> np.ndarray:
+        """The joint torques (nv,) [N m] MuJoCo applied in the last :meth:`step`.
+
+        MuJoCo's actuator force on each joint (``qfrc_actuator``): the command after the
+        clipping to the actuator's ``ctrlrange`` and ``forcerange`` and the joint's
+        ``actuatorfrcrange``. Equal to the command wherever it is within :attr:`tau_max`;
+        zero after :meth:`reset`.
+        """
+        return self._data.qfrc_actuator[self._vadr].copy()
 
     # ------------------------------------------------------------------ state
     @property
@@ -228,7 +259,7 @@ class Plant:
             Joint velocities (nv,) [rad/s or m/s]; ``None``: zero.
         """
         d = self._data
-        mujoco.mj_resetData(self._model, d)
+        mujoco.mj_resetData(self._model, d)  # ctrl = 0
         if q is not None:
             d.qpos[self._qadr] = as_vector("q", q, self.nv)
         if qd is not None:
