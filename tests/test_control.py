@@ -559,7 +559,7 @@ def test_rollout_load_errors(contact_rollout, tmp_path):
         "no_q": ({"q": None}, "missing fields"),
         "shape": ({"q": np.zeros((3, 3))}, "inconsistent data"),
         "meta": ({"meta": np.array("{not json")}, "inconsistent data"),
-        "pickled": ({"meta": np.array([{"a": 1}], dtype=object)}, "cannot read"),
+        "pickled": ({"meta": np.array([{"a": 1}], dtype=object)}, "dtype object is refused"),
     }
     for name, (change, message) in bad.items():
         path = tmp_path / f"{name}.npz"

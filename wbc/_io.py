@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import io
 import json
+import math
 import os
 import tempfile
+import zipfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -81,27 +84,142 @@ def load_json(path: str | os.PathLike, *, kind: str, version: int) -> dict:
     return doc
 
 
+#: The kinds a field of an ``.npz`` artefact may be declared with (:func:`check_fields`):
+#: ``float`` is float64 only (a float16, float32 or long double field would be converted, so
+#: it is refused), ``int`` any integer, ``bool``, ``str`` unicode.
+FIELD_KINDS = ("float", "int", "bool", "str")
+
+#: dtype kinds an archive may hold at all; complex, object (pickle), bytes, void and
+#: datetime arrays are refused, as are floats other than 32 and 64 bits.
+_NPY_KINDS = "biufU"
+#: A deflated member may not declare more than this many times the archive's size.
+_MAX_INFLATE = 1100
+
+
+def _kind_ok(dtype: np.dtype, kind: str) -> bool:
+    if kind == "float":
+        return dtype.kind == "f" and dtype.itemsize == 8
+    if kind == "int":
+        return dtype.kind in "iu"
+    if kind == "bool":
+        return dtype.kind == "b"
+    return dtype.kind == "U"
+
+
+def _read_npy(p: Path, key: str, data: bytes) -> np.ndarray:
+    """One ``.npy`` member, parsed without pickle, its declared size checked before use."""
+    from numpy.lib import format as npy
+
+    f = io.BytesIO(data)
+    version = npy.read_magic(f)
+    if version == (1, 0):
+        shape, fortran, dtype = npy.read_array_header_1_0(f)
+    elif version == (2, 0):
+        shape, fortran, dtype = npy.read_array_header_2_0(f)
+    else:
+        raise FileFormatError(p, f"field {key!r}: unsupported .npy version {version}")
+    if dtype.hasobject or dtype.kind not in _NPY_KINDS or dtype.fields is not None:
+        raise FileFormatError(p, f"field {key!r}: dtype {dtype} is refused (object, complex, …)")
+    if dtype.kind == "f" and dtype.itemsize not in (4, 8):
+        raise FileFormatError(p, f"field {key!r}: dtype {dtype} is refused (float16, longdouble)")
+    if not all(isinstance(d, int) and d >= 0 for d in shape):
+        raise FileFormatError(p, f"field {key!r}: bad shape {shape}")
+    count = math.prod(shape)
+    offset = f.tell()
+    if dtype.itemsize == 0 or len(data) - offset != count * dtype.itemsize:
+        raise FileFormatError(
+            p,
+            f"field {key!r}: declares {count} x {dtype.itemsize} bytes, holds {len(data) - offset}",
+        )
+    arr = np.frombuffer(data, dtype=dtype, count=count, offset=offset)
+    return arr.reshape(shape, order="F" if fortran else "C").copy()
+
+
+def _read_npz(p: Path, raw: bytes, what: str) -> dict[str, np.ndarray]:
+    buf = io.BytesIO(raw)
+    if not zipfile.is_zipfile(buf):
+        raise FileFormatError(p, f"not a .npz archive of a {what}")
+    out: dict[str, np.ndarray] = {}
+    with zipfile.ZipFile(buf) as zf:
+        for info in zf.infolist():
+            name = info.filename
+            if not name.endswith(".npy"):
+                raise FileFormatError(p, f"member {name!r} is not a .npy array")
+            key = name[:-4]
+            if key in out:
+                raise FileFormatError(p, f"field {key!r} appears twice")
+            if info.compress_type == zipfile.ZIP_STORED:
+                limit = len(raw)
+            elif info.compress_type == zipfile.ZIP_DEFLATED:
+                limit = _MAX_INFLATE * len(raw)
+            else:
+                raise FileFormatError(p, f"field {key!r}: unsupported compression")
+            if info.file_size > limit:
+                raise FileFormatError(p, f"field {key!r}: declares {info.file_size} bytes")
+            out[key] = _read_npy(p, key, zf.read(info))  # zf.read checks the CRC
+    return out
+
+
 def load_npz(path: str | os.PathLike, what: str) -> dict[str, np.ndarray]:
     """Every array of the ``.npz`` archive at ``path``, read without pickle.
 
-    ``what`` names the kind of file in the error messages. Raises :class:`FileFormatError`
-    for a missing, unreadable or corrupt file, or one that is not an ``.npz`` archive;
-    checking its ``format`` and ``version`` fields is the caller's.
-    """
-    import zipfile
-    import zlib
+    ``what`` names the kind of file in the error messages. Each member's CRC is checked and
+    its ``.npy`` header parsed and checked against its size before any array is made.
+    Arrays of a dtype no artefact holds (object, complex, float16, long double, bytes,
+    structured, datetime) are refused, not converted. Checking the ``format`` and
+    ``version`` fields, and each field's kind and shape (:func:`check_fields`), is the
+    caller's.
 
+    Raises
+    ------
+    FileFormatError
+        A missing, unreadable or corrupt file (truncated, altered bytes, a bad member), or
+        one that is not an ``.npz`` archive: every way the bytes can be wrong ends here.
+    """
     p = Path(os.fspath(path))
     if not p.is_file():
         raise FileFormatError(p, "no such file")
     try:
-        with open(p, "rb") as fh:  # we own the handle: closed on every path
-            data = np.load(fh, allow_pickle=False)
-            if not isinstance(data, np.lib.npyio.NpzFile):
-                raise FileFormatError(p, f"not a .npz archive of a {what}")
-            with data:
-                return {key: data[key] for key in data.files}
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise FileFormatError(p, f"cannot read the file ({exc})") from exc
+    try:
+        return _read_npz(p, raw, what)
     except FileFormatError:
         raise
-    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+    except Exception as exc:
+        # zipfile and numpy's header parser raise a grab-bag for corrupt bytes (BadZipFile,
+        # ValueError, EOFError, NotImplementedError, RuntimeError, SyntaxError, TokenError,
+        # struct.error, UnicodeDecodeError, ...): each means the same, a corrupt file.
         raise FileFormatError(p, f"cannot read the file ({type(exc).__name__}: {exc})") from exc
+
+
+def check_fields(
+    path: str | os.PathLike,
+    fields: dict[str, np.ndarray],
+    schema: dict[str, tuple[str, int | None]],
+    default: tuple[str, int | None] | None = None,
+) -> None:
+    """Check the kind and number of dimensions of every field of an ``.npz`` artefact.
+
+    ``schema`` maps a field to ``(kind, ndim)`` (kind one of :data:`FIELD_KINDS`, ndim
+    ``None`` for any); fields not in it are checked against ``default`` (``None``: not
+    checked). Missing fields are not checked here.
+
+    Raises
+    ------
+    FileFormatError
+        A field of another kind (e.g. a float field stored as strings, integers or float32)
+        or number of dimensions: refused, not converted.
+    """
+    for key, arr in fields.items():
+        spec = schema.get(key, default)
+        if spec is None:
+            continue
+        kind, ndim = spec
+        if not _kind_ok(arr.dtype, kind):
+            raise FileFormatError(path, f"field {key!r} has dtype {arr.dtype}, expected {kind}")
+        if ndim is not None and arr.ndim != ndim:
+            raise FileFormatError(
+                path, f"field {key!r} has {arr.ndim} dimensions {arr.shape}, expected {ndim}"
+            )

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from wbc._io import atomic_open, load_npz
+from wbc._io import atomic_open, check_fields, load_npz
 from wbc.errors import FileFormatError, InvalidInputError, ShapeError
 
 __all__ = [
@@ -58,6 +58,33 @@ _ARRAYS = (
     "task_active",
 )
 _CONTACT = ("contact_tick", "contact_geoms", "contact_bodies", "contact_distance")
+#: The kind and number of dimensions of every field of a Rollout file (task positions,
+#: ``task_position_<i>``, are (N, m) floats).
+_SCHEMA: dict[str, tuple[str, int | None]] = {
+    "format": ("str", 0),
+    "version": ("int", 0),
+    "dt": ("float", 0),
+    "joint_names": ("str", 1),
+    "task_names": ("str", 1),
+    "task_has_position": ("bool", 1),
+    "recorded": ("str", 1),
+    "meta": ("str", 0),
+    "times": ("float", 1),
+    "q": ("float", 2),
+    "qd": ("float", 2),
+    "qdd": ("float", 2),
+    "tau": ("float", 2),
+    "tau_applied": ("float", 2),
+    "tau_max": ("float", 1),
+    "qd_max": ("float", 1),
+    "timing": ("float", 2),
+    "task_active": ("bool", 2),
+    "contact_tick": ("int", 1),
+    "contact_geoms": ("str", 2),
+    "contact_bodies": ("str", 2),
+    "contact_distance": ("float", 1),
+    "contact_position": ("float", 2),
+}
 
 
 def _strings(values) -> np.ndarray:
@@ -408,6 +435,7 @@ class Rollout:
         missing = [key for key in required if key not in fields]
         if missing:
             raise FileFormatError(p, f"missing fields {missing}")
+        check_fields(p, fields, _SCHEMA, default=("float", 2))
         try:
             task_names = [str(s) for s in fields["task_names"]]
             has = fields["task_has_position"]
@@ -420,8 +448,6 @@ class Rollout:
             meta = json.loads(str(fields["meta"]))
             if not isinstance(meta, dict):
                 raise ValueError("meta is not a JSON object")
-            if fields["dt"].shape != ():
-                raise ShapeError("dt", "expected a scalar")
             return cls(
                 times=fields["times"],
                 q=fields["q"],
@@ -445,5 +471,5 @@ class Rollout:
                 recorded=tuple(str(s) for s in fields["recorded"]),
                 meta=meta,
             )
-        except (KeyError, TypeError, ValueError) as exc:
+        except (KeyError, IndexError, TypeError, ValueError, RecursionError) as exc:
             raise FileFormatError(p, f"inconsistent data ({type(exc).__name__}: {exc})") from exc

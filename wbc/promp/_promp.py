@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from wbc._io import atomic_open, load_npz
+from wbc._io import atomic_open, check_fields, load_npz
 from wbc._validation import as_array, as_covariance, as_positive, as_vector
 from wbc.errors import (
     FileFormatError,
@@ -39,6 +39,17 @@ FORMAT_NAME = "wbc.promp.ProMP"
 #: Version of the save format written by :meth:`ProMP.save` (the only one :meth:`ProMP.load`
 #: reads).
 FORMAT_VERSION = 1
+#: The kind and number of dimensions of each field of a ProMP file (wbc._io.check_fields).
+_FILE_SCHEMA: dict[str, tuple[str, int | None]] = {
+    "format": ("str", 0),
+    "version": ("int", 0),
+    "n_dims": ("int", 0),
+    "duration": ("float", 0),
+    "basis_centers": ("float", 1),
+    "basis_width": ("float", 0),
+    "mean_w": ("float", 1),
+    "cov_w": ("float", 2),
+}
 
 #: Relative tolerance on times just outside ``[0, duration]`` (floating-point round-off).
 TIME_RTOL = 1e-9
@@ -511,7 +522,10 @@ class ProMP:
         ------
         FileFormatError
             The file is missing, unreadable, not such an archive, of another kind (``format``),
-            of an unsupported ``version``, or holds inconsistent data. ``.path`` names it.
+            of an unsupported ``version``, or holds inconsistent data: a field of another
+            dtype (float fields are float64: no float16/float32, complex, strings or object
+            arrays; ``n_dims`` an integer) or shape is refused, not converted. ``.path``
+            names it.
         """
         p = Path(os.fspath(path))
         fields = load_npz(p, "ProMP")
@@ -544,15 +558,17 @@ class ProMP:
         missing = [key for key in required if key not in fields]
         if missing:
             raise FileFormatError(p, f"missing fields {missing}")
+        check_fields(p, fields, _FILE_SCHEMA)
         try:
             basis = GaussianBasis(fields["basis_centers"], float(fields["basis_width"]))
-            n_dims = fields["n_dims"]
-            if n_dims.shape != () or n_dims.dtype.kind not in "iu":
-                raise InvalidInputError("n_dims", "expected an integer")
             return cls(
-                fields["mean_w"], fields["cov_w"], float(fields["duration"]), basis, int(n_dims)
+                fields["mean_w"],
+                fields["cov_w"],
+                float(fields["duration"]),
+                basis,
+                int(fields["n_dims"]),
             )
-        except (WbcError, TypeError, ValueError) as exc:
+        except (WbcError, IndexError, OverflowError, TypeError, ValueError) as exc:
             raise FileFormatError(p, f"inconsistent data ({exc})") from exc
 
 
