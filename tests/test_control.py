@@ -401,6 +401,26 @@ def test_dt_from_the_promp_controllers(planar):
         Controller(model, DefaultPrior(), [t1], dt=0.01)
 
 
+def test_booleans_and_steps_are_not_misread(planar3):
+    """``"no"`` is not False and ``True`` is not a 1 s step: typed errors naming them."""
+    for name in ("position", "velocity", "torque"):
+        with pytest.raises(InvalidInputError) as err:
+            RobotLimits(**{name: "no"})
+        assert err.value.param == name
+    with pytest.raises(InvalidInputError) as err:
+        RobotLimits(torque=1)
+    reach = Attractor("reach", "ee", [2.0, 1.0], kp=KP, axes=(0, 1))
+    for dt in (True, "0.01"):
+        with pytest.raises(InvalidInputError) as err:
+            Controller(planar3.model, DefaultPrior(), [reach], dt=dt)
+        assert err.value.param == "dt"
+    ctrl = Controller(planar3.model, DefaultPrior(), [reach], dt=DT)
+    for kwargs in ({"duration": True}, {"duration": "1"}, {"progress": "no"}):
+        with pytest.raises(InvalidInputError) as err:
+            simulate(planar3, ctrl, **{"duration": 0.1, **kwargs})
+        assert err.value.param == next(iter(kwargs))
+
+
 # ---------------------------------------------------------------------- torques as applied
 
 

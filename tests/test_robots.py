@@ -112,11 +112,35 @@ def test_unknown_robot_lists_known():
         ("panda", {"n_links": 3}),
         ("planar", {"n_links": 0}),
         ("planar", {"n_links": 2.5}),
+        ("planar", {"n_links": 3.0}),
+        ("planar", {"n_links": True}),  # a bool is not an int: not a 1-link arm
+        ("planar", {"n_links": False}),
+        ("planar", {"n_links": "3"}),
+        ("planar", {"n_links": None}),
     ],
 )
 def test_bad_robot_options(name, options):
-    with pytest.raises(InvalidInputError):
+    with pytest.raises(InvalidInputError) as err:
         get_robot(name, **options)
+    assert err.value.param in ("n_link", "n_links")
+
+
+def test_integer_and_step_arguments_are_not_booleans_or_strings():
+    assert get_robot("planar", n_links=np.int64(2)).model.nv == 2  # numpy ints are ints
+    robot = get_robot("planar", n_links=2)
+    for kwargs in ({"dt": True}, {"dt": "0.01"}, {"timestep": True}, {"timestep": "0.002"}):
+        with pytest.raises(InvalidInputError) as err:
+            robot.plant(**kwargs)
+        assert err.value.param == next(iter(kwargs))
+    with pytest.raises(InvalidInputError):
+        robot.mj_model(timestep=True)
+    with pytest.raises(InvalidInputError):
+        Plant(robot.mj_model(), robot.joint_names, dt=True)
+    plant = robot.plant()
+    for kwargs in ({"width": True}, {"height": 48.0}, {"camera": True}, {"camera": 0.0}):
+        with pytest.raises(InvalidInputError) as err:
+            plant.render(**{"width": 64, "height": 48, **kwargs})
+        assert err.value.param == next(iter(kwargs))
 
 
 # ---------------------------------------------------------------------------- structure

@@ -12,9 +12,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from wbc._validation import as_positive
 from wbc.errors import InvalidInputError, NonFiniteError, NotPSDError, SolverError
 from wbc.robots import RobotModel
+from wbc.robots._args import as_step
 from wbc.solvers import Limits, Problem, Solution, Solver, get_solver, joint_limits, torque_limits
 from wbc.tasks import DefaultPrior, JointPrior, Prior, Task
 
@@ -64,6 +64,12 @@ class RobotLimits:
     torque: bool = True
     tau_max: float | Sequence[float] | np.ndarray | None = None
     qdd_max: float | Sequence[float] | np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("position", "velocity", "torque"):
+            value = getattr(self, name)
+            if not isinstance(value, bool | np.bool_):  # "no" would switch the limit on
+                raise InvalidInputError(name, f"expected True or False, got {value!r}")
 
     def __call__(self, model, t: float, dt: float) -> Limits:
         """The limits (on ``q̈``) at the state of the model's last ``update``."""
@@ -235,7 +241,7 @@ class Controller:
                     "dt", f"the ProMP controllers have different steps {sorted(promp_dts)}"
                 )
             dt = min(promp_dts)
-        dt = as_positive("dt", dt)
+        dt = as_step("dt", dt)
         off = [d for d in promp_dts if abs(d - dt) > _DT_RTOL * dt]
         if off:
             warnings.warn(

@@ -11,11 +11,11 @@ from time import perf_counter
 
 import numpy as np
 
-from wbc._validation import as_positive
 from wbc.control._controller import Controller, _with_context
 from wbc.control._rollout import CHANNELS, ROLLOUT_TIMING, Rollout
 from wbc.errors import InvalidInputError, SimulationError, SolverError, WbcError
 from wbc.robots import Plant, Robot
+from wbc.robots._args import as_step
 
 __all__ = ["simulate"]
 
@@ -127,7 +127,9 @@ def simulate(
             "robot_or_plant",
             f"expected a wbc.robots.Robot or Plant, got {type(robot_or_plant).__name__}",
         )
-    duration = as_positive("duration", duration)
+    duration = as_step("duration", duration)
+    if not isinstance(progress, bool | np.bool_):
+        raise InvalidInputError("progress", f"expected True or False, got {progress!r}")
     N = max(1, round(duration / dt))
     chans = _channels(record)
     if q0 is not None or qd0 is not None:

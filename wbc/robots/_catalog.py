@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import math
-import operator
 
 import mujoco
 import numpy as np
 
-from wbc.errors import InvalidInputError
 from wbc.robots import _icub, _panda, _planar
+from wbc.robots._args import as_int
 from wbc.robots._model import RobotModel
 from wbc.robots._robot import Robot, register
 
@@ -42,12 +41,7 @@ def planar(*, n_links: int = 7) -> Robot:
     tip of the last link. At q = 0 the arm lies along +x; the home pose points the first link
     up and curls the others by -0.3 rad each.
     """
-    try:
-        n = operator.index(n_links)
-    except TypeError:
-        raise InvalidInputError("n_links", f"expected an integer, got {n_links!r}") from None
-    if n < 1:
-        raise InvalidInputError("n_links", f"expected at least 1 link, got {n}")
+    n = as_int("n_links", n_links, minimum=1)  # True is not one link
     q_home = np.full(n, -0.3)
     q_home[0] = math.pi / 2
     return _planar_robot(

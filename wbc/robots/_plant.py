@@ -14,13 +14,14 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from wbc._validation import as_positive, as_vector
+from wbc._validation import as_vector
 from wbc.errors import (
     InvalidInputError,
     ShapeError,
     SimulationError,
     UnknownNameError,
 )
+from wbc.robots._args import as_int, as_step
 
 #: Relative tolerance for ``dt`` being a whole multiple of the MuJoCo timestep.
 DT_RTOL = 1e-9
@@ -124,7 +125,7 @@ class Plant:
         if dt is None:
             self._n_substeps = 1
         else:
-            dt = as_positive("dt", dt)
+            dt = as_step("dt", dt)
             n = round(dt / timestep)
             if n < 1 or abs(n * timestep - dt) > DT_RTOL * dt:
                 raise InvalidInputError(
@@ -353,7 +354,7 @@ class Plant:
         importing mujoco) works headless.
         """
         m = self._model
-        width, height = int(width), int(height)
+        width, height = as_int("width", width, 1), as_int("height", height, 1)
         if not (0 < width <= m.vis.global_.offwidth and 0 < height <= m.vis.global_.offheight):
             raise InvalidInputError(
                 "width",
@@ -368,7 +369,7 @@ class Plant:
                 known = _names(m, mujoco.mjtObj.mjOBJ_CAMERA, m.ncam)
                 raise UnknownNameError("camera", camera, known)
         else:
-            cam = int(camera)
+            cam = as_int("camera", camera)
             if not -1 <= cam < m.ncam:
                 raise InvalidInputError("camera", f"camera index {cam} out of range")
         key = (height, width)

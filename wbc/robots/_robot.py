@@ -9,8 +9,8 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from wbc._validation import as_positive
 from wbc.errors import InvalidInputError, ShapeError, UnknownNameError
+from wbc.robots._args import as_step
 from wbc.robots._model import RobotModel
 from wbc.robots._plant import Plant
 
@@ -79,7 +79,7 @@ class Robot:
         """
         spec = self.mj_spec()
         if timestep is not None:
-            spec.option.timestep = as_positive("timestep", timestep)
+            spec.option.timestep = as_step("timestep", timestep)
         return spec.compile()
 
     def plant(
@@ -103,7 +103,7 @@ class Robot:
         """
         spec = self.mj_spec() if spec is None else spec
         if timestep is not None:
-            spec.option.timestep = as_positive("timestep", timestep)
+            spec.option.timestep = as_step("timestep", timestep)
         plant = Plant(spec.compile(), self.model.joint_names, dt=dt)
         plant.reset(self.q_home)
         return plant
