@@ -4,11 +4,13 @@ against the config's defaults, and resumable result files that are checked befor
 from __future__ import annotations
 
 import functools
+import hashlib
 import inspect
 import json
 import logging
+import math
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -239,21 +241,101 @@ def record_config(cfg: DictConfig) -> dict:
     return json.loads(json.dumps(_plain(conf)))
 
 
+#: The key of a saved record holding the SHA-256 of the rest of its content.
+DIGEST_KEY = "digest"
+
+
+def _digest(doc: dict) -> str:
+    """SHA-256 of a record's content (every key but :data:`DIGEST_KEY`), in canonical JSON."""
+    body = {k: v for k, v in doc.items() if k != DIGEST_KEY}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"))  # NaN: checked apart
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _non_finite(x: Any, where: str = "") -> str | None:
+    """The first key holding a NaN or infinite float, else None (JSON floats can be neither;
+    ``json.load`` reads ``NaN`` and ``Infinity`` all the same)."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return where or "value"
+    if isinstance(x, dict):
+        for k, v in x.items():
+            if (bad := _non_finite(v, f"{where}.{k}" if where else str(k))) is not None:
+                return bad
+    if isinstance(x, list):
+        for i, v in enumerate(x):
+            if (bad := _non_finite(v, f"{where}[{i}]")) is not None:
+                return bad
+    return None
+
+
+def _schema_error(rec: Mapping, schema: Mapping[str, Any] | None) -> str | None:
+    """Why ``rec`` does not fit ``schema`` ({key: type or tuple of types}), else None."""
+    for key, types in (schema or {}).items():
+        if key not in rec:
+            return f"no {key!r}"
+        value = rec[key]
+        types = types if isinstance(types, tuple) else (types,)
+        if isinstance(value, bool) and bool not in types:  # a bool is not an int here
+            return f"{key!r} is {value!r}, expected {[t.__name__ for t in types]}"
+        if not isinstance(value, types):
+            return f"{key!r} is {value!r}, expected {[t.__name__ for t in types]}"
+    return None
+
+
+def _trusted(path: Path, conf: dict, kind: str, version: int, schema) -> tuple[dict | None, str]:
+    """The saved record at ``path`` if every check passes, else ``(None, why)``."""
+    if not path.exists():
+        return None, ""
+    try:
+        doc = load_json(path, kind=kind, version=version)
+    except FileFormatError as exc:  # partial, corrupt, or of another format or version
+        return None, str(exc)
+    if doc.get(DIGEST_KEY) != _digest(doc):
+        return None, "its content does not match its digest (edited, or written before digests)"
+    if doc.get("config") != conf:
+        return None, "made with another configuration"
+    if (bad := _non_finite(doc)) is not None:
+        return None, f"{bad} is not finite"
+    if (why := _schema_error(doc, schema)) is not None:
+        return None, f"does not fit the record schema: {why}"
+    return doc, ""
+
+
 def cached_record(
-    path: Path, compute: Callable[[], dict], cfg: DictConfig, *, kind: str, version: int
+    path: Path,
+    compute: Callable[[], dict],
+    cfg: DictConfig,
+    *,
+    kind: str,
+    version: int,
+    schema: Mapping[str, Any] | None = None,
 ) -> tuple[dict, bool]:
-    """The record saved at ``path`` if it was made with the same configuration (every key but
-    :data:`NOT_IN_RECORD_KEY`), else ``compute()``, saved there with the configuration.
-    Files of another format, version or configuration are redone. Returns
-    ``(record, computed)``: a killed sweep started again redoes only what it had not saved."""
+    """The record saved at ``path`` if it passes every check, else ``compute()``, saved there.
+
+    A saved record is reused only when it is a readable JSON file of this ``kind`` and
+    ``version``, its content matches the SHA-256 digest saved with it (a hand-edited value,
+    a removed key or a partial file does not), it was made with the same configuration
+    (every key but :data:`NOT_IN_RECORD_KEY`), it holds no NaN or infinite number, and it
+    fits ``schema`` ({key: type or tuple of types}; ``bool`` is not an ``int``). Any other
+    record is never trusted: it is recomputed and overwritten (with a warning on the
+    ``experiments`` logger saying why), never an error. Returns ``(record, computed)``: a
+    killed sweep started again redoes only what it had not saved.
+
+    Raises
+    ------
+    InvalidInputError
+        ``compute()`` returned a record that does not fit ``schema`` (nothing is saved).
+    """
     conf = record_config(cfg)
-    if path.exists():
-        try:
-            doc = load_json(path, kind=kind, version=version)
-            if doc.get("config") == conf:
-                return doc, False
-        except FileFormatError:
-            pass  # written by another version: redo it
+    doc, why = _trusted(path, conf, kind, version, schema)
+    if doc is not None:
+        return doc, False
+    if why:
+        log.warning("%s: not reused (%s); recomputed", path, why)
     rec = compute()
-    save_json(path, {"config": conf, **rec}, kind=kind, version=version)
+    body = _plain({"format": kind, "version": int(version), "config": conf, **rec})
+    if (bad := _schema_error(body, schema)) is not None:  # as saved: numpy values as Python
+        raise InvalidInputError("record", f"{kind} record does not fit its schema: {bad}")
+    body[DIGEST_KEY] = _digest(body)
+    save_json(path, body, kind=kind, version=version)
     return rec, True

@@ -38,6 +38,13 @@ from wbc.tasks import DefaultPrior, FrameProMPTask
 
 REP_KIND = "wbc.experiments.table3.reproduction"
 REP_VERSION = 2  # 2: the limits summary (saturated ticks, velocity limits) in each record
+#: What the report reads from a record, checked before a saved one is reused.
+REP_SCHEMA = {
+    "index": int,
+    "failure": str,
+    "contact": (bool, type(None)),
+    "final_error_cm": (float, type(None)),
+}
 PATH_STRIDE = 10  # keep every 10th tick of the end-effector path in the result file
 
 
@@ -191,6 +198,7 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> list[dict]:
             cfg,
             kind=REP_KIND,
             version=REP_VERSION,
+            schema=REP_SCHEMA,
         )
         records.append(rec)
         if computed and not quiet:
