@@ -1,5 +1,6 @@
 """What every experiment runner shares: its Hydra entry point, the check of its overrides
-against the config's defaults, and resumable result files that are checked before reuse."""
+against the config's defaults, resumable result files that are checked before reuse, and
+sweep workers that end with their driver."""
 
 from __future__ import annotations
 
@@ -9,7 +10,11 @@ import inspect
 import json
 import logging
 import math
+import multiprocessing
+import os
 import sys
+import threading
+import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -32,6 +37,55 @@ CONF_DIR = Path(__file__).resolve().parent / "conf"
 NOT_IN_RECORD_KEY = ("n_reproductions", "out", "hydra")
 
 
+#: How often a worker checks that its driver is still there [s].
+PARENT_POLL_S = 0.2
+_watching = False
+
+
+def end_with_parent(period: float = PARENT_POLL_S) -> bool:
+    """In a worker process (a joblib/loky or multiprocessing child, e.g. of a sweep or of
+    Hydra's joblib launcher), end it within ``period`` [s] of its parent's end.
+
+    A loky worker otherwise finishes its current job, and may take the next, after the
+    driver was killed (SIGTERM, SIGINT, even SIGKILL, which no handler sees): the orphans
+    ran for over 90 s and wrote beside a rerun. A daemon thread polls the parent and calls
+    ``os._exit(1)`` once it is gone (a file being written is left as its temporary file:
+    :func:`wbc._io.atomic_open` never exposes a half-written one). Started once per process,
+    when this module is imported in a child process (every experiment's job imports it) and
+    by the drivers' job functions; a no-op in a main process (a driver is not tied to its
+    shell). Returns whether a watch was started by this call.
+    """
+    global _watching
+    parent = multiprocessing.parent_process()
+    if parent is None or _watching or parent.pid is None:
+        return False
+    ppid = int(parent.pid)
+    direct = os.getppid() == ppid  # not e.g. through a forkserver
+
+    def alive() -> bool:
+        if direct:
+            return os.getppid() == ppid  # re-parented once the parent is gone
+        try:
+            os.kill(ppid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:
+            return True
+        return True
+
+    def watch() -> None:
+        while alive():
+            time.sleep(period)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="wbc-end-with-parent", daemon=True).start()
+    _watching = True
+    return True
+
+
+end_with_parent()  # in a sweep's worker: from its first job on
+
+
 def hydra_cli(config_name: str, run: Callable[[DictConfig], object]) -> Callable[[], None]:
     """The ``python -m experiments.<name>.run [overrides]`` entry point of an experiment:
     Hydra composes ``conf/<config_name>.yaml`` with the overrides (``-m`` for a sweep) and
@@ -41,6 +95,7 @@ def hydra_cli(config_name: str, run: Callable[[DictConfig], object]) -> Callable
     def main(cfg: DictConfig) -> None:
         from hydra.core.hydra_config import HydraConfig
 
+        end_with_parent()  # a job of Hydra's joblib launcher (a no-op in the driver)
         try:
             check_overrides(config_name, list(HydraConfig.get().overrides.task), cfg)
             run(cfg)

@@ -24,7 +24,7 @@ import numpy as np
 from joblib import Parallel, delayed
 from omegaconf import DictConfig, OmegaConf
 
-from experiments._common import compose_config
+from experiments._common import compose_config, end_with_parent
 from experiments.table3 import library, report, run, scene
 from wbc.errors import WbcError
 
@@ -44,6 +44,7 @@ def configs(overrides: list[str], lambdas) -> list[DictConfig]:
 
 
 def _job(cfg_dict: dict) -> tuple[str, str, list[dict], float]:
+    end_with_parent()  # a killed driver leaves no worker running
     cfg = OmegaConf.create(cfg_dict)
     t0 = time.perf_counter()
     records = run.run(cfg, quiet=True)
