@@ -189,17 +189,24 @@ def _same_kind(default: Any, value: Any) -> bool:
     return isinstance(value, dict)
 
 
+@functools.lru_cache(maxsize=16)
+def _solver_params(name: str) -> frozenset[str]:
+    """The keyword options of the solver registered as ``name`` (its class's signature)."""
+    from wbc.solvers import get_solver
+
+    cls = type(get_solver(name))
+    return frozenset(list(inspect.signature(cls.__init__).parameters)[1:])
+
+
 def _solver_options(node: dict) -> tuple[set[str], bool] | None:
     """For the ``options`` of a ``{name: <solver>, options: {...}}`` node: the solver's own
     option names, and whether it passes other settings to a backend (``backend_options``)."""
     from wbc.solvers import available_solvers
-    from wbc.solvers._registry import _REGISTRY
 
     name = node.get("name")
     if not isinstance(name, str) or name not in available_solvers():
         return None
-    params = set(list(inspect.signature(_REGISTRY[name].__init__).parameters)[1:])
-    params.discard("self")
+    params = set(_solver_params(name))
     return params, "backend_options" in params
 
 

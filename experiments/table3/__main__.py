@@ -154,6 +154,7 @@ def main(argv: list[str] | None = None) -> int:
             print(
                 f"[{k:2d}/{len(cfgs)}] {prim:7s} {key:32s} avoidance {s['avoidance_rate']:.1f}"
                 f"  error {s['final_error_cm_mean']:6.2f} ± {s['final_error_cm_std']:5.2f} cm"
+                f"  saturated {s.get('saturated_ticks', 0)} ticks"
                 f"  ({secs:.1f} s)",
                 flush=True,
             )
