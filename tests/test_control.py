@@ -485,7 +485,11 @@ def test_limits_unknown_for_a_hand_made_rollout():
     with pytest.raises(ValueError):
         roll.limits_summary()
     with pytest.raises(InvalidInputError):
-        Rollout(**{**roll.to_dict(), "qd_max": [0.0]})  # a limit must be > 0 (inf: none)
+        Rollout(**{**roll.to_dict(), "qd_max": [-1.0]})  # a limit is >= 0 (inf: none)
+    for name, bad in (("tau", roll.tau + 1j), ("q", roll.q.astype(str)), ("tau_max", [True])):
+        with pytest.raises(InvalidInputError) as err:  # not converted silently
+            Rollout(**{**roll.to_dict(), name: bad})
+        assert err.value.param == name
 
 
 # ---------------------------------------------------------------------------------- files

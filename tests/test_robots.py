@@ -137,6 +137,10 @@ def test_integer_and_step_arguments_are_not_booleans_or_strings():
     with pytest.raises(InvalidInputError):
         Plant(robot.mj_model(), robot.joint_names, dt=True)
     plant = robot.plant()
+    for tau in ([1.0 + 1.0j, 0.0], ["1", "0"], [True, False]):  # not converted silently
+        with pytest.raises(InvalidInputError) as err:
+            plant.step(np.array(tau))
+        assert err.value.param == "tau"
     for kwargs in ({"width": True}, {"height": 48.0}, {"camera": True}, {"camera": 0.0}):
         with pytest.raises(InvalidInputError) as err:
             plant.render(**{"width": 64, "height": 48, **kwargs})

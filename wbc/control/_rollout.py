@@ -151,28 +151,35 @@ class Rollout:
 
     def __post_init__(self) -> None:
         f = np.asarray
-        self.times = f(self.times, dtype=float)
+
+        def real(name: str, x) -> np.ndarray:  # complex or text is not converted silently
+            a = np.asarray(x)
+            if a.dtype.kind not in "fiu" and a.size:
+                raise InvalidInputError(name, f"expected real numbers, got dtype {a.dtype}")
+            return a.astype(float, copy=False)
+
+        self.times = real("times", self.times)
         N = self.times.shape[0] if self.times.ndim == 1 else -1
         if N < 0:
             raise ShapeError("times", f"expected (N,), got {self.times.shape}")
         self.joint_names = tuple(str(j) for j in self.joint_names)
         n = len(self.joint_names)
         for name in ("q", "qd", "qdd", "tau"):
-            a = f(getattr(self, name), dtype=float)
+            a = real(name, getattr(self, name))
             if a.shape != (N, n):
                 raise ShapeError(name, f"expected ({N}, {n}), got {a.shape}")
             setattr(self, name, a)
-        self.tau_applied = f(
-            np.zeros((0, n)) if self.tau_applied is None else self.tau_applied, dtype=float
+        self.tau_applied = real(
+            "tau_applied", np.zeros((0, n)) if self.tau_applied is None else self.tau_applied
         )
         if self.tau_applied.shape not in ((N, n), (0, n)):
             raise ShapeError("tau_applied", f"expected ({N}, {n}), got {self.tau_applied.shape}")
         for name in ("tau_max", "qd_max"):
-            a = f(np.zeros(0) if getattr(self, name) is None else getattr(self, name), dtype=float)
+            a = real(name, np.zeros(0) if getattr(self, name) is None else getattr(self, name))
             if a.shape not in ((n,), (0,)):
                 raise ShapeError(name, f"expected ({n},), got {a.shape}")
-            if np.isnan(a).any() or (a <= 0).any():
-                raise InvalidInputError(name, "expected limits > 0 (inf: none)")
+            if np.isnan(a).any() or (a < 0).any():
+                raise InvalidInputError(name, "expected limits >= 0 (inf: none)")
             setattr(self, name, a)
         self.dt = float(self.dt)
         self.task_names = tuple(str(s) for s in self.task_names)
@@ -181,7 +188,7 @@ class Rollout:
         for name, a in dict(self.task_positions).items():
             if name not in self.task_names:
                 raise ShapeError("task_positions", f"{name!r} is not one of {self.task_names}")
-            a = f(a, dtype=float)
+            a = real(f"task_positions[{name!r}]", a)
             if a.ndim != 2 or a.shape[0] != N:
                 raise ShapeError(f"task_positions[{name!r}]", f"expected ({N}, m), got {a.shape}")
             pos[name] = a
@@ -204,12 +211,13 @@ class Rollout:
             if a.shape != (K, 2):
                 raise ShapeError(name, f"expected ({K}, 2), got {a.shape}")
             setattr(self, name, a)
-        self.contact_distance = f(
-            np.zeros(0) if self.contact_distance is None else self.contact_distance, dtype=float
+        self.contact_distance = real(
+            "contact_distance",
+            np.zeros(0) if self.contact_distance is None else self.contact_distance,
         )
-        self.contact_position = f(
+        self.contact_position = real(
+            "contact_position",
             np.zeros((0, 3)) if self.contact_position is None else self.contact_position,
-            dtype=float,
         )
         if self.contact_distance.shape != (K,):
             raise ShapeError(
@@ -222,7 +230,7 @@ class Rollout:
         if K and (self.contact_tick.min() < 0 or self.contact_tick.max() >= N):
             raise ShapeError("contact_tick", f"ticks outside [0, {N})")
         nt = len(ROLLOUT_TIMING)
-        self.timing = f(np.zeros((0, nt)) if self.timing is None else self.timing, dtype=float)
+        self.timing = real("timing", np.zeros((0, nt)) if self.timing is None else self.timing)
         if self.timing.shape not in ((N, nt), (0, nt)):
             raise ShapeError("timing", f"expected ({N}, {nt}), got {self.timing.shape}")
         self.recorded = tuple(str(c) for c in self.recorded)
@@ -287,7 +295,7 @@ class Rollout:
             ticks with a joint over its velocity limit; ``peak_torque_ratio``: the largest
             commanded ``|tau| / tau_max`` over ticks and joints (> 1: saturated);
             ``peak_velocity_ratio``: the largest ``|qd| / qd_max``. A ratio is ``None``
-            where no joint has a finite limit.
+            where no joint has a finite, non-zero limit.
 
         Raises
         ------
@@ -298,7 +306,7 @@ class Rollout:
         N = max(self.n_ticks, 1)
 
         def peak(x: np.ndarray, limit: np.ndarray) -> float | None:
-            finite = np.isfinite(limit)
+            finite = np.isfinite(limit) & (limit > 0)
             if not finite.any() or x.shape[0] == 0:
                 return None
             return float(np.max(np.abs(x[:, finite]) / limit[finite]))

@@ -275,16 +275,18 @@ class Plant:
 
         Raises
         ------
+        InvalidInputError
+            ``tau`` is not a real numeric array (complex, boolean, strings, objects).
         ShapeError
             ``tau`` does not have shape (nv,).
         SimulationError
             ``tau`` is not finite, or the simulated state became invalid (non-finite, or
             MuJoCo flagged an unstable acceleration and reset itself).
         """
-        try:
-            tau = np.asarray(tau, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise InvalidInputError("tau", "expected a numeric array") from exc
+        tau = np.asarray(tau)
+        if tau.dtype.kind not in "fiu":  # complex would lose its imaginary part, "1" parse
+            raise InvalidInputError("tau", f"expected a real numeric array, got {tau.dtype}")
+        tau = tau.astype(float, copy=False)
         if tau.shape != (self.nv,):
             raise ShapeError("tau", f"expected shape ({self.nv},), got {tau.shape}")
         if not np.all(np.isfinite(tau)):
