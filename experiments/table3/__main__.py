@@ -24,7 +24,7 @@ import numpy as np
 from joblib import Parallel, delayed
 from omegaconf import DictConfig, OmegaConf
 
-from experiments._common import compose_config
+from experiments._common import compose_config, end_with_parent
 from experiments.table3 import library, report, run, scene
 from wbc.errors import WbcError
 
@@ -44,6 +44,7 @@ def configs(overrides: list[str], lambdas) -> list[DictConfig]:
 
 
 def _job(cfg_dict: dict) -> tuple[str, str, list[dict], float]:
+    end_with_parent()  # a killed driver leaves no worker running
     cfg = OmegaConf.create(cfg_dict)
     t0 = time.perf_counter()
     records = run.run(cfg, quiet=True)
@@ -153,6 +154,7 @@ def main(argv: list[str] | None = None) -> int:
             print(
                 f"[{k:2d}/{len(cfgs)}] {prim:7s} {key:32s} avoidance {s['avoidance_rate']:.1f}"
                 f"  error {s['final_error_cm_mean']:6.2f} ± {s['final_error_cm_std']:5.2f} cm"
+                f"  saturated {s.get('saturated_ticks', 0)} ticks"
                 f"  ({secs:.1f} s)",
                 flush=True,
             )
