@@ -200,9 +200,14 @@ def test_damping_and_motors():
     np.testing.assert_array_equal(m.dof_damping, np.full(6, 0.7))
     np.testing.assert_allclose(m.actuator_ctrlrange[:, 1], robot.model.tau_max)
     assert m.ngeom == 0  # no geometry, no floor
-    with pytest.raises(InvalidInputError) as info:
-        robot_from_urdf(UR5, damping=-1.0)
-    assert info.value.param == "damping"
+    for bad in (-1.0, True, "0.1", np.nan):
+        with pytest.raises(InvalidInputError) as info:
+            robot_from_urdf(UR5, damping=bad)
+        assert info.value.param == "damping"
+    for key, bad in (("dt", True), ("timestep", "0.002"), ("timestep", 0.0), ("floor", True)):
+        with pytest.raises(InvalidInputError) as info:
+            robot_from_urdf(UR5, **{key: bad})
+        assert info.value.param == key
 
 
 def test_gravity_compensation_holds_the_built_robot_still(registered):

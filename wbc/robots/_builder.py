@@ -23,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import numbers
 import re
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -30,9 +31,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from wbc._validation import as_positive
 from wbc.errors import FileFormatError, InvalidInputError, UnknownNameError
 from wbc.robots import _icub
+from wbc.robots._args import as_step
 from wbc.robots._model import RobotModel
 from wbc.robots._panda import robots_dir
 from wbc.robots._pin import pin
@@ -139,7 +140,7 @@ def robot_from_urdf(
     except (RuntimeError, ValueError) as exc:
         raise FileFormatError(path, f"Pinocchio cannot read the URDF: {exc}") from exc
     step = _timestep(timestep, dt)
-    floor = None if floor is None else float(floor)
+    floor = None if floor is None else _real("floor", floor)
     robot_name = name if name is not None else (full.name or path.stem)
 
     def spec_factory(model: RobotModel, locked: dict[str, float]) -> mujoco.MjSpec:
@@ -209,7 +210,7 @@ def robot_from_mjcf(
     full.armature = np.zeros(full.nv)
     full.damping = np.zeros(full.nv)
     step = _timestep(spec0.option.timestep if timestep is None else timestep, dt)
-    floor = None if floor is None else float(floor)
+    floor = None if floor is None else _real("floor", floor)
     robot_name = name if name is not None else (spec0.modelname or path.stem)
 
     def spec_factory(model: RobotModel, locked: dict[str, float]) -> mujoco.MjSpec:
@@ -291,7 +292,7 @@ def _assemble(
     floor: float | None,
     description: str | None,
 ) -> Robot:
-    damping = as_positive("damping", damping, allow_zero=True)
+    damping = _real("damping", damping, minimum=0.0)
     locked = _locked(locked_joints, full)
     model = RobotModel(_reduce(full, locked), name=name)
     _check_joints(model, kind.lower())
@@ -345,6 +346,17 @@ def _existing_file(param: str, value) -> Path:
     return path
 
 
+def _real(param: str, value, minimum: float | None = None) -> float:
+    """A finite real number (not a bool or a string), at least ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise InvalidInputError(param, f"expected a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v) or (minimum is not None and v < minimum):
+        lo = "" if minimum is None else f" >= {minimum}"
+        raise InvalidInputError(param, f"expected a finite number{lo}, got {v}")
+    return v
+
+
 def _choice(param: str, value, choices: tuple[str, ...]) -> str:
     if value not in choices:
         raise UnknownNameError(param, str(value), list(choices))
@@ -353,10 +365,10 @@ def _choice(param: str, value, choices: tuple[str, ...]) -> str:
 
 def _timestep(timestep, dt) -> float:
     """The largest ``dt / k`` not above ``timestep`` (``timestep`` itself without ``dt``)."""
-    step = as_positive("timestep", timestep)
+    step = as_step("timestep", timestep)
     if dt is None:
         return step
-    dt = as_positive("dt", dt)
+    dt = as_step("dt", dt)
     k = max(1, math.ceil(dt / step * (1.0 - 1e-12)))
     return dt / k
 
