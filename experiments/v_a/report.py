@@ -27,6 +27,8 @@ _SCALARS = (
     "prior_scale",
     "robust",
     "perturbed",
+    "priority",
+    "ablation",
     "mean_error_avg",
     "mean_error_max",
     "std_ratio_median",
@@ -72,14 +74,20 @@ def markdown(results: dict, solver: str) -> str:
         err = "—" if cond else f"{_mm(r['mean_error_avg'])} ({_mm(r['mean_error_max'])})"
         via = f"{_mm(r['via_error_mean'])} ({_mm(r['via_error_max'])})" if cond else "—"
         ce = f"{_mm(r['cond_error_avg'])}" if cond else "—"
+        ablated = r.get("ablation", "learned") != "learned"
         paper = (
             "passes through"
             if cond
             else {"reproduction": "follows", "original": "worse", "robust": "better"}.get(name, "")
         )
+        if ablated:
+            paper = "(ablation)"
         label = name
         if cond:
             label = f"condition via {r['via_index']} (joint prior × {r['prior_scale']:g})"
+        if ablated:
+            stem = label.split(" (")[0].removesuffix("_" + r["ablation"])
+            label = f"{stem}, priority {r['ablation']}"
         lines.append(f"| {label} | {err} | {ratio} | {via} | {ce} | {r['n_failed']} | {paper} |")
     j = cases["reproduction"].get("joint")
     if j:
@@ -185,7 +193,7 @@ def plot_plane(results: dict, path: Path) -> None:
         ["goldenrod", "tab:red", "tab:purple", "tab:orange", "tab:brown", "0.45", "tab:green"]
     )
     for name, c in results["cases"].items():
-        if "mean" in c:
+        if "mean" in c and c.get("ablation", "learned") == "learned":
             ax.plot(c["mean"][:, 0], c["mean"][:, 1], lw=2, color=next(cols), label=name)
     v = results["vias"]
     ax.plot(v[:, 0], v[:, 1], "rs", mfc="none", ms=10, mew=2, label="new via-points (0.66 s)")

@@ -1,4 +1,4 @@
-"""One Sec. V-A run: demonstrations, the two ProMPs, and the four reproduction cases.
+"""One Sec. V-A run: demonstrations, the two ProMPs, and the reproduction cases.
 
 Cases (each ``n_reproductions`` MuJoCo runs of the 7-link arm under torque control):
 
@@ -11,7 +11,15 @@ Cases (each ``n_reproductions`` MuJoCo runs of the 7-link arm under torque contr
   distance of the mean reproduction to the via-point at that time;
 * ``original`` and ``robust``: from a perturbed start (``robust.perturbation`` added to the
   drawn start configuration), with ``ProMPController(robust=False)`` and ``robust=True``
-  for both primitives; compared with the demonstrated distribution.
+  for both primitives; compared with the demonstrated distribution;
+* for each mode of ``ablations`` (``literal``, ``time_average``; ``wbc.promp.ablate_priorities``
+  on both primitives, joint prior × 1): the reproduction and the two conditionings again.
+
+Priorities: both primitives hand the solver their ``priority`` (default ``spread``, the
+demonstrated state spread through ``K_ref``); ``condition.prior_scales`` multiplies the joint
+prior's by ``c`` (``K_ref`` × √c). With ``noise`` each controller samples its own command,
+``N(K_t y + k_t, Σ_u / dt)`` (``ProMPController(rng=...)``, seeded per reproduction), and
+the solver combines the samples with the priorities as weights.
 
 Nothing in the controller solves inverse kinematics: the joint motion for a conditioned
 task comes from the prioritisation alone.
@@ -25,7 +33,6 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from experiments.v_a.expert import demonstrations
-from experiments.v_a.sampling import SampledCommands
 from wbc.control import Controller, simulate
 from wbc.errors import (
     InvalidInputError,
@@ -34,7 +41,14 @@ from wbc.errors import (
     SolverError,
     UnknownNameError,
 )
-from wbc.promp import ProMP, ProMPController
+from wbc.promp import (
+    DEFAULT_PRIORITY_GAINS,
+    PRIORITIES,
+    PRIORITY_ABLATIONS,
+    ProMP,
+    ProMPController,
+    ablate_priorities,
+)
 from wbc.robots import get_robot
 from wbc.solvers import available_solvers, get_solver
 from wbc.tasks import FrameProMPTask, JointPrior
@@ -65,6 +79,13 @@ def check_config(cfg: DictConfig) -> None:
         raise ShapeError("condition.offsets", "expected two (x, y) offsets [m]")
     if not list(cfg.condition.prior_scales) or min(cfg.condition.prior_scales) <= 0:
         raise InvalidInputError("condition.prior_scales", "expected positive scales")
+    if str(cfg.priority) not in PRIORITIES:
+        raise UnknownNameError("priority", str(cfg.priority), PRIORITIES)
+    # "equal" would give the joint (rad/s²) and task (m/s²) primitives one number: no units
+    modes = [m for m in PRIORITY_ABLATIONS if m not in ("learned", "equal")]
+    for mode in cfg.ablations:
+        if str(mode) not in modes:
+            raise UnknownNameError("ablations", str(mode), modes)
     if len(cfg.robust.perturbation) != int(cfg.robot.options.n_links):
         raise ShapeError("robust.perturbation", "expected one offset [rad] per joint")
 
@@ -84,7 +105,11 @@ def learn(cfg: DictConfig, robot) -> tuple[list[dict], ProMP, ProMP]:
         n_steps=int(d.n_steps),
         seed=int(cfg.seed),
     )
-    kw = {"n_basis": int(cfg.promp.n_basis), "cov_reg": float(cfg.promp.cov_reg)}
+    kw = {
+        "n_basis": int(cfg.promp.n_basis),
+        "cov_reg": float(cfg.promp.cov_reg),
+        "cov_reg_target": str(cfg.promp.cov_reg_target),
+    }
     pm_q = ProMP.fit([(x["times"], x["q"]) for x in demos], **kw)
     pm_x = ProMP.fit([(x["times"], x["x"]) for x in demos], **kw)
     return demos, pm_q, pm_x
@@ -133,34 +158,64 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
     perturb = np.asarray(list(cfg.robust.perturbation), dtype=float)
     nv = robot.model.nv
 
-    def scaled(pm: ProMP, c: float) -> ProMP:
-        """``pm`` with ``c Σ_w``: the same mean command (K_t is invariant to the scale of
-        Σ_w), ``c`` times its command covariance, i.e. ``1/c`` times its importance."""
-        return pm if c == 1 else ProMP(pm.mean_w, c * pm.cov_w, pm.duration, pm.basis, pm.n_dims)
+    gains = np.asarray(DEFAULT_PRIORITY_GAINS, dtype=float)
+    priority = str(cfg.priority)
+    # one generator per primitive, reseeded in place before each reproduction (the
+    # controllers keep a reference to it): the sampled commands, N(K_t y + k_t, Σ_u / dt)
+    rng_q, rng_x = np.random.default_rng(0), np.random.default_rng(0)
+    joint_ctrls: dict[tuple[float, bool, str], ProMPController] = {}
 
-    def controller(task_pm: ProMP, robust: bool, c: float = 1.0) -> Controller:
-        solver = SampledCommands(base) if cfg.noise else base
+    def joint_controller(c: float, robust: bool, ablation: str) -> ProMPController:
+        """The joint ProMP's controller with ``c`` times its priority: ``K_ref`` scaled by
+        ``√c`` (``priority_gains``), so the same mean command and the same command noise
+        ``Σ_u / dt``, ``1/c`` of its weight against the task; its priority ablated as
+        ``ablation`` (:func:`wbc.promp.ablate_priorities`). Built once per case kind."""
+        key = (c, robust, ablation)
+        if key not in joint_ctrls:
+            base_ctrl = ProMPController(
+                pm_q,
+                dt,
+                robust=robust,
+                priority=priority,
+                priority_gains=tuple(np.sqrt(c) * gains),
+                rng=rng_q if cfg.noise else None,
+            )
+            joint_ctrls[key] = ablate_priorities([base_ctrl], ablation)[0]
+        return joint_ctrls[key]
+
+    def controller(task_pm: ProMP, robust: bool, c: float, ablation: str) -> Controller:
+        task = ProMPController(
+            task_pm, dt, robust=robust, priority=priority, rng=rng_x if cfg.noise else None
+        )
         return Controller(
             robot.model,
-            JointPrior(ProMPController(scaled(pm_q, c), dt, robust=robust)),
-            [FrameProMPTask("ee", "ee", ProMPController(task_pm, dt, robust=robust), axes=(0, 1))],
-            solver,
+            JointPrior(joint_controller(c, robust, ablation)),
+            [FrameProMPTask("ee", "ee", ablate_priorities([task], ablation)[0], axes=(0, 1))],
+            base,
             dt=dt,
         )
 
-    # case: (via-point index or None, prior scale, robust, perturbed)
-    setups = {"reproduction": (None, 1.0, False, False)}
+    def reseed(seed: list[int]) -> None:
+        for k, g in enumerate((rng_q, rng_x)):
+            g.bit_generator.state = np.random.default_rng([*seed, k]).bit_generator.state
+
+    # case: (via-point index or None, prior scale, robust, perturbed, priority ablation)
+    setups = {"reproduction": (None, 1.0, False, False, "learned")}
     for j in range(len(vias)):
         for c in cfg.condition.prior_scales:
-            setups[f"condition_{j}_scale{float(c):g}"] = (j, float(c), False, False)
-    setups["original"] = (None, 1.0, False, True)
-    setups["robust"] = (None, 1.0, True, True)
+            setups[f"condition_{j}_scale{float(c):g}"] = (j, float(c), False, False, "learned")
+    setups["original"] = (None, 1.0, False, True, "learned")
+    setups["robust"] = (None, 1.0, True, True, "learned")
+    for mode in cfg.ablations:  # both primitives' priorities ablated, joint prior × 1
+        setups[f"reproduction_{mode}"] = (None, 1.0, False, False, str(mode))
+        for j in range(len(vias)):
+            setups[f"condition_{j}_scale1_{mode}"] = (j, 1.0, False, False, str(mode))
     R = int(cfg.n_reproductions)
     ref_x = reference(pm_x, times)
     cases = {}
-    for ci, (case, (via, c, robust, perturbed)) in enumerate(setups.items()):
+    for ci, (case, (via, c, robust, perturbed, ablation)) in enumerate(setups.items()):
         t0 = time.perf_counter()
-        ctrl = None if via is not None else controller(pm_x, robust)
+        ctrl = None if via is not None else controller(pm_x, robust, c, ablation)
         X, Q, fails, errs, gammas = [], [], [], [], []
         peak_tau = 0.0
         for i in range(R):
@@ -175,9 +230,9 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
                 robot.model.update(q0, qd0)
                 x0 = robot.model.frame_position("ee")[:2]
                 task_pm = pm_x.condition([0.0, tc], np.array([x0, vias[via]]), cov=cov_c)
-                ctrl = controller(task_pm, robust, c)
+                ctrl = controller(task_pm, robust, c, ablation)
             if cfg.noise:
-                ctrl.solver.reseed([int(cfg.seed), 2, ci, i])
+                reseed([int(cfg.seed), 2, ci, i])
             try:
                 roll = simulate(robot, ctrl, T, q0=q0, qd0=qd0, record=("tasks",))
             except (SolverError, SimulationError) as exc:
@@ -203,6 +258,8 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
             "prior_scale": c,
             "robust": robust,
             "perturbed": perturbed,
+            "priority": priority if ablation == "learned" else ablation,
+            "ablation": ablation,
         }
         if X:
             X, Q = np.asarray(X), np.asarray(Q)
