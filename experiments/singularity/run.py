@@ -18,7 +18,12 @@ The same tasks go to every method; only the combination differs:
   1, the generalised inverse) and ``Σ_q = M⁻¹`` (row 2, weighted by the inverse mass: the
   prior is ``DefaultPrior(weighting="inertia")``);
 * ``damped`` (``Σ_q = I``, ``Σ_i = λ I``) for each λ;
-* ``bayesian`` (row 3) with the ProMP's own covariance for task 1 and ``task2.cov``.
+* ``bayesian`` (row 3) with the ProMP's priority for task 1 (``spread``: its demonstrated
+  state spread through ``K_ref``) and ``task2.cov``, both in (units/s²)².
+
+Task 1's controller tracks robustly (``task1.robust``, Sec. III-D): the arm starts at rest,
+off the primitive's start distribution (the basis fit of demonstrations that start at rest
+has a small non-zero mean velocity and a far smaller spread).
 
 Per run: peak joint acceleration and torque (overall and per joint), rms torque, the
 end-effector error to the ProMP mean, the task-2 error, the smallest singular value of the
@@ -66,11 +71,13 @@ def check_config(cfg: DictConfig) -> None:
             raise UnknownNameError(f"methods.{name}", solver, available_solvers())
         if weighting not in WEIGHTINGS:
             raise UnknownNameError(f"methods.{name}", weighting, WEIGHTINGS)
-    for key in ("dt", "duration", "prior.sigma"):
+    for key in ("dt", "duration", "prior.sigma", "demos.cov_reg"):
         if not float(OmegaConf.select(cfg, key)) > 0:
             raise InvalidInputError(
                 key, f"expected a positive number, got {OmegaConf.select(cfg, key)}"
             )
+    if not isinstance(cfg.task1.robust, bool):
+        raise InvalidInputError("task1.robust", f"expected true or false, got {cfg.task1.robust!r}")
     if not list(cfg.cases):
         raise InvalidInputError("cases", "expected at least one case of case_defs")
     for case in cfg.cases:
@@ -104,7 +111,7 @@ def task_promp(cfg: DictConfig, x_home: np.ndarray, reach: float) -> ProMP:
         wp = np.array([x_home, reach * u, x_home]) + sd[:, None] * rng.standard_normal((3, 2))
         x, _, _ = smooth_path([0.0, T / 2, T], wp, t)
         demos.append((t, x))
-    return ProMP.fit(demos, n_basis=int(cfg.demos.n_basis))
+    return ProMP.fit(demos, n_basis=int(cfg.demos.n_basis), cov_reg=float(cfg.demos.cov_reg))
 
 
 def task2(case: DictConfig, robot, q0: np.ndarray):
@@ -127,7 +134,8 @@ def run_one(cfg, case, robot, pm: ProMP, solver: str, weighting: str, options: d
     q0 = np.asarray(list(case.q_start), float)
     prior = DefaultPrior(kd=float(cfg.prior.kd), sigma=float(cfg.prior.sigma), weighting=weighting)
     t2, ref2 = task2(case, robot, q0)
-    tasks = [FrameProMPTask("ee", "ee", ProMPController(pm, dt), axes=(0, 1)), t2]
+    task1 = ProMPController(pm, dt, robust=cfg.task1.robust)
+    tasks = [FrameProMPTask("ee", "ee", task1, axes=(0, 1)), t2]
     ctrl = Controller(robot.model, prior, tasks, solver, dt=dt, solver_options=options)
     t0 = time.perf_counter()
     rec = {"solver": solver, "weighting": weighting, "options": options, "failure": ""}
