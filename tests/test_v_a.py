@@ -3,6 +3,7 @@ learned (× 1), and the literal-priority ablation of the two conditionings)."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from experiments.v_a import report, run
@@ -37,6 +38,13 @@ def test_conditioned_task_passes_through_the_new_via_points(results):
         # the literal Σ_u/dt hardly changes with conditioning: observed 45, 75 mm
         lit = results["cases"][f"condition_{j}_scale1_literal"]
         assert lit["via_error_mean"] > 1.5 * r["via_error_mean"]
+        # because the learned priority gives the conditioned task the ee acceleration near
+        # 0.66 s (share observed 0.99, against 0.50 in the unconditioned reproduction, where
+        # the two primitives come from the same demonstrations) and the literal one does not
+        # (observed 0.48)
+        k = int(np.argmin(abs(results["share_times"] - 0.6)))
+        assert r["task_share"][k] > 0.9 > 0.6 > lit["task_share"][k]
+        assert 0.4 < results["cases"]["reproduction"]["task_share"][k] < 0.6
         # the unconditioned reproduction is far from the via-point: conditioning did it
         k = int(round(0.66 / (results["times"][1] - results["times"][0])))
         far = abs(results["cases"]["reproduction"]["mean"][k] - r["via_point"]).max()
@@ -57,6 +65,7 @@ def test_robust_controller_recovers_from_a_perturbation(results):
 def test_summary_and_figures_are_written(results, tmp_path):
     summary = report.write(tmp_path, results, {"solver": {"name": "bayesian"}})
     assert (tmp_path / "summary.json").exists() and (tmp_path / "fig3.png").exists()
+    assert (tmp_path / "priority.png").exists()
     assert "reproduction" in summary["markdown"]
 
 

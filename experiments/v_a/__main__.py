@@ -4,8 +4,8 @@ Ten minimum-effort demonstrations on the 7-link planar arm, a joint-space and an
 end-effector ProMP, their prioritised reproduction in MuJoCo, task-space conditioning at
 t = 0.66 s, and the robust against the original controller from a perturbed start.
 Overrides are those of ``experiments/conf/v_a.yaml`` (``solver=qp``, ``n_reproductions=40``,
-``out=results/v_a_qp``). Writes ``<out>/summary.json``, ``<out>/v_a.md``, ``<out>/fig3.png``
-and ``<out>/paths.png``.
+``out=results/v_a_qp``). Writes ``<out>/summary.json``, ``<out>/v_a.md``, ``<out>/fig3.png``,
+``<out>/paths.png`` and ``<out>/priority.png`` (the task's share of the weight over time).
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     print("\n" + summary["markdown"])
     print(
-        f"wrote {cfg.out}/summary.json, v_a.md, fig3.png, paths.png "
+        f"wrote {cfg.out}/summary.json, v_a.md, fig3.png, paths.png, priority.png "
         f"({time.perf_counter() - t0:.0f} s)"
     )
     return 0

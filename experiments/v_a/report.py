@@ -111,8 +111,13 @@ def plot(results: dict, path: Path) -> None:
     t = results["times"]
     mu, sd = results["reference"]["mean"], results["reference"]["std"]
     cases = results["cases"]
-    cond = [k for k in cases if k.startswith("condition") and cases[k]["prior_scale"] != 1.0]
-    cond = cond or [k for k in cases if k.startswith("condition")]
+    learned = [
+        k
+        for k in cases
+        if k.startswith("condition") and cases[k].get("ablation", "learned") == "learned"
+    ]
+    # the joint prior as learned (× 1) where it was run, else the first scales
+    cond = [k for k in learned if cases[k]["prior_scale"] == 1.0] or learned
     rows = [("reproduction", ["reproduction"])] + [(k, [k]) for k in cond[:2]]
     rows.append(("robust vs original", ["original", "robust"]))
     colors = {"reproduction": "goldenrod", "original": "0.45", "robust": "tab:green"}
@@ -208,6 +213,54 @@ def plot_plane(results: dict, path: Path) -> None:
     plt.close(fig)
 
 
+def plot_priority(results: dict, path: Path) -> None:
+    """The end-effector task's share of the end-effector acceleration over time (``task_share``
+    along the first reproduction of each case), beside the task ProMP's position sd
+    (demonstrated, and conditioned on each via-point): the priority follows the spread."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cases, ts = results["cases"], results["share_times"]
+    stems = ["reproduction"] + [
+        k for k in cases if k.startswith("condition") and cases[k]["prior_scale"] == 1.0
+    ]
+    stems = [k for k in stems if cases[k].get("ablation", "learned") == "learned"]
+    colors = dict(zip(stems, ["goldenrod", "tab:red", "tab:purple", "tab:brown"]))
+    styles = {"learned": "-", "literal": "--", "time_average": ":"}
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4))
+    for stem in stems:
+        for mode, ls in styles.items():
+            name = stem if mode == "learned" else f"{stem}_{mode}"
+            if name in cases and "task_share" in cases[name]:
+                ax.plot(ts, cases[name]["task_share"], ls, color=colors[stem], label=name)
+    ax.axvline(0.33, color="0.6", lw=0.8)
+    ax.axvline(0.66, color="tab:red", lw=0.8)
+    ax.set_ylim(0, 1.02)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("task share of the ee acceleration")
+    ax.set_title("end-effector task vs joint prior (× 1): share tr(W)/2", fontsize=9)
+    ax.legend(fontsize=6, loc="lower left", ncol=3)
+    t, sd = results["times"], results["reference"]["std"]
+    bx.semilogy(t, 1e3 * sd.max(axis=1), color="tab:blue", label="demonstrated (task ProMP)")
+    for j, (_, csd) in enumerate(results["conditioned"]):
+        bx.semilogy(
+            t,
+            1e3 * csd.max(axis=1),
+            color=["tab:red", "tab:purple"][j % 2],
+            label=f"conditioned on via-point {j}",
+        )
+    bx.set_xlabel("t [s]")
+    bx.set_ylabel("position sd, larger axis [mm]")
+    bx.set_title("the task's spread (what its priority follows)", fontsize=9)
+    bx.legend(fontsize=7)
+    fig.tight_layout()
+    with atomic_open(path, "wb") as f:
+        fig.savefig(f, format="png", dpi=100)
+    plt.close(fig)
+
+
 def write(out: Path, results: dict, config: dict) -> dict:
     out = Path(out)
     cases = {}
@@ -219,6 +272,8 @@ def write(out: Path, results: dict, config: dict) -> dict:
             c["mean_path"] = r["mean"][::STRIDE]
         if "joint_gamma_median" in r:
             c["joint_gamma_median"] = r["joint_gamma_median"]
+        if "task_share" in r:
+            c["task_share"] = r["task_share"]
         cases[name] = c
     table = markdown(results, str(config["solver"]["name"]))
     summary = {
@@ -227,6 +282,7 @@ def write(out: Path, results: dict, config: dict) -> dict:
         "demonstrated_mean": results["reference"]["mean"][::STRIDE],
         "demonstrated_std": results["reference"]["std"][::STRIDE],
         "via_points": results["vias"],
+        "share_times": results["share_times"],
         "cases": cases,
         "paper": PAPER,
         "markdown": table,
@@ -237,4 +293,5 @@ def write(out: Path, results: dict, config: dict) -> dict:
         f.write("# Sec. V-A on the 7-link planar arm\n\n" + table)
     plot(results, out / "fig3.png")
     plot_plane(results, out / "paths.png")
+    plot_priority(results, out / "priority.png")
     return summary

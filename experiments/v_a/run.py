@@ -53,6 +53,9 @@ from wbc.robots import get_robot
 from wbc.solvers import available_solvers, get_solver
 from wbc.tasks import FrameProMPTask, JointPrior
 
+#: ticks between the evaluations of the task's share of the weight (``task_share``)
+SHARE_STRIDE = 10
+
 
 def check_config(cfg: DictConfig) -> None:
     """Typed errors (``wbc.errors``) for a malformed configuration, naming the key."""
@@ -136,6 +139,25 @@ def compare(X: np.ndarray, mu: np.ndarray, sd: np.ndarray) -> dict:
         "std_ratio_p10": float(np.percentile(ratio, 10)),
         "std_ratio_p90": float(np.percentile(ratio, 90)),
     }
+
+
+def task_share(ctrl: Controller, times: np.ndarray, Q: np.ndarray, Qd: np.ndarray) -> np.ndarray:
+    """The end-effector task's share of the end-effector acceleration along one reproduction,
+    (L,) in [0, 1]: with the prior's marginal ``P = J Σ_q Jᵀ`` and the task's priority
+    ``Σ_x`` (both (2, 2)), the combined task-space command weighs the task by
+    ``W = (P⁻¹ + Σ_x⁻¹)⁻¹ Σ_x⁻¹``; the share is ``tr(W) / 2`` (1: the task alone sets it, 0.5:
+    task and joint prior weigh alike). For ``bayesian`` this is exact (one task: its rows'
+    posterior is the product of the two Gaussians); for other solvers it is the Bayesian
+    reading of the same covariances."""
+    out = np.empty(len(times))
+    for k, (t, q, qd) in enumerate(zip(times, Q, Qd)):
+        pb = ctrl.problem(float(t), q, qd)
+        J = pb.J[:2]
+        P = J @ pb.Sq @ J.T
+        Sx = pb.S[:2, :2]
+        W = np.linalg.solve(np.linalg.inv(P) + np.linalg.inv(Sx), np.linalg.inv(Sx))
+        out[k] = 0.5 * float(np.trace(W))
+    return out
 
 
 def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
@@ -239,6 +261,9 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
                 fails.append(f"{type(exc).__name__}: {exc}")
                 continue
             x = roll.task_positions["ee"]
+            if not X:  # the first reproduction: the task's share of the weight over time
+                k_s = slice(None, None, SHARE_STRIDE)
+                share = task_share(ctrl, times[k_s], roll.q[k_s], roll.qd[k_s])
             X.append(x)
             Q.append(roll.q)
             peak_tau = max(peak_tau, float(np.abs(roll.tau).max()))
@@ -262,6 +287,7 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
             "ablation": ablation,
         }
         if X:
+            res["task_share"] = share
             X, Q = np.asarray(X), np.asarray(Q)
             res.update(compare(X, *ref_x))
             res["mean"], res["std"] = X.mean(0), X.std(0, ddof=1)
@@ -320,5 +346,6 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
         "conditioned": conditioned,
         "vias": vias,
         "cases": cases,
+        "share_times": times[::SHARE_STRIDE],
         "wall_time_s": time.perf_counter() - t_start,
     }
