@@ -78,3 +78,8 @@ def test_bad_config_raises_typed_errors():
     with pytest.raises(UnknownNameError) as exc:
         run.run(config([*REDUCED, "ablations=[equal]"]), quiet=True)
     assert exc.value.param == "ablations"
+    with pytest.raises(InvalidInputError) as exc:
+        run.run(
+            config([*REDUCED, "priority=literal", "condition.prior_scales=[100.0]"]), quiet=True
+        )
+    assert exc.value.param == "condition.prior_scales"

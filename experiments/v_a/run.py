@@ -84,6 +84,12 @@ def check_config(cfg: DictConfig) -> None:
         raise InvalidInputError("condition.prior_scales", "expected positive scales")
     if str(cfg.priority) not in PRIORITIES:
         raise UnknownNameError("priority", str(cfg.priority), PRIORITIES)
+    if str(cfg.priority) != "spread" and any(float(c) != 1.0 for c in cfg.condition.prior_scales):
+        raise InvalidInputError(
+            "condition.prior_scales",
+            "the joint prior's priority is scaled through K_ref (priority_gains), which only "
+            f"priority 'spread' uses; with {cfg.priority!r} use prior_scales=[1.0]",
+        )
     # "equal" would give the joint (rad/s²) and task (m/s²) primitives one number: no units
     modes = [m for m in PRIORITY_ABLATIONS if m not in ("learned", "equal")]
     for mode in cfg.ablations:
