@@ -33,6 +33,7 @@ reproduce: $(STAMP)
 	$(PY) -m experiments.v_c
 	$(PY) -m experiments.v_d
 	$(PY) -m experiments.singularity
+	$(PY) -m experiments.priority_models
 	$(PY) -m experiments.lasa_demo
 
 lasa: $(STAMP)
@@ -44,7 +45,7 @@ test: $(STAMP)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
-	$(VENV)/bin/ruff format --check wbc tests experiments benchmarks
+	$(VENV)/bin/ruff format --check wbc tests experiments benchmarks examples
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_solvers.py
