@@ -1,4 +1,4 @@
-"""Sec. V-B on the iCub: each hand reaches its target at its own time (time-varying importance)."""
+"""Sec. V-B on the iCub: each hand's importance over time is learned from demonstrations."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ from experiments.icub_v_b import run
 from experiments.icub_v_b.__main__ import markdown
 from wbc.errors import InvalidInputError, ShapeError, UnknownNameError
 
-REACHED = 0.01  # [m] a hand at its own target time (observed 1.3 mm, 1.1 mm)
-AWAY = 0.05  # [m] the other hand at that time (observed 13 cm, 18 cm)
+REACHED = 0.03  # [m] a hand at its own target time with learned priorities (observed 1.5, 2.2 cm)
+AWAY = 0.05  # [m] the other hand at that time (observed 13.5, 7.2 cm)
 
 
 def cfg(*overrides):
@@ -19,61 +19,71 @@ def cfg(*overrides):
 
 
 @pytest.fixture(scope="module")
-def bayesian():
-    return run.run(cfg("solver=bayesian"), quiet=True)
+def records():
+    return {m: run.run(cfg(f"priorities={m}"), quiet=True) for m in ("learned", "equal")}
 
 
-def test_each_hand_reaches_its_target_at_its_own_time(bayesian):
-    r = bayesian
+def test_each_hand_meets_its_target_at_its_own_time(records):
+    r = records["learned"]
     assert r["failure"] == ""
     assert r["target_times"] == {"left": 1.0, "right": 2.0}
     e, o = r["error_at_time"], r["other_at_time"]
     assert e["left"] < REACHED and e["right"] < REACHED
-    # at t1 the right hand is not yet at its target; at t2 the left hand has left its own
-    assert o["left"] > AWAY and o["right"] > AWAY
-    # and the right hand is not there before its importance rises (t < t2 - lead - ramp)
-    t, d = np.asarray(r["times"]), r["distance"]
-    assert d["right"][t < 1.2].min() > AWAY
-    # the left hand leaves after its window: far from its target at the end
-    assert d["left"][-1] > AWAY
-    # within the torque limits, torso moving (the hip is the fixed base)
+    assert o["left"] > AWAY and o["right"] > AWAY  # the other hand yields at that time
     assert r["peak_torque_ratio"] < 1.0
-    assert max(r["torso_max_dq_deg"].values()) > 1.0
+    # the demonstrations are what is tight at each hand's own time, loose elsewhere
+    sd, t = r["hand_sd"], np.asarray(r["share_times"])
+    for h, other in (("left", "right"), ("right", "left")):
+        k = int(np.argmin(np.abs(t - r["target_times"][h])))
+        assert sd[h][k] < 0.005 and sd[other][k] > 5 * sd[h][k]
 
 
-def test_the_schedule_is_what_separates_the_hands():
-    # both attractors always tight: the right hand is at its target at t1 already
-    r = run.run(cfg("solver=bayesian", "importance.loose=1e-4"), quiet=True)
-    assert r["failure"] == ""
-    assert r["error_at_time"]["left"] < REACHED and r["other_at_time"]["left"] < REACHED
+def test_equal_priorities_miss_where_the_learned_ones_meet(records):
+    learned, equal = records["learned"]["error_at_time"], records["equal"]["error_at_time"]
+    assert records["equal"]["failure"] == ""
+    assert max(equal.values()) > AWAY  # at least one hand misses by more than 5 cm
+    assert max(equal.values()) > 3 * max(learned.values())
 
 
-def test_importance_schedule():
-    cov = run.importance(1.0, cfg().importance)  # tight on [0.4, 1.2], ramps of 0.2 s
-    for t in (0.4, 1.0, 1.2):
-        assert cov(t) == pytest.approx(1e-4)
-    for t in (0.0, 0.2, 1.4, 3.0):
-        assert cov(t) == pytest.approx(1e2)
-    assert cov(0.3) == pytest.approx(1e-1)  # log-linear: halfway in log10
+def test_the_learned_share_follows_the_precise_hand(records):
+    for mode, factor in (("learned", 2.0),):
+        r = records[mode]
+        t, sh = np.asarray(r["share_times"]), r["shares"]
+        k1 = int(np.argmin(np.abs(t - 1.0)))
+        k2 = int(np.argmin(np.abs(t - 2.0)))
+        assert sh["left_hand"][k1] > factor * sh["right_hand"][k1]
+        assert sh["right_hand"][k2] > factor * sh["left_hand"][k2]
+        total = sum(np.asarray(v) for v in sh.values())
+        np.testing.assert_allclose(total, 1.0, atol=1e-9)
+    # equal priorities: the two hands' shares stay within a factor 1.5 of each other
+    sh = records["equal"]["shares"]
+    ratio = np.asarray(sh["left_hand"]) / np.asarray(sh["right_hand"])
+    assert ratio.max() < 1.5 and ratio.min() > 1 / 1.5
 
 
-def test_table_lists_the_solver(bayesian):
-    assert "| bayesian | 0." in markdown({"bayesian": bayesian})
+def test_table_lists_the_run(records):
+    assert "| bayesian, learned | 1." in markdown({"bayesian, learned": records["learned"]})
 
 
 def test_malformed_config():
     with pytest.raises(UnknownNameError) as e:
         run.check_config(cfg("solver.name=simplex"))
     assert e.value.param == "solver.name"
+    with pytest.raises(UnknownNameError) as e:
+        run.check_config(cfg("priorities=strict"))
+    assert e.value.param == "priorities"
     with pytest.raises(InvalidInputError) as e:
-        run.check_config(cfg("importance.tight=1e3"))
-    assert e.value.param == "importance.tight"
+        run.check_config(cfg("order=[left,left]"))
+    assert e.value.param == "order"
     with pytest.raises(InvalidInputError) as e:
         run.check_config(cfg("hands.right.time=3.0"))
     assert e.value.param == "hands.right.time"
     with pytest.raises(ShapeError) as e:
         run.check_config(cfg("hands.left.target=[0.3,0.1]"))
     assert e.value.param == "hands.left.target"
-    with pytest.raises(InvalidInputError) as e:  # 90 cm in front: out of reach
-        run.run(cfg("hands.left.target=[0.9,0.1,0.8]"), quiet=True)
-    assert e.value.param == "hands.left.target"
+    with pytest.raises(InvalidInputError) as e:
+        run.check_config(cfg("hands.left.knots=[[0.0,0.0,0.01],[2.0,1.0,0.01]]"))
+    assert e.value.param == "hands.left.knots"
+    with pytest.raises(InvalidInputError) as e:  # 90 cm in front: the expert refuses every path
+        run.run(cfg("hands.left.target=[0.9,0.1,0.8]", "demos.max_redraws=3"), quiet=True)
+    assert e.value.param == "hands.left.knots"

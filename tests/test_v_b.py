@@ -17,7 +17,10 @@ def cfg(*overrides):
 
 @pytest.fixture(scope="module")
 def records():
-    return {s: run.run(cfg(f"solver={s}"), quiet=True) for s in ("bayesian", "qp", "damped")}
+    out = {s: run.run(cfg(f"solver={s}"), quiet=True) for s in ("bayesian", "qp", "damped")}
+    out["equal"] = run.run(cfg("priorities=equal"), quiet=True)
+    out["sampled"] = run.run(cfg("stochastic=true", "trial=1"), quiet=True)
+    return out
 
 
 def test_bayesian_meets_all_three_tasks(records):
@@ -31,22 +34,49 @@ def test_bayesian_meets_all_three_tasks(records):
     assert r["hip_path"][-1][0] - r["hip_path"][0][0] > 0.5
 
 
+def test_the_hip_weighs_less_than_the_hands_and_more_in_height(records):
+    # shares of the 13 joint-acceleration directions (weight_shares): the expert hands
+    # (covariance 1e-3) claim nearly their 2 directions each; the hip, learned, less
+    sh = records["bayesian"]["shares"]
+    assert np.all(sh["left_hand"] > 1.9 / 13) and np.all(sh["right_hand"] > 1.9 / 13)
+    assert np.all(sh["hip"] < sh["left_hand"])
+    total = sum(np.asarray(v) for v in sh.values())
+    np.testing.assert_allclose(total, 1.0, atol=1e-9)
+    # the learned priority is anisotropic (height precise, x loose): equal priorities give
+    # the hip a larger height error
+    assert (
+        records["equal"]["max_error"]["hip_height"] > records["bayesian"]["max_error"]["hip_height"]
+    )
+
+
+def test_sampled_commands_differ_but_stay_within_the_spread(records):
+    s, d = records["sampled"], records["bayesian"]
+    assert s["failure"] == "" and s["stochastic"]
+    assert not np.allclose(s["hip_path"], d["hip_path"])
+    assert s["max_error"]["hip_height"] < 0.03
+    assert s["max_error"]["left_hand"] < 1e-3
+
+
 def test_qp_is_bayesian_without_limits(records):
     np.testing.assert_allclose(
         records["qp"]["hip_path"], records["bayesian"]["hip_path"], atol=1e-6
     )
 
 
-def test_table_lists_every_solver(records):
-    table = markdown(records)
-    for s in records:
+def test_table_lists_every_run(records):
+    table = markdown({k: records[k] for k in ("bayesian", "qp", "damped")}, [records["sampled"]])
+    for s in ("bayesian", "qp", "damped"):
         assert f"| {s} |" in table
+    assert "sampled (1 of 1 runs" in table
 
 
 def test_malformed_config():
     with pytest.raises(UnknownNameError) as e:
         run.check_config(cfg("solver.name=simplex"))
     assert e.value.param == "solver.name"
+    with pytest.raises(UnknownNameError) as e:
+        run.check_config(cfg("priorities=strict"))
+    assert e.value.param == "priorities"
     with pytest.raises(InvalidInputError) as e:
         run.check_config(cfg("dt=0"))
     assert e.value.param == "dt"

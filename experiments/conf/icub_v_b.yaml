@@ -1,39 +1,51 @@
 # Paper Sec. V-B, the iCub part (Fig. 4): the base is fixed at the hip; a target for each hand
-# is reached with high accuracy at a different time, by two expert attractors whose
-# importance (covariance) varies over time; a posture task and a damping prior do the rest.
+# is reached with high accuracy at a different time. Each hand's importance over time is
+# learned: its palm ProMP is demonstrated precisely (sd 3 mm) at its own time and loosely
+# (sd 4 cm) elsewhere, around targets far in front that the two arms cannot reach together.
 #   python -m experiments.icub_v_b.run solver=qp      # one run (Hydra)
-#   python -m experiments.icub_v_b                    # the four solvers, table and figures
-#   python -m experiments.icub_v_b --solvers bayesian hands.left.time=1.5
+#   python -m experiments.icub_v_b                    # all rows, table and figures
+#   python -m experiments.icub_v_b --solvers bayesian priorities=equal
 defaults:
   - robot: icub
   - solver: bayesian
   - _self_
 
 experiment: icub_v_b
-duration: 3.0              # [s] of the run
+duration: 3.0              # [s] of the demonstrations and of the run
 dt: 0.005                  # control step [s], a multiple of the iCub scene's 1 ms timestep
-hands:                     # the expert attractors (wbc.tasks.Attractor on the palm frames)
-  kp: 100.0                # [1/s^2]; kd = 2 sqrt(kp) (critically damped, 10 rad/s)
+seed: 0                    # demonstrations drawn from this seed
+priorities: learned        # learned | time_average | equal | literal (wbc.promp.PRIORITY_ABLATIONS)
+stochastic: false          # sample the hands' commands from their Gaussians (rng: seed, trial)
+trial: 0                   # the trial number of a sampled run
+trials: 5                  # sampled runs that python -m experiments.icub_v_b reports
+robust: true               # robust tracking of the hand ProMPs (paper Sec. III-D)
+order: [left, right]       # task order (nullspace only)
+shares_every: 10           # ticks between two weight_shares evaluations
+demos:                     # the IK expert's demonstrations, one hand at a time
+  n_demos: 10
+  n_basis: 15
+  cov_reg: 1.0e-2          # ProMP.fit ridge
+  max_redraws: 100         # sampled paths the expert may refuse per hand before giving up
+hands:                     # knots: [time [s], fraction of the way from the palm at q_home to
+                           # the target, sd [m] of the isotropic noise]; fraction > 1 is past the
+                           # target: the expert refuses the paths it cannot reach, so the loose
+                           # hover keeps the hand at its reach in front
   left:
     frame: l_gripper
-    target: [0.36, 0.16, 0.86]   # [m] world: in front, left, 31 cm above the table
+    target: [0.47, 0.15, 0.70]   # [m] world: far in front, left (alone: reachable)
     time: 1.0                    # [s] when it must be reached
+    knots: [[0.0, 0.0, 0.03], [1.0, 1.0, 0.003], [2.0, 1.1, 0.04], [3.0, 1.1, 0.04]]
   right:
     frame: r_gripper
-    target: [0.36, -0.16, 0.68]  # [m] world: in front, right, 13 cm above the table
+    target: [0.47, -0.15, 0.70]  # [m] world: far in front, right
     time: 2.0
-importance:                # covariance schedule of each attractor around its own time t_i
-  tight: 1.0e-4            # [m^2/s^4] on [t_i - lead, t_i + hold]: the hand is what matters
-  loose: 1.0e2             # [m^2/s^4] before t_i - lead - ramp and after t_i + hold + ramp
-  lead: 0.6                # [s] the approach: 6 time constants of the critically damped law
-  hold: 0.2                # [s] held after t_i
-  ramp: 0.2                # [s] log-linear ramp between loose and tight, either side
+    knots: [[0.0, 0.0, 0.03], [1.0, 1.1, 0.04], [2.0, 1.0, 0.003], [3.0, 1.1, 0.04]]
 posture:                   # wbc.tasks.Posture towards q_home, all 17 joints (lowest priority)
   kp: 25.0                 # [1/s^2]
-  cov: 1.0                 # [rad^2/s^4]
+  cov: 1.0e4               # [rad^2/s^4]: weak, it only resolves the redundancy
 prior:                     # joint-space prior N(-kd qd, sigma^2 I) over qdd
   kd: 5.0                  # [1/s]
-  sigma: 10.0              # [rad/s^2]
+  sigma: 30.0              # [rad/s^2]
 render: false              # rendered MuJoCo frames (MUJOCO_GL=egl) of the bayesian run
 out: results/icub_v_b
 

@@ -14,6 +14,11 @@ experiment: v_b
 duration: 3.0              # [s] of the hip primitive and of the run
 dt: 0.005                  # control step [s], a multiple of the planar scene's 1 ms timestep
 seed: 0                    # demonstrations drawn from this seed
+priorities: learned        # learned | time_average | equal | literal (wbc.promp.PRIORITY_ABLATIONS)
+stochastic: false          # sample the hip's commands from their Gaussians (rng seeded by seed, trial)
+trial: 0                   # the trial number of a sampled run (its rng seed with seed)
+trials: 5                  # sampled runs that python -m experiments.v_b reports (bayesian, learned)
+shares_every: 10           # ticks between two weight_shares evaluations along the run
 hip:                       # the hip primitive, learned from n_demos demonstrated hip paths
   n_demos: 10
   n_basis: 12
@@ -31,7 +36,8 @@ hands:                     # the expert attractors (wbc.tasks.Attractor)
   cov: 1.0e-3              # [m^2/s^4], as the paper
 prior:                     # joint-space prior N(-kd qd, sigma^2 I) over qdd
   kd: 5.0                  # [1/s]
-  sigma: 10.0              # [rad/s^2]
+  sigma: 1000.0            # [rad/s^2] wide: the tasks' learned priorities (kp = 400 s⁻² scale) must not be
+                           # dominated by the prior (with 10, the hip priority loses to it: 1.5 m behind)
 out: results/v_b
 
 hydra:

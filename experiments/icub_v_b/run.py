@@ -1,25 +1,30 @@
-"""One iCub Sec. V-B run: two hand attractors with time-varying importance, one solver, MuJoCo.
+"""One iCub Sec. V-B run: two hand primitives whose importance is learned, one solver, MuJoCo.
 
     python -m experiments.icub_v_b.run solver=qp
-    python -m experiments.icub_v_b.run -m solver=bayesian,qp,damped,nullspace
+    python -m experiments.icub_v_b.run solver=nullspace order=[right,left]
 
 The paper (Sec. V-B, Fig. 4): "We defined a target for each hand of the robot to be reached
 with high accuracy at different time points. The hip of the robot should remain fixed for
-maintaining balance." Here:
+maintaining balance." Here the importance over time is learned from demonstrations:
 
-1. The iCub upper body (17 joints), base fixed at the hip (``get_robot("icub")``): the hip
-   cannot move, by construction; the torso joints can, and their motion is reported.
-2. Each target is checked to be reachable first (``inverse_kinematics_path`` from
-   ``q_home``, within the joint limits), else the configuration is refused.
-3. Tasks, in priority order: ``left_hand``, ``right_hand`` (``Attractor`` on the palm frames
-   ``l_gripper`` / ``r_gripper``, constant targets, ``kp`` = 100 /s²), ``posture``
-   (``Posture`` towards ``q_home``); prior ``DefaultPrior``. The attractors' covariances
-   follow :func:`importance`: tight (1e-4) on ``[t_i − lead, t_i + hold]`` around the hand's
-   own time ``t_i``, loose (1e2) away from it, log-linear ramps of ``ramp`` seconds between.
-   The robot starts at rest in ``q_home``; MuJoCo under torque control.
-4. Measured at every tick: each hand's distance to its target [m], the commanded torque over
-   the joint's limit, the torso joints' excursion from the start and the displacement of
-   the ``head`` frame (the top of the torso, where the neck is welded; 23 cm above the hip).
+1. The iCub upper body (17 joints), base fixed at the hip (``get_robot("icub")``).
+2. Demonstrations, one hand at a time, by the inverse-kinematics expert
+   (``wbc.demonstrations.inverse_kinematics_path`` from ``q_home``): a smooth palm path
+   (clamped cubic spline) through knots ``(time, fraction, sd)``, the knot at
+   ``home + fraction (target − home)`` plus isotropic noise of ``sd`` [m]; the hand's own
+   time has a tight knot (sd 3 mm at the target), the other times loose ones (sd 4 cm, around
+   the target). A sampled path the arm cannot follow within its joint limits is drawn again
+   (counted). The palm positions along the IK joint path are the demonstration.
+3. A 3-D ProMP per palm (``l_gripper``, ``r_gripper``), a ``FrameProMPTask`` each, with
+   robust tracking; their priorities are the learned ones (the spread of the demonstrations
+   through ``K_ref``) or an ablation (``priorities``, ``wbc.promp.ablate_priorities``);
+   ``stochastic: true`` samples their commands (seeded by ``seed`` and ``trial``).
+4. Tasks in the order ``order`` (used by ``nullspace`` only), then ``posture`` (``Posture``
+   towards ``q_home``); prior ``DefaultPrior``. The robot starts at rest in ``q_home``.
+5. Measured at every tick: each hand's distance to its target [m]; at each hand's own time
+   its error and the other hand's distance; the torque over the joint's limit, the torso
+   excursion and the ``head`` displacement; every ``shares_every`` ticks each task's share
+   of the command (``wbc.solvers.weight_shares``).
 """
 
 from __future__ import annotations
@@ -31,15 +36,17 @@ from omegaconf import DictConfig, OmegaConf
 
 from experiments._common import hydra_cli
 from wbc.control import Controller, simulate
-from wbc.demonstrations import inverse_kinematics_path
+from wbc.demonstrations import inverse_kinematics_path, smooth_path
 from wbc.errors import InvalidInputError, ShapeError, SolverError, UnknownNameError, WbcError
+from wbc.promp import PRIORITY_ABLATIONS, ProMP, ProMPController, ablate_priorities
 from wbc.robots import get_robot
-from wbc.solvers import available_solvers
-from wbc.tasks import Attractor, DefaultPrior, Posture
+from wbc.solvers import available_solvers, weight_shares
+from wbc.tasks import DefaultPrior, FrameProMPTask, Posture
 
 ROBOT = "icub"
 HANDS = ("left", "right")
 TORSO = slice(0, 3)  # torso_pitch, torso_roll, torso_yaw
+SAMPLE_RATE = 50.0  # [Hz] of the demonstrations
 
 
 def check_config(cfg: DictConfig) -> None:
@@ -48,31 +55,21 @@ def check_config(cfg: DictConfig) -> None:
         raise UnknownNameError("robot.name", str(cfg.robot.name), [ROBOT])
     if cfg.solver.name not in available_solvers():
         raise UnknownNameError("solver.name", str(cfg.solver.name), available_solvers())
-    positive = (
-        "duration",
-        "dt",
-        "hands.kp",
-        "importance.tight",
-        "importance.loose",
-        "importance.ramp",
-        "posture.kp",
-        "posture.cov",
-        "prior.kd",
-        "prior.sigma",
-    )
+    positive = ("duration", "dt", "posture.kp", "posture.cov", "prior.kd", "prior.sigma")
     for key in positive:
         value = OmegaConf.select(cfg, key)
         if not float(value) > 0:
             raise InvalidInputError(key, f"expected a positive number, got {value}")
-    for key in ("importance.lead", "importance.hold"):
-        value = OmegaConf.select(cfg, key)
-        if not float(value) >= 0:
-            raise InvalidInputError(key, f"expected a non-negative number, got {value}")
-    imp = cfg.importance
-    if float(imp.tight) > float(imp.loose):
+    if str(cfg.priorities) not in PRIORITY_ABLATIONS:
+        raise UnknownNameError("priorities", str(cfg.priorities), list(PRIORITY_ABLATIONS))
+    if not isinstance(cfg.stochastic, bool):
+        raise InvalidInputError("stochastic", f"expected true or false, got {cfg.stochastic!r}")
+    if sorted(cfg.order) != sorted(HANDS):
         raise InvalidInputError(
-            "importance.tight", f"{imp.tight} is looser than importance.loose = {imp.loose}"
+            "order", f"expected a permutation of {list(HANDS)}, got {cfg.order}"
         )
+    if int(cfg.demos.n_demos) < 2 or int(cfg.demos.n_basis) < 3:
+        raise InvalidInputError("demos.n_demos", "expected n_demos >= 2 and n_basis >= 3")
     steps = float(cfg.duration) / float(cfg.dt)
     if abs(steps - round(steps)) > 1e-6:
         raise InvalidInputError("dt", f"duration {cfg.duration} s is not a multiple of dt")
@@ -86,57 +83,85 @@ def check_config(cfg: DictConfig) -> None:
             raise InvalidInputError(
                 f"hands.{hand}.time", f"{h.time} s is not inside the run (0, {cfg.duration}) s"
             )
-
-
-def importance(t_i: float, imp) -> callable:
-    """The covariance schedule ``t → cov`` [m²/s⁴] of an attractor due at ``t_i`` [s].
-
-    ``tight`` on ``[t_i − lead, t_i + hold]``, ``loose`` farther than ``ramp`` outside it,
-    log-linear (``log10 cov`` linear in t) in between: the importance rises before the target
-    time so that the attractor (time constant 1/√kp) has converged by ``t_i``, and falls
-    after, handing the joints back to the other hand and the posture.
-    """
-    tight, loose = float(imp.tight), float(imp.loose)
-    a, b, ramp = t_i - float(imp.lead), t_i + float(imp.hold), float(imp.ramp)
-    lt, ll = np.log10(tight), np.log10(loose)
-
-    def cov(t: float) -> float:
-        if a <= t <= b:
-            return tight
-        s = min(((a - t) if t < a else (t - b)) / ramp, 1.0)
-        return float(10.0 ** (lt + (ll - lt) * s))
-
-    return cov
-
-
-def check_reachable(robot, cfg: DictConfig) -> dict[str, np.ndarray]:
-    """Each hand's IK configuration (17,) for its target, from ``q_home``; refuses a target
-    the arm cannot reach within the joint limits (``InvalidInputError`` naming the key)."""
-    out = {}
-    for hand in HANDS:
-        h = cfg.hands[hand]
-        x = np.asarray(h.target, dtype=float)[None]
-        try:
-            q = inverse_kinematics_path(robot.model, str(h.frame), x, robot.q_home)
-        except SolverError as exc:
+        knots = np.asarray(OmegaConf.to_container(h.knots), dtype=float)
+        if knots.ndim != 2 or knots.shape[1] != 3 or knots.shape[0] < 2:
+            raise ShapeError(f"hands.{hand}.knots", "expected rows [time, fraction, sd]")
+        kt = knots[:, 0]
+        if kt[0] != 0.0 or abs(kt[-1] - float(cfg.duration)) > 1e-9 or np.any(np.diff(kt) <= 0):
             raise InvalidInputError(
-                f"hands.{hand}.target", f"{list(h.target)} is not reachable by {h.frame}: {exc}"
-            ) from exc
-        out[hand] = q[-1]
-    return out
+                f"hands.{hand}.knots", f"times must rise from 0 to the duration, got {kt.tolist()}"
+            )
+        if np.any(knots[:, 2] < 0):
+            raise InvalidInputError(f"hands.{hand}.knots", "a knot sd is negative")
 
 
-def build_controller(robot, cfg: DictConfig) -> Controller:
-    kp = float(cfg.hands.kp)
-    tasks = [
-        Attractor(
-            f"{hand}_hand",
-            str(cfg.hands[hand].frame),
-            np.asarray(cfg.hands[hand].target, dtype=float),
-            kp=kp,
-            cov=importance(float(cfg.hands[hand].time), cfg.importance),
+def demonstrations(robot, cfg: DictConfig, hand: str) -> tuple[list, int]:
+    """``n_demos`` demonstrations ``(times (T,), palm positions (T, 3))`` [s], [m] of one hand
+    by the IK expert, and how many sampled paths it refused (out of reach or joint limits)."""
+    model, h = robot.model, cfg.hands[hand]
+    frame = str(h.frame)
+    model.update(robot.q_home, np.zeros(model.nv))
+    home = model.frame_position(frame).copy()
+    target = np.asarray(h.target, dtype=float)
+    knots = np.asarray(OmegaConf.to_container(h.knots), dtype=float)
+    rng = np.random.default_rng([int(cfg.seed), HANDS.index(hand)])
+    T = float(cfg.duration)
+    t = np.linspace(0.0, T, int(round(T * SAMPLE_RATE)) + 1)
+    demos, refused = [], 0
+    zero = np.zeros(model.nv)
+    while len(demos) < int(cfg.demos.n_demos):
+        wp = (
+            home
+            + knots[:, 1:2] * (target - home)
+            + knots[:, 2:3] * rng.standard_normal((len(knots), 3))
         )
-        for hand in HANDS
+        x, _, _ = smooth_path(knots[:, 0], wp, t)
+        try:
+            q = inverse_kinematics_path(model, frame, x, robot.q_home, max_iter=200)
+        except SolverError:
+            refused += 1
+            if refused > int(cfg.demos.max_redraws):
+                raise InvalidInputError(
+                    f"hands.{hand}.knots", f"the expert refused {refused} sampled paths"
+                ) from None
+            continue
+        X = np.empty_like(x)
+        for i, qi in enumerate(q):
+            model.update(qi, zero)
+            X[i] = model.frame_position(frame)
+        demos.append((t, X))
+    return demos, refused
+
+
+def learn_hands(robot, cfg: DictConfig) -> tuple[dict[str, ProMP], dict[str, int]]:
+    """Each hand's palm ProMP (3-D) and the number of refused sampled paths."""
+    pms, refused = {}, {}
+    for hand in HANDS:
+        demos, refused[hand] = demonstrations(robot, cfg, hand)
+        pms[hand] = ProMP.fit(
+            demos, n_basis=int(cfg.demos.n_basis), cov_reg=float(cfg.demos.cov_reg)
+        )
+    return pms, refused
+
+
+def hand_controllers(pms: dict[str, ProMP], cfg: DictConfig) -> dict[str, ProMPController]:
+    """The hands' ProMP controllers (robust tracking), with the configured priorities; with
+    ``stochastic`` each samples its commands from its own generator (seed, trial, hand)."""
+    ctrls = []
+    for i, hand in enumerate(HANDS):
+        rng = (
+            np.random.default_rng([int(cfg.seed), int(cfg.trial), i])
+            if bool(cfg.stochastic)
+            else None
+        )
+        ctrls.append(ProMPController(pms[hand], float(cfg.dt), robust=bool(cfg.robust), rng=rng))
+    return dict(zip(HANDS, ablate_priorities(ctrls, str(cfg.priorities)), strict=True))
+
+
+def build_controller(robot, cfg: DictConfig, ctrls: dict[str, ProMPController]) -> Controller:
+    tasks = [
+        FrameProMPTask(f"{hand}_hand", str(cfg.hands[hand].frame), ctrls[hand])
+        for hand in cfg.order
     ]
     tasks.append(
         Posture(
@@ -165,11 +190,12 @@ def frame_path(model, frame: str, q: np.ndarray) -> np.ndarray:
 
 
 def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
-    """The run's result record: distances over time [m], the metrics, the joint path."""
+    """The run's result record: distances over time [m], the metrics, the shares, the path."""
     check_config(cfg)
     robot = get_robot(cfg.robot.name)
-    ik = check_reachable(robot, cfg)
-    ctrl = build_controller(robot, cfg)
+    pms, refused = learn_hands(robot, cfg)
+    ctrls = hand_controllers(pms, cfg)
+    ctrl = build_controller(robot, cfg, ctrls)
     dt = float(cfg.dt)
     options = OmegaConf.to_container(cfg.solver.options, resolve=True) or {}
     targets = {h: np.asarray(cfg.hands[h].target, dtype=float) for h in HANDS}
@@ -183,18 +209,29 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
     except WbcError as exc:  # a failed solve or a blow-up is a result, recorded
         roll, failure = None, f"{type(exc).__name__}: {exc}"
     wall = time.perf_counter() - t0
+    name = str(cfg.solver.name)
+    if name == "nullspace":
+        name += " (" + " > ".join(cfg.order) + ")"
     record = {
         "solver": str(cfg.solver.name),
+        "name": name,
+        "priorities": str(cfg.priorities),
+        "stochastic": bool(cfg.stochastic),
+        "trial": int(cfg.trial),
+        "order": list(cfg.order),
         "options": options,
         "failure": failure,
         "wall_time_s": wall,
         "targets": targets,
         "target_times": due,
-        "ik_configurations": ik,
+        "refused_demos": refused,
+        "mean_to_target_at_time": {
+            h: float(np.linalg.norm(pms[h].mean(due[h])[:3] - targets[h])) for h in HANDS
+        },
     }
     if roll is None:
         if not quiet:
-            print(f"[icub_v_b/{cfg.solver.name}] {failure}", flush=True)
+            print(f"[icub_v_b/{name}/{cfg.priorities}] {failure}", flush=True)
         return record
     times = roll.times
     dist = {h: np.linalg.norm(roll.task_positions[f"{h}_hand"] - targets[h], axis=1) for h in HANDS}
@@ -204,39 +241,41 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
     peak = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
     head = frame_path(robot.model, "head", roll.q)  # top of the torso, 23 cm above the hip
     torso_dq = np.abs(roll.q[:, TORSO] - roll.q[0, TORSO]).max(axis=0)
+    idx = np.arange(0, times.shape[0], int(cfg.shares_every))
+    rows = [weight_shares(ctrl.problem(float(times[k]), roll.q[k], roll.qd[k])) for k in idx]
+    share_t = times[idx]
     record.update(
         {
             "times": times,
             "distance": dist,
-            "cov": {
-                h: np.array([importance(due[h], cfg.importance)(t) for t in times]) for h in HANDS
-            },
-            # each hand at its own target time, and the other hand at that time
             "error_at_time": {h: float(dist[h][tick[h]]) for h in HANDS},
             "other_at_time": {h: float(dist[other[h]][tick[h]]) for h in HANDS},
             "final_distance": {h: float(dist[h][-1]) for h in HANDS},
             "peak_torque_ratio": float(ratio[peak]),
             "peak_torque_joint": robot.joint_names[peak[1]],
             "peak_torque_time": float(times[peak[0]]),
-            "peak_torque_ratio_per_joint": dict(
-                zip(robot.joint_names, ratio.max(axis=0).tolist(), strict=True)
-            ),
             "torso_max_dq_deg": dict(
                 zip(robot.joint_names[TORSO], np.degrees(torso_dq).tolist(), strict=True)
             ),
             "head_max_displacement": float(np.linalg.norm(head - head[0], axis=1).max()),
+            "share_times": share_t,
+            "shares": {key: np.array([r[key] for r in rows]) for key in rows[0]},
+            "hand_sd": {
+                h: np.sqrt(np.array([np.trace(c[:3, :3]) / 3 for c in pms[h].cov(share_t)]))
+                for h in HANDS
+            },
             "q": roll.q,
             "mean_solve_time_us": 1e6 * float(np.mean(roll.solve_time)),
         }
     )
     if not quiet:
         e, o = record["error_at_time"], record["other_at_time"]
+        tag = f"{name}/{cfg.priorities}" + (f"/trial {cfg.trial}" if cfg.stochastic else "")
         print(
-            f"[icub_v_b/{cfg.solver.name}] left hand at t = {due['left']:g} s: "
+            f"[icub_v_b/{tag}] left hand at t = {due['left']:g} s: "
             f"{100 * e['left']:.2f} cm (right {100 * o['left']:.1f} cm away); right hand at "
             f"t = {due['right']:g} s: {100 * e['right']:.2f} cm (left {100 * o['right']:.1f} cm "
-            f"away); peak |tau|/limit {record['peak_torque_ratio']:.2f} "
-            f"({record['peak_torque_joint']})  ({wall:.1f} s)",
+            f"away); peak |tau|/limit {record['peak_torque_ratio']:.2f}  ({wall:.1f} s)",
             flush=True,
         )
     return record

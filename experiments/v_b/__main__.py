@@ -1,8 +1,12 @@
 """Sec. V-B for every solver: ``python -m experiments.v_b [--solvers ...] [overrides]``.
 
 Runs :func:`experiments.v_b.run.run` for each solver (default: bayesian, qp, damped,
-nullspace; an override ``solver=<name>`` runs that one only), then writes
+nullspace; an override ``solver=<name>`` runs that one only), then, for ``bayesian``, the
+priority ablations (``time_average``, ``equal``, ``literal``) and ``trials`` runs with the
+hip's commands sampled (``stochastic``), then writes``
 ``<out>/summary.json`` (versioned, with the configurations), ``<out>/v_b.md`` (the table),
+``<out>/shares.png`` (each task's share of the command over time beside the hip
+primitive's demonstrated spread),
 ``<out>/errors.png`` (the three task errors over time, per solver) and ``<out>/robot.png``
 (the robot at a few times with the hand targets and the hip path, as the paper's Fig. 5).
 Extra arguments are Hydra overrides of ``experiments/conf/v_b.yaml`` (e.g. ``dt=0.002``).
@@ -22,10 +26,12 @@ from experiments._common import compose_config
 from experiments.v_b import run
 from wbc._io import atomic_open, save_json
 from wbc.errors import WbcError
+from wbc.promp import PRIORITY_ABLATIONS
 
 SOLVERS = ("bayesian", "qp", "damped", "nullspace")
 SUMMARY_KIND = "wbc.experiments.v_b.summary"
-SUMMARY_VERSION = 1
+SUMMARY_VERSION = 2
+KEYS = ("hip", "hip_height", "left_hand", "right_hand")
 CHAINS = (
     ("torso_link1", "torso_link2", "torso_link3", "hip"),
     ("hip", "left_link2", "left_link3", "left_link4", "left_link5", "left_hand"),
@@ -37,21 +43,41 @@ def compose_cfg(overrides: list[str]):
     return compose_config("v_b", overrides)
 
 
-def markdown(records: dict[str, dict]) -> str:
+def row_name(r: dict) -> str:
+    """``solver``, ``solver, priorities`` or ``solver, priorities, sampled``."""
+    name = r["solver"] if r["priorities"] == "learned" else f"{r['solver']}, {r['priorities']}"
+    if r["priorities"] == "learned" and r["solver"] == "bayesian":
+        name = "bayesian, learned"
+    return name
+
+
+def markdown(records: dict[str, dict], sampled: list[dict] | None = None) -> str:
+    """The table: final / max error [cm] of each task, one row per run, and the mean ± sd
+    over the sampled runs."""
     lines = [
-        "| solver | hip: final / max error to the primitive mean [mm] | hip height: final / max "
-        "error [mm] | left hand: final / max [mm] | right hand: final / max [mm] | solve [µs] |",
+        "| run | hip to the primitive mean: final / max [cm] | hip height: final / max [cm] "
+        "| left hand: final / max [cm] | right hand: final / max [cm] | solve [µs] |",
         "|---|---|---|---|---|---|",
     ]
-    for s, r in records.items():
+    for name, r in records.items():
         if r["failure"]:
-            lines.append(f"| {s} | failed: {r['failure']} | | | | |")
+            lines.append(f"| {name} | failed: {r['failure']} | | | | |")
             continue
-        cells = [
-            f"{1e3 * r['final_error'][k]:.2f} / {1e3 * r['max_error'][k]:.2f}"
-            for k in ("hip", "hip_height", "left_hand", "right_hand")
-        ]
-        lines.append(f"| {s} | " + " | ".join(cells) + f" | {r['mean_solve_time_us']:.0f} |")
+        cells = [f"{100 * r['final_error'][k]:.2f} / {100 * r['max_error'][k]:.2f}" for k in KEYS]
+        lines.append(f"| {name} | " + " | ".join(cells) + f" | {r['mean_solve_time_us']:.0f} |")
+    ok = [r for r in sampled or [] if not r["failure"]]
+    if ok:
+        cells = []
+        for k in KEYS:
+            f = 100 * np.array([r["final_error"][k] for r in ok])
+            m = 100 * np.array([r["max_error"][k] for r in ok])
+            cells.append(f"{f.mean():.2f} ± {f.std():.2f} / {m.mean():.2f} ± {m.std():.2f}")
+        solve = np.mean([r["mean_solve_time_us"] for r in ok])
+        lines.append(
+            f"| bayesian, learned, sampled ({len(ok)} of {len(sampled)} runs, mean ± sd) | "
+            + " | ".join(cells)
+            + f" | {solve:.0f} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -74,7 +100,7 @@ def plot_errors(records: dict[str, dict], path: Path) -> None:
     )
     fig, axes = plt.subplots(1, len(keys), figsize=(16, 3.8))
     for s, r in records.items():
-        if r["failure"]:
+        if r["failure"] or r["priorities"] not in ("learned", "equal"):
             continue
         for ax, (k, _) in zip(axes, keys):
             ax.semilogy(r["times"], np.maximum(1e3 * np.asarray(r["errors"][k]), 1e-6), label=s)
@@ -84,6 +110,54 @@ def plot_errors(records: dict[str, dict], path: Path) -> None:
         ax.set_ylabel("error [mm]")
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend()
+    fig.tight_layout()
+    _save(fig, path)
+    plt.close(fig)
+
+
+def plot_shares(records: dict[str, dict], path: Path) -> None:
+    """Each task's share of the command over time (bayesian: learned solid, equal and
+    time-average dashed / dotted) beside the hip primitive's demonstrated sd in x and y."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(13, 4))
+    colors = {
+        "hip": "tab:red",
+        "left_hand": "tab:blue",
+        "right_hand": "tab:green",
+        "prior": "tab:gray",
+    }
+    styles = {"bayesian, learned": "-", "bayesian, time_average": ":", "bayesian, equal": "--"}
+    for name, ls in styles.items():
+        r = records.get(name)
+        if r is None or r["failure"]:
+            continue
+        for key, sh in r["shares"].items():
+            a1.plot(
+                r["share_times"],
+                sh,
+                ls,
+                color=colors.get(key, "k"),
+                label=f"{key} ({name.split(', ')[1]})",
+            )
+    a1.set_xlabel("t [s]")
+    a1.set_ylabel("share of the 13 joint-acceleration directions")
+    a1.set_title("weight_shares along the reproduced motion")
+    a1.legend(fontsize=7, ncol=2)
+    a1.grid(True, alpha=0.3)
+    r = records.get("bayesian, learned")
+    if r is not None and not r["failure"]:
+        sd = 100 * np.asarray(r["hip_sd"])
+        a2.plot(r["share_times"], sd[:, 0], color="tab:red", label="hip x")
+        a2.plot(r["share_times"], sd[:, 1], "--", color="tab:red", label="hip y (height)")
+    a2.set_xlabel("t [s]")
+    a2.set_ylabel("demonstrated position sd [cm]")
+    a2.set_title("hip primitive: spread of the demonstrations")
+    a2.legend(fontsize=8)
+    a2.grid(True, alpha=0.3)
     fig.tight_layout()
     _save(fig, path)
     plt.close(fig)
@@ -156,23 +230,42 @@ def main(argv: list[str] | None = None) -> int:
         overrides.append(f"out={args.out}")
     t0 = time.perf_counter()
     try:
-        cfgs = {s: compose_cfg([f"solver={s}", *overrides]) for s in solvers}
+        cfgs = {}
+        for s in solvers:
+            cfgs["bayesian, learned" if s == "bayesian" else s] = compose_cfg(
+                [f"solver={s}", *overrides]
+            )
+        if "bayesian" in solvers:
+            for mode in PRIORITY_ABLATIONS[1:]:
+                cfgs[f"bayesian, {mode}"] = compose_cfg(
+                    ["solver=bayesian", f"priorities={mode}", *overrides]
+                )
         for c in cfgs.values():
             run.check_config(c)
-        records = {}
-        for s, c in cfgs.items():
-            records[s] = run.run(c)
+        records = {name: run.run(c) for name, c in cfgs.items()}
+        sampled = []
+        if "bayesian" in solvers:
+            base = next(iter(cfgs.values()))
+            for k in range(int(base.trials)):
+                c = compose_cfg(["solver=bayesian", "stochastic=true", f"trial={k}", *overrides])
+                sampled.append(run.run(c))
         out = Path(next(iter(cfgs.values())).out)
-        table = markdown(records)
+        table = markdown(records, sampled)
+        keep = ("q", "errors", "times", "shares", "share_times", "hip_sd")
         summary = {
             "config": {s: OmegaConf.to_container(c, resolve=True) for s, c in cfgs.items()},
             "argv": sys.argv[1:] if argv is None else argv,
             "results": {
-                s: {k: v for k, v in r.items() if k not in ("q", "errors", "times")}
-                for s, r in records.items()
+                s: {k: v for k, v in r.items() if k not in keep} for s, r in records.items()
             },
+            "sampled": [{k: v for k, v in r.items() if k not in keep} for r in sampled],
             "errors": {
                 s: {"times": r["times"][::10], **{k: v[::10] for k, v in r["errors"].items()}}
+                for s, r in records.items()
+                if not r["failure"]
+            },
+            "shares": {
+                s: {"times": r["share_times"], "hip_sd": r["hip_sd"], **r["shares"]}
                 for s, r in records.items()
                 if not r["failure"]
             },
@@ -183,15 +276,17 @@ def main(argv: list[str] | None = None) -> int:
             f.write("# Sec. V-B: hip primitive + two expert attractors (13-DoF planar)\n\n")
             f.write(table)
         plot_errors(records, out / "errors.png")
+        plot_shares(records, out / "shares.png")
         ok = [s for s in records if not records[s]["failure"]]
         if ok:
-            plot_robot(records["bayesian" if "bayesian" in ok else ok[0]], out / "robot.png")
+            best = "bayesian, learned" if "bayesian, learned" in ok else ok[0]
+            plot_robot(records[best], out / "robot.png")
     except WbcError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print("\n" + table)
     print(
-        f"wrote {out}/summary.json, v_b.md, errors.png, robot.png "
+        f"wrote {out}/summary.json, v_b.md, errors.png, shares.png, robot.png "
         f"({time.perf_counter() - t0:.1f} s)"
     )
     return 0

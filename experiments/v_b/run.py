@@ -13,6 +13,12 @@
    (Attractor, kp = 400 /s², covariance 1e-3), prior ``DefaultPrior``; MuJoCo under torque
    control. Errors: hip to the primitive's mean and to the demonstrated height, hands to
    their targets, at every tick.
+4. ``priorities`` (one of ``wbc.promp.PRIORITY_ABLATIONS``) replaces the hip controller's
+   learned time-varying priority (the spread of the demonstrations through ``K_ref``) by its
+   time average, by ``c I``, or by the literal ``Σ_u/dt`` (``wbc.promp.ablate_priorities``);
+   ``stochastic: true`` samples the hip's commands from their Gaussians (seeded by
+   ``seed`` and ``trial``). Along the run, every ``shares_every`` ticks, each task's share of
+   the combined command (``wbc.solvers.weight_shares``) is recorded.
 """
 
 from __future__ import annotations
@@ -27,9 +33,9 @@ from experiments.v_b.ik import solve_ik
 from wbc.control import Controller, simulate
 from wbc.demonstrations import smooth_path
 from wbc.errors import InvalidInputError, ShapeError, UnknownNameError, WbcError
-from wbc.promp import ProMP, ProMPController
+from wbc.promp import PRIORITY_ABLATIONS, ProMP, ProMPController, ablate_priorities
 from wbc.robots import get_robot
-from wbc.solvers import available_solvers
+from wbc.solvers import available_solvers, weight_shares
 from wbc.tasks import Attractor, DefaultPrior, FrameProMPTask
 
 ROBOT = "planar_two_arm"
@@ -54,6 +60,12 @@ def check_config(cfg: DictConfig) -> None:
     for key in ("hands.left_target", "hands.right_target"):
         if len(OmegaConf.select(cfg, key)) != 2:
             raise ShapeError(key, "expected a planar target [x, y] in metres")
+    if str(cfg.priorities) not in PRIORITY_ABLATIONS:
+        raise UnknownNameError("priorities", str(cfg.priorities), list(PRIORITY_ABLATIONS))
+    if not isinstance(cfg.stochastic, bool):
+        raise InvalidInputError("stochastic", f"expected true or false, got {cfg.stochastic!r}")
+    if int(cfg.trial) < 0 or int(cfg.shares_every) < 1:
+        raise InvalidInputError("trial", "expected trial >= 0 and shares_every >= 1")
     steps = float(cfg.duration) / float(cfg.dt)
     if abs(steps - round(steps)) > 1e-6:
         raise InvalidInputError("dt", f"duration {cfg.duration} s is not a multiple of dt")
@@ -106,6 +118,27 @@ def start_velocity(robot, q0: np.ndarray, hip_velocity: np.ndarray) -> np.ndarra
     return np.linalg.pinv(J) @ np.concatenate([hip_velocity, np.zeros(4)])
 
 
+def command_rng(cfg: DictConfig) -> np.random.Generator | None:
+    """The generator of the sampled commands (``stochastic: true``), seeded per trial."""
+    if not bool(cfg.stochastic):
+        return None
+    return np.random.default_rng([int(cfg.seed), int(cfg.trial)])
+
+
+def hip_controller(hip: ProMP, cfg: DictConfig) -> ProMPController:
+    """The hip's ProMP controller with the configured priorities (and command sampling)."""
+    ctrl = ProMPController(hip, float(cfg.dt), rng=command_rng(cfg))
+    return ablate_priorities([ctrl], str(cfg.priorities))[0]
+
+
+def shares_along(ctrl: Controller, roll, every: int) -> tuple[np.ndarray, dict]:
+    """Each task's (and the prior's) share of the command, ``weight_shares`` of the
+    problem rebuilt at the recorded states every ``every`` ticks: times (K,) [s], {name: (K,)}."""
+    idx = np.arange(0, roll.times.shape[0], every)
+    rows = [weight_shares(ctrl.problem(float(roll.times[k]), roll.q[k], roll.qd[k])) for k in idx]
+    return roll.times[idx], {key: np.array([r[key] for r in rows]) for key in rows[0]}
+
+
 def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
     """The run's result record: error time series and final errors [m], the joint path."""
     check_config(cfg)
@@ -119,7 +152,7 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
     left = np.asarray(cfg.hands.left_target, dtype=float)
     right = np.asarray(cfg.hands.right_target, dtype=float)
     tasks = [
-        FrameProMPTask("hip", "hip", ProMPController(hip, dt), axes=(0, 1)),
+        FrameProMPTask("hip", "hip", hip_controller(hip, cfg), axes=(0, 1)),
         Attractor("left_hand", "left_hand", left, kp=kp, cov=cov, axes=(0, 1)),
         Attractor("right_hand", "right_hand", right, kp=kp, cov=cov, axes=(0, 1)),
     ]
@@ -143,6 +176,9 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
     wall = time.perf_counter() - t0
     record = {
         "solver": str(cfg.solver.name),
+        "priorities": str(cfg.priorities),
+        "stochastic": bool(cfg.stochastic),
+        "trial": int(cfg.trial),
         "options": options,
         "failure": failure,
         "wall_time_s": wall,
@@ -159,6 +195,7 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
         return record
     times = roll.times
     hip_x = roll.task_positions["hip"]
+    share_t, shares = shares_along(ctrl, roll, int(cfg.shares_every))
     errors = {
         "hip": np.linalg.norm(hip_x - hip.mean(times)[:, :2], axis=1),
         "hip_height": np.abs(hip_x[:, 1] - float(cfg.hip.height)),
@@ -174,13 +211,19 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
             "rms_error": {k: float(np.sqrt(np.mean(v**2))) for k, v in errors.items()},
             "q": roll.q,
             "hip_path": hip_x,
+            "share_times": share_t,
+            "shares": shares,
+            "hip_sd": np.sqrt(np.stack([np.diag(c)[:2] for c in hip.cov(share_t)])),
             "mean_solve_time_us": 1e6 * float(np.mean(roll.solve_time)),
         }
     )
     if not quiet:
         f = record["final_error"]
+        tag = f"{cfg.solver.name}/{cfg.priorities}" + (
+            f"/trial {cfg.trial}" if cfg.stochastic else ""
+        )
         print(
-            f"[v_b/{cfg.solver.name}] final errors: hip {1e3 * f['hip']:.2f} mm, "
+            f"[v_b/{tag}] final errors: hip {1e3 * f['hip']:.2f} mm, "
             f"left hand {1e3 * f['left_hand']:.2f} mm, right hand {1e3 * f['right_hand']:.2f} mm"
             f"  ({wall:.1f} s)",
             flush=True,
