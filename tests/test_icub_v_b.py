@@ -82,8 +82,21 @@ def test_malformed_config():
         run.check_config(cfg("hands.left.target=[0.3,0.1]"))
     assert e.value.param == "hands.left.target"
     with pytest.raises(InvalidInputError) as e:
-        run.check_config(cfg("hands.left.knots=[[0.0,0.0,0.01],[2.0,1.0,0.01]]"))
+        run.check_config(cfg("hands.left.knots=[[1.0,0.4,0.1,0.7,0.01],[2.0,0.4,0.1,0.7,0.01]]"))
     assert e.value.param == "hands.left.knots"
     with pytest.raises(InvalidInputError) as e:  # 90 cm in front: the expert refuses every path
         run.run(cfg("hands.left.target=[0.9,0.1,0.8]", "demos.max_redraws=3"), quiet=True)
     assert e.value.param == "hands.left.knots"
+
+
+def test_a_fixed_hierarchy_realises_both_commands_in_either_order(records):
+    # 6 task rows on 17 joints: the stacked Jacobian keeps full rank, so nullspace realises
+    # both hands' commands whatever the order (same path); what it cannot do is let the
+    # loose hand yield, and it runs into the shoulder limits (docs/results.md)
+    a = run.run(cfg("solver=nullspace"), quiet=True)
+    b = run.run(cfg("solver=nullspace", "order=[right,left]"), quiet=True)
+    assert a["failure"] == "" and b["failure"] == ""
+    for h in run.HANDS:
+        np.testing.assert_allclose(a["distance"][h], b["distance"][h], atol=1e-6)
+    learned = records["learned"]["error_at_time"]
+    assert sum(learned.values()) < sum(a["error_at_time"].values())

@@ -34,19 +34,23 @@ def test_bayesian_meets_all_three_tasks(records):
     assert r["hip_path"][-1][0] - r["hip_path"][0][0] > 0.5
 
 
-def test_the_hip_weighs_less_than_the_hands_and_more_in_height(records):
-    # shares of the 13 joint-acceleration directions (weight_shares): the expert hands
-    # (covariance 1e-3) claim nearly their 2 directions each; the hip, learned, less
+def test_the_hip_yields_where_it_was_demonstrated_loosely(records):
+    # weight_shares: every task is realised (6 compatible rows on 13 joints), shares sum to 1
     sh = records["bayesian"]["shares"]
     assert np.all(sh["left_hand"] > 1.9 / 13) and np.all(sh["right_hand"] > 1.9 / 13)
-    assert np.all(sh["hip"] < sh["left_hand"])
     total = sum(np.asarray(v) for v in sh.values())
     np.testing.assert_allclose(total, 1.0, atol=1e-9)
-    # the learned priority is anisotropic (height precise, x loose): equal priorities give
-    # the hip a larger height error
-    assert (
-        records["equal"]["max_error"]["hip_height"] > records["bayesian"]["max_error"]["hip_height"]
-    )
+    # per direction: the hip yields more in x (demonstrated sd ≈ 6 cm) than in height
+    # (≈ 8 mm), by a wide margin, at every instant; equal priorities yield in height ≥ 5× more
+    learned = 1 - np.asarray(records["bayesian"]["hip_direction_share"])
+    equal = 1 - np.asarray(records["equal"]["hip_direction_share"])
+    sd = np.asarray(records["bayesian"]["hip_sd"])
+    assert np.all(sd[:, 0] > 3 * sd[:, 1])
+    assert np.all(learned[:, 0] > 3 * learned[:, 1])
+    assert np.all(equal[:, 1] > 5 * learned[:, 1])
+    # and that is what keeps the height: equal priorities give a larger height error
+    eq, le = records["equal"]["max_error"], records["bayesian"]["max_error"]
+    assert eq["hip_height"] > 2 * le["hip_height"]
 
 
 def test_sampled_commands_differ_but_stay_within_the_spread(records):

@@ -25,21 +25,27 @@ demos:                     # the IK expert's demonstrations, one hand at a time
   n_demos: 10
   n_basis: 15
   cov_reg: 1.0e-2          # ProMP.fit ridge
+  start_sd: 0.03           # [m] sd of the start knot (the palm at q_home)
   max_redraws: 100         # sampled paths the expert may refuse per hand before giving up
-hands:                     # knots: [time [s], fraction of the way from the palm at q_home to
-                           # the target, sd [m] of the isotropic noise]; fraction > 1 is past the
-                           # target: the expert refuses the paths it cannot reach, so the loose
-                           # hover keeps the hand at its reach in front
+hands:                     # knots: rows [time [s], x, y, z [m] world, sd [m]] after the start (the
+                           # palm at q_home, sd demos.start_sd); a tight knot on the target at
+                           # the hand's own time, loose ones around a hover point elsewhere
   left:
     frame: l_gripper
     target: [0.47, 0.15, 0.70]   # [m] world: far in front, left (alone: reachable)
     time: 1.0                    # [s] when it must be reached
-    knots: [[0.0, 0.0, 0.03], [1.0, 1.0, 0.003], [2.0, 1.1, 0.04], [3.0, 1.1, 0.04]]
+    knots:
+      - [1.0, 0.47, 0.15, 0.70, 0.003]
+      - [2.0, 0.45, 0.05, 0.90, 0.04]
+      - [3.0, 0.45, 0.05, 0.90, 0.04]
   right:
     frame: r_gripper
     target: [0.47, -0.15, 0.70]  # [m] world: far in front, right
     time: 2.0
-    knots: [[0.0, 0.0, 0.03], [1.0, 1.1, 0.04], [2.0, 1.0, 0.003], [3.0, 1.1, 0.04]]
+    knots:
+      - [1.0, 0.45, -0.05, 0.90, 0.04]
+      - [2.0, 0.47, -0.15, 0.70, 0.003]
+      - [3.0, 0.45, -0.05, 0.90, 0.04]
 posture:                   # wbc.tasks.Posture towards q_home, all 17 joints (lowest priority)
   kp: 25.0                 # [1/s^2]
   cov: 1.0e4               # [rad^2/s^4]: weak, it only resolves the redundancy

@@ -36,8 +36,8 @@ hands:                     # the expert attractors (wbc.tasks.Attractor)
   cov: 1.0e-3              # [m^2/s^4], as the paper
 prior:                     # joint-space prior N(-kd qd, sigma^2 I) over qdd
   kd: 5.0                  # [1/s]
-  sigma: 1000.0            # [rad/s^2] wide: the tasks' learned priorities (kp = 400 s⁻² scale) must not be
-                           # dominated by the prior (with 10, the hip priority loses to it: 1.5 m behind)
+  sigma: 300.0             # [rad/s^2] wide enough for the learned priorities (kp = 400 s⁻² scale)
+                           # to carry the tasks; with 10 the hip loses to the damping (docs/results.md)
 out: results/v_b
 
 hydra:

@@ -10,11 +10,12 @@ maintaining balance." Here the importance over time is learned from demonstratio
 1. The iCub upper body (17 joints), base fixed at the hip (``get_robot("icub")``).
 2. Demonstrations, one hand at a time, by the inverse-kinematics expert
    (``wbc.demonstrations.inverse_kinematics_path`` from ``q_home``): a smooth palm path
-   (clamped cubic spline) through knots ``(time, fraction, sd)``, the knot at
-   ``home + fraction (target − home)`` plus isotropic noise of ``sd`` [m]; the hand's own
-   time has a tight knot (sd 3 mm at the target), the other times loose ones (sd 4 cm, around
-   the target). A sampled path the arm cannot follow within its joint limits is drawn again
-   (counted). The palm positions along the IK joint path are the demonstration.
+   (clamped cubic spline, at rest at both ends) from the palm at ``q_home`` (isotropic noise
+   of ``start_sd``) through knots ``[time, x, y, z, sd]`` (world [m], isotropic noise of
+   ``sd``): at the hand's own time a tight knot on its target (sd 3 mm), at the other times
+   loose ones (sd 4 cm) around a hover point. A sampled path the arm cannot follow within
+   its joint limits is drawn again (counted, at most ``max_redraws``). The palm positions
+   along the IK joint path are the demonstration.
 3. A 3-D ProMP per palm (``l_gripper``, ``r_gripper``), a ``FrameProMPTask`` each, with
    robust tracking; their priorities are the learned ones (the spread of the demonstrations
    through ``K_ref``) or an ablation (``priorities``, ``wbc.promp.ablate_priorities``);
@@ -29,6 +30,7 @@ maintaining balance." Here the importance over time is learned from demonstratio
 
 from __future__ import annotations
 
+import json
 import time
 
 import numpy as np
@@ -84,14 +86,15 @@ def check_config(cfg: DictConfig) -> None:
                 f"hands.{hand}.time", f"{h.time} s is not inside the run (0, {cfg.duration}) s"
             )
         knots = np.asarray(OmegaConf.to_container(h.knots), dtype=float)
-        if knots.ndim != 2 or knots.shape[1] != 3 or knots.shape[0] < 2:
-            raise ShapeError(f"hands.{hand}.knots", "expected rows [time, fraction, sd]")
+        if knots.ndim != 2 or knots.shape[1] != 5 or knots.shape[0] < 1:
+            raise ShapeError(f"hands.{hand}.knots", "expected rows [time, x, y, z, sd]")
         kt = knots[:, 0]
-        if kt[0] != 0.0 or abs(kt[-1] - float(cfg.duration)) > 1e-9 or np.any(np.diff(kt) <= 0):
+        if kt[0] <= 0.0 or abs(kt[-1] - float(cfg.duration)) > 1e-9 or np.any(np.diff(kt) <= 0):
             raise InvalidInputError(
-                f"hands.{hand}.knots", f"times must rise from 0 to the duration, got {kt.tolist()}"
+                f"hands.{hand}.knots",
+                f"times must rise from above 0 to the duration, got {kt.tolist()}",
             )
-        if np.any(knots[:, 2] < 0):
+        if np.any(knots[:, 4] < 0) or not float(cfg.demos.start_sd) >= 0:
             raise InvalidInputError(f"hands.{hand}.knots", "a knot sd is negative")
 
 
@@ -102,20 +105,18 @@ def demonstrations(robot, cfg: DictConfig, hand: str) -> tuple[list, int]:
     frame = str(h.frame)
     model.update(robot.q_home, np.zeros(model.nv))
     home = model.frame_position(frame).copy()
-    target = np.asarray(h.target, dtype=float)
-    knots = np.asarray(OmegaConf.to_container(h.knots), dtype=float)
+    knots = np.asarray(OmegaConf.to_container(h.knots), dtype=float)  # (K, 5)
+    kt = np.concatenate([[0.0], knots[:, 0]])
+    means = np.vstack([home, knots[:, 1:4]])  # (K + 1, 3) [m]
+    sds = np.concatenate([[float(cfg.demos.start_sd)], knots[:, 4]])[:, None]
     rng = np.random.default_rng([int(cfg.seed), HANDS.index(hand)])
     T = float(cfg.duration)
     t = np.linspace(0.0, T, int(round(T * SAMPLE_RATE)) + 1)
     demos, refused = [], 0
     zero = np.zeros(model.nv)
     while len(demos) < int(cfg.demos.n_demos):
-        wp = (
-            home
-            + knots[:, 1:2] * (target - home)
-            + knots[:, 2:3] * rng.standard_normal((len(knots), 3))
-        )
-        x, _, _ = smooth_path(knots[:, 0], wp, t)
+        wp = means + sds * rng.standard_normal(means.shape)
+        x, _, _ = smooth_path(kt, wp, t)
         try:
             q = inverse_kinematics_path(model, frame, x, robot.q_home, max_iter=200)
         except SolverError:
@@ -133,8 +134,25 @@ def demonstrations(robot, cfg: DictConfig, hand: str) -> tuple[list, int]:
     return demos, refused
 
 
+_LEARNED: dict[str, tuple] = {}  # learn_hands results by the configuration that made them
+
+
 def learn_hands(robot, cfg: DictConfig) -> tuple[dict[str, ProMP], dict[str, int]]:
-    """Each hand's palm ProMP (3-D) and the number of refused sampled paths."""
+    """Each hand's palm ProMP (3-D) and the number of refused sampled paths (computed once
+    per demonstration configuration in a process: the rows of one experiment share them)."""
+    key = json.dumps(
+        OmegaConf.to_container(
+            OmegaConf.masked_copy(cfg, ["seed", "duration", "dt", "demos", "hands"]), resolve=True
+        ),
+        sort_keys=True,
+    )
+    if key not in _LEARNED:
+        _LEARNED[key] = _learn_hands(robot, cfg)
+    pms, refused = _LEARNED[key]
+    return dict(pms), dict(refused)
+
+
+def _learn_hands(robot, cfg: DictConfig) -> tuple[dict[str, ProMP], dict[str, int]]:
     pms, refused = {}, {}
     for hand in HANDS:
         demos, refused[hand] = demonstrations(robot, cfg, hand)

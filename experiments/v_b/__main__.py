@@ -5,8 +5,8 @@ nullspace; an override ``solver=<name>`` runs that one only), then, for ``bayesi
 priority ablations (``time_average``, ``equal``, ``literal``) and ``trials`` runs with the
 hip's commands sampled (``stochastic``), then writes``
 ``<out>/summary.json`` (versioned, with the configurations), ``<out>/v_b.md`` (the table),
-``<out>/shares.png`` (each task's share of the command over time beside the hip
-primitive's demonstrated spread),
+``<out>/shares.png`` (the hip's per-direction share and each task's weight share over
+time, beside the hip primitive's demonstrated spread),
 ``<out>/errors.png`` (the three task errors over time, per solver) and ``<out>/robot.png``
 (the robot at a few times with the hand targets and the hip path, as the paper's Fig. 5).
 Extra arguments are Hydra overrides of ``experiments/conf/v_b.yaml`` (e.g. ``dt=0.002``).
@@ -116,43 +116,42 @@ def plot_errors(records: dict[str, dict], path: Path) -> None:
 
 
 def plot_shares(records: dict[str, dict], path: Path) -> None:
-    """Each task's share of the command over time (bayesian: learned solid, equal and
-    time-average dashed / dotted) beside the hip primitive's demonstrated sd in x and y."""
+    """The hip's yield per direction (1 − its per-direction share) over time for the
+    bayesian rows, each task's weight share (learned), and the hip primitive's demonstrated
+    sd in x and y."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(13, 4))
-    colors = {
-        "hip": "tab:red",
-        "left_hand": "tab:blue",
-        "right_hand": "tab:green",
-        "prior": "tab:gray",
-    }
-    styles = {"bayesian, learned": "-", "bayesian, time_average": ":", "bayesian, equal": "--"}
-    for name, ls in styles.items():
-        r = records.get(name)
+    fig, (a0, a1, a2) = plt.subplots(1, 3, figsize=(17, 4))
+    styles = {"learned": "-", "time_average": ":", "equal": "--", "literal": "-."}
+    for mode, ls in styles.items():
+        r = records.get(f"bayesian, {mode}")
         if r is None or r["failure"]:
             continue
-        for key, sh in r["shares"].items():
-            a1.plot(
-                r["share_times"],
-                sh,
-                ls,
-                color=colors.get(key, "k"),
-                label=f"{key} ({name.split(', ')[1]})",
-            )
-    a1.set_xlabel("t [s]")
-    a1.set_ylabel("share of the 13 joint-acceleration directions")
-    a1.set_title("weight_shares along the reproduced motion")
-    a1.legend(fontsize=7, ncol=2)
-    a1.grid(True, alpha=0.3)
+        ds = np.asarray(r["hip_direction_share"])
+        a0.semilogy(r["share_times"], 1 - ds[:, 0], ls, color="tab:red", label=f"x ({mode})")
+        a0.semilogy(r["share_times"], 1 - ds[:, 1], ls, color="tab:purple", label=f"y ({mode})")
+    a0.set_xlabel("t [s]")
+    a0.set_ylabel("1 − hip share per direction")
+    a0.set_title("how much the hip yields, per direction")
+    a0.legend(fontsize=7, ncol=2)
+    a0.grid(True, which="both", alpha=0.3)
+    colors = {"hip": "tab:red", "left_hand": "tab:blue", "right_hand": "tab:green"}
+    colors["prior"] = "tab:gray"
     r = records.get("bayesian, learned")
     if r is not None and not r["failure"]:
+        for key, sh in r["shares"].items():
+            a1.plot(r["share_times"], sh, color=colors.get(key, "k"), label=key)
         sd = 100 * np.asarray(r["hip_sd"])
         a2.plot(r["share_times"], sd[:, 0], color="tab:red", label="hip x")
-        a2.plot(r["share_times"], sd[:, 1], "--", color="tab:red", label="hip y (height)")
+        a2.plot(r["share_times"], sd[:, 1], color="tab:purple", label="hip y (height)")
+    a1.set_xlabel("t [s]")
+    a1.set_ylabel("share of the 13 joint-acceleration directions")
+    a1.set_title("weight_shares (bayesian, learned)")
+    a1.legend(fontsize=8)
+    a1.grid(True, alpha=0.3)
     a2.set_xlabel("t [s]")
     a2.set_ylabel("demonstrated position sd [cm]")
     a2.set_title("hip primitive: spread of the demonstrations")
@@ -251,7 +250,7 @@ def main(argv: list[str] | None = None) -> int:
                 sampled.append(run.run(c))
         out = Path(next(iter(cfgs.values())).out)
         table = markdown(records, sampled)
-        keep = ("q", "errors", "times", "shares", "share_times", "hip_sd")
+        keep = ("q", "errors", "times", "shares", "share_times", "hip_sd", "hip_direction_share")
         summary = {
             "config": {s: OmegaConf.to_container(c, resolve=True) for s, c in cfgs.items()},
             "argv": sys.argv[1:] if argv is None else argv,
@@ -265,7 +264,12 @@ def main(argv: list[str] | None = None) -> int:
                 if not r["failure"]
             },
             "shares": {
-                s: {"times": r["share_times"], "hip_sd": r["hip_sd"], **r["shares"]}
+                s: {
+                    "times": r["share_times"],
+                    "hip_sd": r["hip_sd"],
+                    "hip_direction_share": r["hip_direction_share"],
+                    **r["shares"],
+                }
                 for s, r in records.items()
                 if not r["failure"]
             },

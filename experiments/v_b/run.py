@@ -131,12 +131,36 @@ def hip_controller(hip: ProMP, cfg: DictConfig) -> ProMPController:
     return ablate_priorities([ctrl], str(cfg.priorities))[0]
 
 
-def shares_along(ctrl: Controller, roll, every: int) -> tuple[np.ndarray, dict]:
-    """Each task's (and the prior's) share of the command, ``weight_shares`` of the
-    problem rebuilt at the recorded states every ``every`` ticks: times (K,) [s], {name: (K,)}."""
+def direction_shares(problem, name: str) -> np.ndarray:
+    """Per task direction ``k`` of task ``name`` (d,): the share of its own command in the
+    combined acceleration of that direction, ``[P (P + Σ_i)⁻¹]_kk`` with ``P = J_i Λ_{−i}⁻¹
+    J_iᵀ`` the covariance of the task's acceleration under the prior and the other tasks
+    (``Λ_{−i} = Σ_q⁻¹ + Σ_{j≠i} J_jᵀ Σ_j⁻¹ J_j``): 1 where the task dictates, 0 where it yields."""
+    p = problem
+    lam = np.linalg.inv(p.Sq)
+    Ji = Si = None
+    for i, task in enumerate(p.tasks):
+        o0, o1 = p.offsets[i], p.offsets[i + 1]
+        J, S = p.J[o0:o1], p.S[o0:o1, o0:o1]
+        if task.name == name:
+            Ji, Si = J, S
+        else:
+            lam = lam + J.T @ np.linalg.solve(S, J)
+    if Ji is None:
+        raise UnknownNameError("name", name, [t.name for t in p.tasks])
+    P = Ji @ np.linalg.solve(lam, Ji.T)
+    return np.diag(P @ np.linalg.inv(P + Si))
+
+
+def shares_along(ctrl: Controller, roll, every: int) -> tuple[np.ndarray, dict, np.ndarray]:
+    """Along the run, every ``every`` ticks, at the recorded states: each task's (and the
+    prior's) share ``weight_shares`` {name: (K,)}, and the hip's per-direction share (K, 2)
+    (:func:`direction_shares`); times (K,) [s]."""
     idx = np.arange(0, roll.times.shape[0], every)
-    rows = [weight_shares(ctrl.problem(float(roll.times[k]), roll.q[k], roll.qd[k])) for k in idx]
-    return roll.times[idx], {key: np.array([r[key] for r in rows]) for key in rows[0]}
+    problems = [ctrl.problem(float(roll.times[k]), roll.q[k], roll.qd[k]) for k in idx]
+    rows = [weight_shares(p) for p in problems]
+    hip = np.array([direction_shares(p, "hip") for p in problems])
+    return roll.times[idx], {key: np.array([r[key] for r in rows]) for key in rows[0]}, hip
 
 
 def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
@@ -195,7 +219,7 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
         return record
     times = roll.times
     hip_x = roll.task_positions["hip"]
-    share_t, shares = shares_along(ctrl, roll, int(cfg.shares_every))
+    share_t, shares, hip_dir = shares_along(ctrl, roll, int(cfg.shares_every))
     errors = {
         "hip": np.linalg.norm(hip_x - hip.mean(times)[:, :2], axis=1),
         "hip_height": np.abs(hip_x[:, 1] - float(cfg.hip.height)),
@@ -213,6 +237,7 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
             "hip_path": hip_x,
             "share_times": share_t,
             "shares": shares,
+            "hip_direction_share": hip_dir,
             "hip_sd": np.sqrt(np.stack([np.diag(c)[:2] for c in hip.cov(share_t)])),
             "mean_solve_time_us": 1e6 * float(np.mean(roll.solve_time)),
         }
