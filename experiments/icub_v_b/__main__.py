@@ -92,9 +92,15 @@ def plot_distance(records: dict[str, dict], path: Path) -> None:
     ok = {s: r for s, r in records.items() if not r["failure"]}
     if not ok:
         return
-    fig, axes = plt.subplots(1, len(ok), figsize=(4.2 * len(ok), 3.8), squeeze=False)
+    ncols = min(4, len(ok))
+    nrows = -(-len(ok) // ncols)
+    fig, axes = plt.subplots(
+        nrows, ncols, figsize=(4.2 * ncols, 3.4 * nrows), squeeze=False, sharey=True
+    )
+    for ax in axes.flat[len(ok) :]:
+        ax.set_visible(False)
     colors = {"left": "tab:blue", "right": "tab:red"}
-    for ax, (s, r) in zip(axes[0], ok.items()):
+    for ax, (s, r) in zip(axes.flat, ok.items()):
         for h in run.HANDS:
             ax.plot(r["times"], 100 * np.asarray(r["distance"][h]), color=colors[h], label=h)
             ax.axvline(r["target_times"][h], color=colors[h], ls="--", lw=0.8)
