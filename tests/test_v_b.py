@@ -17,7 +17,10 @@ def cfg(*overrides):
 
 @pytest.fixture(scope="module")
 def records():
-    return {s: run.run(cfg(f"solver={s}"), quiet=True) for s in ("bayesian", "qp", "damped")}
+    out = {s: run.run(cfg(f"solver={s}"), quiet=True) for s in ("bayesian", "qp", "damped")}
+    out["equal"] = run.run(cfg("priorities=equal"), quiet=True)
+    out["sampled"] = run.run(cfg("stochastic=true", "trial=1"), quiet=True)
+    return out
 
 
 def test_bayesian_meets_all_three_tasks(records):
@@ -31,22 +34,53 @@ def test_bayesian_meets_all_three_tasks(records):
     assert r["hip_path"][-1][0] - r["hip_path"][0][0] > 0.5
 
 
+def test_the_hip_yields_where_it_was_demonstrated_loosely(records):
+    # weight_shares: every task is realised (6 compatible rows on 13 joints), shares sum to 1
+    sh = records["bayesian"]["shares"]
+    assert np.all(sh["left_hand"] > 1.9 / 13) and np.all(sh["right_hand"] > 1.9 / 13)
+    total = sum(np.asarray(v) for v in sh.values())
+    np.testing.assert_allclose(total, 1.0, atol=1e-9)
+    # per direction: the hip yields more in x (demonstrated sd ≈ 6 cm) than in height
+    # (≈ 8 mm), by a wide margin, at every instant; equal priorities yield in height ≥ 5× more
+    learned = 1 - np.asarray(records["bayesian"]["hip_direction_share"])
+    equal = 1 - np.asarray(records["equal"]["hip_direction_share"])
+    sd = np.asarray(records["bayesian"]["hip_sd"])
+    assert np.all(sd[:, 0] > 3 * sd[:, 1])
+    assert np.all(learned[:, 0] > 3 * learned[:, 1])
+    assert np.all(equal[:, 1] > 5 * learned[:, 1])
+    # and that is what keeps the height: equal priorities give a larger height error
+    eq, le = records["equal"]["max_error"], records["bayesian"]["max_error"]
+    assert eq["hip_height"] > 2 * le["hip_height"]
+
+
+def test_sampled_commands_differ_but_stay_within_the_spread(records):
+    s, d = records["sampled"], records["bayesian"]
+    assert s["failure"] == "" and s["stochastic"]
+    assert not np.allclose(s["hip_path"], d["hip_path"])
+    assert s["max_error"]["hip_height"] < 0.03
+    assert s["max_error"]["left_hand"] < 1e-3
+
+
 def test_qp_is_bayesian_without_limits(records):
     np.testing.assert_allclose(
         records["qp"]["hip_path"], records["bayesian"]["hip_path"], atol=1e-6
     )
 
 
-def test_table_lists_every_solver(records):
-    table = markdown(records)
-    for s in records:
+def test_table_lists_every_run(records):
+    table = markdown({k: records[k] for k in ("bayesian", "qp", "damped")}, [records["sampled"]])
+    for s in ("bayesian", "qp", "damped"):
         assert f"| {s} |" in table
+    assert "sampled (1 of 1 runs" in table
 
 
 def test_malformed_config():
     with pytest.raises(UnknownNameError) as e:
         run.check_config(cfg("solver.name=simplex"))
     assert e.value.param == "solver.name"
+    with pytest.raises(UnknownNameError) as e:
+        run.check_config(cfg("priorities=strict"))
+    assert e.value.param == "priorities"
     with pytest.raises(InvalidInputError) as e:
         run.check_config(cfg("dt=0"))
     assert e.value.param == "dt"

@@ -39,6 +39,15 @@ torso (3) and both arms (7 each), legs and neck locked; end effectors ``l_grippe
 front (top at z = 0.55 m). Its MuJoCo model has repaired inertias and primitive geometry.
 See ``docs/robots.md``.
 
+Your own robot: ``robot_from_urdf(path, *, ee_frames=None, task_frames=(),
+locked_joints=None, q_home=None, package_dirs=(), geometry="collision", timestep=0.002,
+dt=None, damping=0.0, floor=0.0, ...) -> Robot`` and ``robot_from_mjcf(path, ...)`` build
+both models with the shipped robots' recipe (mesh paths resolved, every link a frame, a
+site per task frame, no armature or friction, one torque motor per joint, a timestep that
+divides ``dt``); ``register_robot(name, builder, *, replace=False)`` makes
+``get_robot(name, **options)`` call ``builder(**options)``; ``example_robot_data_dir()`` is
+the folder of example-robot-data's robots (URDFs to start from).
+
 ``Robot``
     ``.name``, ``.model: RobotModel``, ``.ee_frame`` (default end effector),
     ``.ee_frames``, ``.task_frames`` (each also a MuJoCo site of the same name),
@@ -71,7 +80,9 @@ See ``docs/robots.md``.
     Torque control of the listed joints (mapped by name onto MuJoCo's ``qpos``/``qvel``),
     one unit-gain motor per joint, command held over ``n_substeps`` MuJoCo steps of one
     control step ``dt`` [s]. ``reset(q=None, qd=None)``, ``step(tau)``, ``q``, ``qd``,
-    ``qdd`` (last MuJoCo acceleration), ``time`` [s], ``dt``, ``n_substeps``, ``tau_max``,
+    ``qdd`` (last MuJoCo acceleration), ``time`` [s], ``dt``, ``n_substeps``, ``tau_max``
+    (the tightest of ctrlrange, forcerange, actuatorfrcrange), ``tau_applied`` (the torque
+    MuJoCo applied in the last step: the command clipped to ``tau_max``),
     ``contacts() -> list[Contact]`` (``geom1``, ``geom2``, ``body1``, ``body2``,
     ``distance`` [m], ``position`` (3,) [m]), ``site_position(name)`` (3,) [m],
     ``render(camera=None, width=640, height=480) -> (height, width, 3) uint8``,
@@ -88,8 +99,25 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from wbc.robots import _catalog  # noqa: F401  (registers the robots)
+from wbc.robots._builder import (
+    example_robot_data_dir,
+    register_robot,
+    robot_from_mjcf,
+    robot_from_urdf,
+)
 from wbc.robots._model import RobotModel
 from wbc.robots._plant import Contact, Plant
 from wbc.robots._robot import Robot, available_robots, get_robot
 
-__all__ = ["Contact", "Plant", "Robot", "RobotModel", "available_robots", "get_robot"]
+__all__ = [
+    "Contact",
+    "Plant",
+    "Robot",
+    "RobotModel",
+    "available_robots",
+    "example_robot_data_dir",
+    "get_robot",
+    "register_robot",
+    "robot_from_mjcf",
+    "robot_from_urdf",
+]

@@ -14,13 +14,14 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from wbc._validation import as_positive, as_vector
+from wbc._validation import as_vector
 from wbc.errors import (
     InvalidInputError,
     ShapeError,
     SimulationError,
     UnknownNameError,
 )
+from wbc.robots._args import as_int, as_step
 
 #: Relative tolerance for ``dt`` being a whole multiple of the MuJoCo timestep.
 DT_RTOL = 1e-9
@@ -68,7 +69,9 @@ class Plant:
     alike. Each controlled joint must be a hinge or slide joint driven by exactly one motor
     actuator (joint transmission, unit gain and gear, no bias); the torque command is held
     constant over the ``n_substeps`` MuJoCo steps of one control step. Where the actuator
-    has a ``ctrlrange`` (the robot's torque limits), MuJoCo clips the command to it.
+    has a ``ctrlrange`` or ``forcerange``, or the joint an ``actuatorfrcrange`` (the robot's
+    torque limits), MuJoCo clips the command to it: :attr:`tau_applied` is the torque it
+    applied in the last step, :attr:`tau_max` the bound.
 
     Parameters
     ----------
@@ -105,6 +108,12 @@ class Plant:
                 raise InvalidInputError(
                     "joint_names", f"joint {name!r} is not a hinge or slide joint"
                 )
+            if bool(model.jnt_actgravcomp[jid]):
+                raise InvalidInputError(
+                    "model",
+                    f"joint {name!r} has actuator gravity compensation (actuatorgravcomp): "
+                    "MuJoCo would add torques the controller does not command",
+                )
             qadr.append(int(model.jnt_qposadr[jid]))
             vadr.append(int(model.jnt_dofadr[jid]))
             act.append(self._find_motor(jid, name))
@@ -116,7 +125,7 @@ class Plant:
         if dt is None:
             self._n_substeps = 1
         else:
-            dt = as_positive("dt", dt)
+            dt = as_step("dt", dt)
             n = round(dt / timestep)
             if n < 1 or abs(n * timestep - dt) > DT_RTOL * dt:
                 raise InvalidInputError(
@@ -191,11 +200,34 @@ class Plant:
 
     @property
     def tau_max(self) -> np.ndarray:
-        """Torque limits of the actuators (nv,) [N m]; ``inf`` where there is none."""
+        """Torque limits of the joints (nv,) [N m]; ``inf`` where there is none.
+
+        The tightest of the actuator's ``ctrlrange`` and ``forcerange`` and the joint's
+        ``actuatorfrcrange`` (each where limited), as the smaller of the bound's two sides
+        in magnitude: within ``[-tau_max, tau_max]`` MuJoCo applies the command unchanged.
+        """
         m = self._model
-        limited = m.actuator_ctrllimited[self._act].astype(bool)
-        hi = np.abs(m.actuator_ctrlrange[self._act]).min(axis=1)
-        return np.where(limited, hi, np.inf)
+        out = np.full(self.nv, np.inf)
+        jid = m.actuator_trnid[self._act, 0]
+        for limited, ranges in (
+            (m.actuator_ctrllimited[self._act], m.actuator_ctrlrange[self._act]),
+            (m.actuator_forcelimited[self._act], m.actuator_forcerange[self._act]),
+            (m.jnt_actfrclimited[jid], m.jnt_actfrcrange[jid]),
+        ):
+            hi = np.abs(ranges).min(axis=1)
+            out = np.where(limited.astype(bool), np.minimum(out, hi), out)
+        return out
+
+    @property
+    def tau_applied(self) -> np.ndarray:
+        """The joint torques (nv,) [N m] MuJoCo applied in the last :meth:`step`.
+
+        MuJoCo's actuator force on each joint (``qfrc_actuator``): the command after the
+        clipping to the actuator's ``ctrlrange`` and ``forcerange`` and the joint's
+        ``actuatorfrcrange``. Equal to the command wherever it is within :attr:`tau_max`;
+        zero after :meth:`reset`.
+        """
+        return self._data.qfrc_actuator[self._vadr].copy()
 
     # ------------------------------------------------------------------ state
     @property
@@ -228,7 +260,7 @@ class Plant:
             Joint velocities (nv,) [rad/s or m/s]; ``None``: zero.
         """
         d = self._data
-        mujoco.mj_resetData(self._model, d)
+        mujoco.mj_resetData(self._model, d)  # ctrl = 0
         if q is not None:
             d.qpos[self._qadr] = as_vector("q", q, self.nv)
         if qd is not None:
@@ -243,16 +275,18 @@ class Plant:
 
         Raises
         ------
+        InvalidInputError
+            ``tau`` is not a real numeric array (complex, boolean, strings, objects).
         ShapeError
             ``tau`` does not have shape (nv,).
         SimulationError
             ``tau`` is not finite, or the simulated state became invalid (non-finite, or
             MuJoCo flagged an unstable acceleration and reset itself).
         """
-        try:
-            tau = np.asarray(tau, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise InvalidInputError("tau", "expected a numeric array") from exc
+        tau = np.asarray(tau)
+        if tau.dtype.kind not in "fiu":  # complex would lose its imaginary part, "1" parse
+            raise InvalidInputError("tau", f"expected a real numeric array, got {tau.dtype}")
+        tau = tau.astype(float, copy=False)
         if tau.shape != (self.nv,):
             raise ShapeError("tau", f"expected shape ({self.nv},), got {tau.shape}")
         if not np.all(np.isfinite(tau)):
@@ -322,7 +356,7 @@ class Plant:
         importing mujoco) works headless.
         """
         m = self._model
-        width, height = int(width), int(height)
+        width, height = as_int("width", width, 1), as_int("height", height, 1)
         if not (0 < width <= m.vis.global_.offwidth and 0 < height <= m.vis.global_.offheight):
             raise InvalidInputError(
                 "width",
@@ -337,7 +371,7 @@ class Plant:
                 known = _names(m, mujoco.mjtObj.mjOBJ_CAMERA, m.ncam)
                 raise UnknownNameError("camera", camera, known)
         else:
-            cam = int(camera)
+            cam = as_int("camera", camera)
             if not -1 <= cam < m.ncam:
                 raise InvalidInputError("camera", f"camera index {cam} out of range")
         key = (height, width)
