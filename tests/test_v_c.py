@@ -106,6 +106,17 @@ def test_priority_ablation_changes_what_the_solver_receives(small):
     np.testing.assert_allclose(a1["left_hand"].target.cov, a2["left_hand"].target.cov)
 
 
+def test_prior_scale_scales_only_the_prior_priority(small):
+    c, robot, prims, ctrls = small
+    scaled = run.controllers(cfg("dt=0.01", "prior_scale=4.0"), prims)
+    _, p1 = _task_covs(c, robot, ctrls, "learned", 0.5)
+    _, p4 = _task_covs(c, robot, scaled, "learned", 0.5)
+    np.testing.assert_allclose(p4.prior.cov, 4.0 * p1.prior.cov, rtol=1e-9)
+    np.testing.assert_allclose(p4.prior.mean, p1.prior.mean, rtol=1e-9, atol=1e-9)
+    for a, b in zip(p1.tasks, p4.tasks):
+        np.testing.assert_allclose(a.target.cov, b.target.cov)
+
+
 def test_stochastic_switch_samples_the_commands_around_the_mean(small):
     """Sampled commands: seeded (same seed, same draw), around the deterministic mean with
     the controller's command covariance (Monte Carlo vs analytic)."""
@@ -162,6 +173,9 @@ def test_malformed_config():
         with pytest.raises(InvalidInputError) as e:
             run.check_config(cfg(bad))
         assert e.value.param == "priorities"
+    with pytest.raises(InvalidInputError) as e:
+        run.check_config(cfg("prior_scale=0"))
+    assert e.value.param == "prior_scale"
     with pytest.raises(InvalidInputError) as e:
         run.check_config(cfg("stochastic=maybe"))
     assert e.value.param == "stochastic"

@@ -117,6 +117,9 @@ def test_bad_config_is_a_named_error(tmp_path):
         run.check_config(_cfg(tmp_path, "priorities=greedy"))
     assert e.value.param == "priorities"
     with pytest.raises(InvalidInputError) as e:
+        run.check_config(_cfg(tmp_path, "prior_scale=-1"))
+    assert e.value.param == "prior_scale"
+    with pytest.raises(InvalidInputError) as e:
         run.check_config(_cfg(tmp_path, "stochastic=often"))
     assert e.value.param == "stochastic"
     with pytest.raises(UnknownNameError):

@@ -37,6 +37,8 @@ promp:
 # PRIORITY_ABLATIONS): learned (time-varying, from the demonstrated spread; the default),
 # time_average (each task's priority fixed at its time-average), equal, literal (Sigma_u/dt).
 priorities: [learned, time_average, equal, literal]
+prior_scale: 1.0           # the shared joint prior's priority x c (K_ref x sqrt(c)): 1/c of its
+                           # weight against the hand tasks, same mean command
 stochastic: false          # true: every controller samples its command (rng seeded per run)
 trace:                     # the priority figure: one `prioritised` reproduction
   trial: 0

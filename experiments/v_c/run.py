@@ -42,7 +42,13 @@ from experiments.v_b.ik import frame_positions, ik_path
 from wbc.control import Controller, simulate
 from wbc.demonstrations import smooth_path
 from wbc.errors import InvalidInputError, ShapeError, UnknownNameError, WbcError
-from wbc.promp import PRIORITY_ABLATIONS, ProMP, ProMPController, ablate_priorities
+from wbc.promp import (
+    DEFAULT_PRIORITY_GAINS,
+    PRIORITY_ABLATIONS,
+    ProMP,
+    ProMPController,
+    ablate_priorities,
+)
 from wbc.robots import get_robot
 from wbc.solvers import available_solvers, weight_shares
 from wbc.tasks import FrameProMPTask, JointPrior
@@ -85,6 +91,8 @@ def check_config(cfg: DictConfig) -> None:
         raise InvalidInputError(
             "priorities", f"expected distinct entries of {list(PRIORITY_ABLATIONS)}, got {pr}"
         )
+    if not float(cfg.prior_scale) > 0:
+        raise InvalidInputError("prior_scale", f"expected a positive factor, got {cfg.prior_scale}")
     if not isinstance(cfg.stochastic, bool):
         raise InvalidInputError("stochastic", f"expected true or false, got {cfg.stochastic!r}")
     for side in ("left", "right"):
@@ -183,14 +191,17 @@ def controllers(cfg: DictConfig, prims: dict, rng=None) -> dict:
     sharing ``rng`` (a Generator: commands sampled; None: the mean command). Built once per
     demonstration set and reused by every combination and row (deterministic controllers
     are stateless; sampled ones draw in the fixed order of the runs). The hand controllers
-    use robust tracking (Sec. III-D) when ``promp.robust``; the joint ones never."""
+    use robust tracking (Sec. III-D) when ``promp.robust``; the joint ones never. The
+    shared joint prior's priority is ``prior_scale`` times the learned one (``K_ref`` × √c:
+    the same mean command and command noise, 1/c of its weight)."""
     dt, robust = float(cfg.dt), bool(cfg.promp.robust)
 
     def task(pm):
         return ProMPController(pm, dt, robust=robust, rng=rng)
 
+    gains = tuple(np.sqrt(float(cfg.prior_scale)) * np.asarray(DEFAULT_PRIORITY_GAINS))
     return {
-        "joint": ProMPController(prims["joint"], dt, rng=rng),
+        "joint": ProMPController(prims["joint"], dt, priority_gains=gains, rng=rng),
         "hand": {k: task(pm) for k, pm in prims["hand"].items()},
         "combo_hand": {k: task(pm) for k, pm in prims["combo_hand"].items()},
         "combo_joint": {

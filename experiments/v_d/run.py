@@ -34,7 +34,13 @@ from experiments.v_d.tasks import (
 from wbc.control import Controller, simulate
 from wbc.demonstrations import inverse_kinematics_path, smooth_path
 from wbc.errors import InvalidInputError, UnknownNameError, WbcError
-from wbc.promp import PRIORITY_ABLATIONS, ProMP, ProMPController, ablate_priorities
+from wbc.promp import (
+    DEFAULT_PRIORITY_GAINS,
+    PRIORITY_ABLATIONS,
+    ProMP,
+    ProMPController,
+    ablate_priorities,
+)
 from wbc.robots import Robot, get_robot
 from wbc.solvers import available_solvers, weight_shares
 from wbc.tasks import DefaultPrior, FrameProMPTask, JointPrior
@@ -58,6 +64,8 @@ def check_config(cfg: DictConfig) -> None:
         raise UnknownNameError("prior", str(cfg.prior), ["joint", "default"])
     if cfg.priorities not in PRIORITY_ABLATIONS:
         raise UnknownNameError("priorities", str(cfg.priorities), list(PRIORITY_ABLATIONS))
+    if not float(cfg.prior_scale) > 0:
+        raise InvalidInputError("prior_scale", f"expected a positive factor, got {cfg.prior_scale}")
     if not isinstance(cfg.stochastic, bool):
         raise InvalidInputError("stochastic", f"expected true or false, got {cfg.stochastic!r}")
     if int(cfg.n_reproductions) < 1:
@@ -136,7 +144,8 @@ def build(cfg: DictConfig, prims: dict[str, ProMP], i: int):
     """``(prior, tasks)`` of reproduction ``i``: the two hand tasks, their controllers'
     priorities ablated as ``cfg.priorities`` says (:func:`wbc.promp.ablate_priorities`; the
     prior's never), every controller given a generator seeded by ``(seed, 1, i)`` when
-    ``cfg.stochastic`` (commands sampled), none otherwise (the mean command)."""
+    ``cfg.stochastic`` (commands sampled), none otherwise (the mean command). The joint
+    prior's priority is ``prior_scale`` times the learned one (``K_ref`` × √c)."""
     dt = float(cfg.dt)
     rng = np.random.default_rng([int(cfg.seed), 1, i]) if bool(cfg.stochastic) else None
     left, right = prims[f"left_{cfg.contact}"], prims[f"right_{cfg.object}"]
@@ -149,7 +158,8 @@ def build(cfg: DictConfig, prims: dict[str, ProMP], i: int):
         FrameProMPTask("right", scene.RIGHT, ctrls[1]),
     ]
     if cfg.prior == "joint":
-        prior = JointPrior(ProMPController(prims["joint"], dt, rng=rng))
+        gains = tuple(np.sqrt(float(cfg.prior_scale)) * np.asarray(DEFAULT_PRIORITY_GAINS))
+        prior = JointPrior(ProMPController(prims["joint"], dt, priority_gains=gains, rng=rng))
     else:
         prior = DefaultPrior(kd=float(cfg.default_prior.kd), sigma=float(cfg.default_prior.sigma))
     return prior, tasks
@@ -239,6 +249,7 @@ def rep_path(cfg: DictConfig, i: int) -> Path:
     opts = OmegaConf.to_container(cfg.solver.options, resolve=True) or {}
     key = "__".join(
         [str(cfg.solver.name), f"prior={cfg.prior}", f"priorities={cfg.priorities}"]
+        + ([f"prior_scale={float(cfg.prior_scale):g}"] if float(cfg.prior_scale) != 1.0 else [])
         + (["sampled"] if cfg.stochastic else [])
         + [f"{k}={opts[k]}" for k in sorted(opts)]
     )
