@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pytest
 
 from experiments._common import compose_config
-from experiments.table3 import library, report, run, scene
+from experiments.table3 import library, mismatch, report, run, scene
 from wbc.errors import InvalidInputError, UnknownNameError
 from wbc.robots import get_robot
+
+SMALL = ("primitive=bottle", "library.n_demos=6")
 
 
 def cfg(tmp_path, *overrides):
@@ -17,7 +20,8 @@ def cfg(tmp_path, *overrides):
 
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
-    """One reproduction of the bottle primitive per method (library of 6 demonstrations)."""
+    """One reproduction of the bottle primitive per method (library of 6 demonstrations);
+    damped at two λ on the tuning seed 1 and at one on the scored seed 0."""
     out = tmp_path_factory.mktemp("table3")
     runs = {}
     for ov in (
@@ -26,15 +30,26 @@ def results(tmp_path_factory):
         ["solver=qp"],
         ["solver=nullspace"],
         ["solver=damped", "solver.options.lam=1e-4"],
+        ["solver=damped", "solver.options.lam=1e-4", "seed=1"],
+        ["solver=damped", "solver.options.lam=100", "seed=1"],
+        ["solver=bayesian", "mismatch.enabled=true"],
     ):
-        c = cfg(out, "primitive=bottle", "library.n_demos=6", *ov)
+        c = cfg(out, *SMALL, *ov)
         runs[("bottle", run.run_key(c))] = run.run(c, quiet=True)
     return out, runs
 
 
+def _by(runs, **want):
+    for recs in runs.values():
+        v = report.variant(recs)
+        if all(v.get(k) == x for k, x in want.items()):
+            return recs[0]
+    raise KeyError(want)
+
+
 def test_prioritised_avoidance_primitive_adapts_the_library(results):
     _, runs = results
-    by = {key.split("__")[0]: recs[0] for (_, key), recs in runs.items()}
+    by = {m: _by(runs, method=m, mismatch=False, seed=0) for m in report.METHODS}
     assert by["before"]["contact"] is True  # the library primitive alone hits the wall
     for method in ("bayesian", "qp"):  # combined with the avoidance primitive: no contact,
         assert by[method]["contact"] is False  # and on target
@@ -47,28 +62,82 @@ def test_prioritised_avoidance_primitive_adapts_the_library(results):
     assert by["nullspace"]["final_error_cm"] > 2.0
 
 
-def test_summary_has_the_documented_rows(results):
+def test_model_mismatch_is_scored_on_the_true_state(results):
+    """The mismatched plant moves the hand elsewhere than the nominal one, and its error is
+    measured from the plant's true joint positions (forward kinematics of the logged q),
+    not from the noisy measurements."""
+    _, runs = results
+    nominal = _by(runs, method="bayesian", mismatch=False)
+    mm = _by(runs, method="bayesian", mismatch=True)
+    assert mm["mismatch"] is True and mm["mismatch_drawn"] is not None
+    np.testing.assert_array_equal(mm["object"], nominal["object"])  # same object
+    assert mm["final_error_cm"] > nominal["final_error_cm"] + 0.05
+    err = 100.0 * np.linalg.norm(np.asarray(mm["final_position"]) - np.asarray(mm["target"]))
+    np.testing.assert_allclose(mm["final_error_cm"], err)
+
+
+def test_summary_tunes_lambda_on_the_tuning_seed_only(results):
     out, runs = results
-    summary = report.write(out, runs, {"test": True})
-    rows = {(r["primitive"], r["method"]): r for r in summary["rows"]}
-    assert set(rows) == {("bottle", m) for m in report.METHODS}
+    summary = report.write(out, runs, {"test": True, "tune_seed": 1})
+    # scored rows: seed 0 only; the λ sweep: seed 1 only
+    assert {r["seed"] for r in summary["rows"]} == {0}
+    assert {s["seed"] for s in summary["lambda_sweep"]} == {1}
+    sweep = {s["lam"]: s["final_error_cm_mean"] for s in summary["lambda_sweep"]}
+    best = min(sweep, key=sweep.get)  # chosen from the tuning reproductions' errors
+    assert summary["lambda_chosen"] == [{"primitive": "bottle", "mismatch": False, "lam": best}]
+    rows = {(r["method"], r["mismatch"]): r for r in summary["rows"]}
+    assert set(rows) == {(m, False) for m in report.METHODS} | {("bayesian", True)}
     for r in rows.values():
         assert set(r) >= {
             "primitive",
             "method",
+            "priority",
+            "sampled",
             "avoidance_rate",
             "final_error_cm_mean",
             "final_error_cm_std",
             "n_reproductions",
         }
-    assert rows[("bottle", "damped")]["lam"] == 1e-4
     assert (out / "summary.json").exists() and (out / "paths.png").exists()
-    assert "Before adaptation" in (out / "table3.md").read_text()
+    text = (out / "table3.md").read_text()
+    assert "Before adaptation" in text and "DefaultPrior" in text
+    # damped was scored at λ = 1e-4 only: if the tuning chose another λ, no damped cell
+    damped = report.find(summary, "bottle", "damped")
+    assert (damped is not None) == (best == 1e-4)
+
+
+def test_tuning_picks_the_smallest_mean_error():
+    """tune_lambda against a hand-made sweep (records with known errors)."""
+
+    def recs(lam, errors, mm=False):
+        return [
+            {
+                "method": "damped",
+                "options": {"lam": lam},
+                "mismatch": mm,
+                "seed": 1,
+                "contact": False,
+                "final_error_cm": e,
+            }
+            for e in errors
+        ]
+
+    runs = {
+        ("peg", "a"): recs(0.1, [3.0, 5.0]),
+        ("peg", "b"): recs(1.0, [3.9, 4.0]),  # mean 3.95 < 4.0
+        ("peg", "c"): recs(10.0, [1.0, float("nan")]),  # failed reproduction: nan mean
+        ("peg", "d"): recs(0.1, [2.0, 2.0], mm=True),
+    }
+    runs[("peg", "c")][1]["contact"] = None
+    best, sweep = report.tune_lambda(runs)
+    assert best[("peg", False)] == 10.0  # nan excluded from the mean: mean 1.0
+    assert best[("peg", True)] == 0.1
+    assert len(sweep) == 4
 
 
 def test_a_finished_reproduction_is_not_redone(results, monkeypatch):
     out, _ = results
-    c = cfg(out, "primitive=bottle", "library.n_demos=6", "solver=bayesian")
+    c = cfg(out, *SMALL, "solver=bayesian")
     monkeypatch.setattr(run, "reproduce", lambda *a: pytest.fail("recomputed a saved run"))
     (rec,) = run.run(c, quiet=True)
     assert rec["contact"] is False
@@ -94,6 +163,78 @@ def test_malformed_config(tmp_path):
     with pytest.raises(UnknownNameError) as e:
         run.check_config(cfg(tmp_path, "solver.name=simplex"))
     assert e.value.param == "solver.name"
+    with pytest.raises(UnknownNameError) as e:
+        run.check_config(cfg(tmp_path, "priority=loudest"))
+    assert e.value.param == "priority"
+    with pytest.raises(InvalidInputError) as e:  # mean tracking has no ProMP priorities
+        run.check_config(cfg(tmp_path, "solver=damped", "priority=equal"))
+    assert e.value.param == "priority"
+    with pytest.raises(InvalidInputError) as e:
+        run.check_config(cfg(tmp_path, "solver=nullspace", "stochastic=true"))
+    assert e.value.param == "stochastic"
+    with pytest.raises(InvalidInputError) as e:
+        run.check_config(cfg(tmp_path, "mismatch.enabled=true", "mismatch.mass=1.5"))
+    assert e.value.param == "mismatch.mass"
+    with pytest.raises(InvalidInputError) as e:
+        run.check_config(cfg(tmp_path, "mismatch.enabled=true", "mismatch.q_noise=-1"))
+    assert e.value.param == "mismatch.q_noise"
+
+
+def test_mismatch_edits_the_plant_within_its_bounds():
+    robot = get_robot("panda")
+    settings = compose_config("table3").mismatch
+    nominal = robot.mj_model()
+    spec = scene.build_spec(robot, obstacle=True)
+    plant, drawn = mismatch.mismatched_plant(
+        robot, spec, 0.002, settings, np.random.default_rng([0, 0, 2])
+    )
+    m = plant.model
+    nz = nominal.body_mass > 0
+    ratio = m.body_mass[nz] / nominal.body_mass[nz]
+    assert np.all(np.abs(ratio - 1.0) <= settings.mass) and np.ptp(ratio) > 0.02
+    np.testing.assert_allclose(m.body_mass[nz], nominal.body_mass[nz] * drawn["mass_factor"][nz])
+    r_in = m.body_inertia[nz] / nominal.body_inertia[nz]
+    np.testing.assert_allclose(r_in, np.repeat(r_in[:, :1], 3, axis=1))  # one factor a body
+    assert np.all(np.abs(r_in - 1.0) <= settings.inertia)
+    lo, hi = 0.5 * settings.damping, 1.5 * settings.damping
+    assert np.all((m.dof_damping >= lo) & (m.dof_damping <= hi))
+    assert np.all(m.dof_frictionloss >= 0.5 * settings.frictionloss)
+    # mj_setConst has seen the edit: the subtree mass of the base is the sum of the new masses
+    base = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "panda_link0")
+    np.testing.assert_allclose(m.body_subtreemass[base], m.body_mass[base:].sum())
+    # seeded: the same generator seed draws the same plant
+    _, again = mismatch.mismatched_plant(
+        robot,
+        scene.build_spec(robot, obstacle=True),
+        0.002,
+        settings,
+        np.random.default_rng([0, 0, 2]),
+    )
+    np.testing.assert_array_equal(again["mass_factor"], drawn["mass_factor"])
+
+
+def test_noisy_plant_reads_the_state_with_the_stated_noise():
+    """Monte Carlo: the sd of many reads of q and q̇ matches q_noise and qd_noise, the mean
+    is the true state, and the true state is logged at every read of q."""
+    robot = get_robot("panda")
+    model = robot.mj_model()
+    plant = mismatch.NoisyPlant(
+        model,
+        robot.model.joint_names,
+        dt=0.002,
+        rng=np.random.default_rng(3),
+        q_noise=1e-3,
+        qd_noise=2e-2,
+    )
+    plant.reset(robot.q_home, np.full(7, 0.1))
+    q = np.array([plant.q for _ in range(4000)])
+    qd = np.array([plant.qd for _ in range(4000)])
+    np.testing.assert_allclose(q.std(axis=0), 1e-3, rtol=0.06)
+    np.testing.assert_allclose(qd.std(axis=0), 2e-2, rtol=0.06)
+    np.testing.assert_allclose(q.mean(axis=0), robot.q_home, atol=1e-4)
+    np.testing.assert_allclose(qd.mean(axis=0), 0.1, atol=2e-3)
+    assert len(plant.q_log) == 4000
+    np.testing.assert_array_equal(plant.q_log[-1], plant.true_q)
 
 
 def test_scene_targets_are_in_the_area():
@@ -119,9 +260,19 @@ def test_command_line_entry_point_composes_the_config(tmp_path):
     assert "primitive: unknown name 'vase'" in proc.stderr
 
 
+def test_whole_table_refuses_to_tune_on_the_scored_seed(tmp_path, capsys):
+    from experiments.table3.__main__ import main
+
+    assert main(["--tune-seed", "0", "--out", str(tmp_path)]) == 2
+    assert "--tune-seed" in capsys.readouterr().err
+
+
 def test_a_saved_reproduction_of_another_config_is_redone(results):
+    """A setting outside the folder name (the prior's damping) is in the record's config: the
+    saved reproduction is not reused for it."""
     out, _ = results
-    c = cfg(out, "primitive=bottle", "library.n_demos=6", "solver=bayesian", "seed=7")
+    c = cfg(out, *SMALL, "solver=bayesian", "prior.kd=8")
+    assert run.rep_path(c, 0).exists()  # the same file as the default prior's reproduction
     calls = []
     real = run.reproduce
 
@@ -132,8 +283,7 @@ def test_a_saved_reproduction_of_another_config_is_redone(results):
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(run, "reproduce", counting)
         (rec,) = run.run(c, quiet=True)
-    assert calls == [0]  # seed 7 is not the saved seed 0: computed anew
-    (seed0,) = run.run(
-        cfg(out, "primitive=bottle", "library.n_demos=6", "solver=bayesian"), quiet=True
-    )
-    assert not np.allclose(rec["object"], seed0["object"])  # another object: really redone
+    assert calls == [0]  # kd 8 is not the saved kd 5: computed anew
+    (kd5,) = run.run(cfg(out, *SMALL, "solver=bayesian"), quiet=True)
+    np.testing.assert_array_equal(rec["object"], kd5["object"])  # the same object,
+    assert np.max(np.abs(np.subtract(rec["final_position"], kd5["final_position"]))) > 1e-9

@@ -22,6 +22,20 @@ dt: 0.002                  # control step [s], a multiple of the Panda scene's 2
 prior:                     # joint-space prior N(-kd qd, sigma^2 I) over qdd
   kd: 5.0                  # [1/s]
   sigma: 10.0              # [rad/s^2]
+priority: learned          # priorities of the two ProMP tasks (tracking=promp): learned (the
+                           # controllers' own, from the demonstrated spread) | time_average |
+                           # equal | literal (Σ_u/dt): wbc.promp.PRIORITY_ABLATIONS
+stochastic: false          # true: the ProMP commands are sampled from their Gaussians (rng
+                           # seeded per reproduction); false: their means
+mismatch:                  # the plant is not the controller's model (experiments/table3/mismatch.py)
+  enabled: false
+  mass: 0.1                # each link's mass × U(0.9, 1.1)
+  inertia: 0.1             # each link's inertia × U(0.9, 1.1)
+  damping: 0.1             # [N m s/rad] joint damping, per joint × U(0.5, 1.5)
+  frictionloss: 0.1        # [N m] joint dry friction, per joint × U(0.5, 1.5) (a residual
+                           # after friction compensation: the Panda's own is 0.5-1.2 N m)
+  q_noise: 5.0e-4          # [rad] sd of the white noise on the measured q
+  qd_noise: 5.0e-3         # [rad/s] sd of the white noise on the measured q̇
 condition_cov: 1.0e-8      # covariance [m^2] of the conditioning on the object's target (0.1 mm)
 library:                   # learned once, reused by every run (never retrained)
   n_demos: 10

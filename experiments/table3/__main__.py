@@ -2,9 +2,13 @@
 
 1. learn the library (three primitives and the avoidance primitive, 10 demonstrations each;
    cached in ``<out>/library``),
-2. run every (primitive × method) on the local cores, with progress: before adaptation,
-   ``bayesian``, ``qp``, ``nullspace``, and ``damped`` for each λ of the sweep,
-3. write ``<out>/table3.md``, ``<out>/paths.png``, ``<out>/summary.json`` and a few frames.
+2. tune ``damped``'s λ: the sweep on the reproductions of ``--tune-seed`` (other objects
+   than the scored ones), on the nominal and on the mismatched plant,
+3. run every scored (primitive × row) on the local cores, with progress: before adaptation,
+   ``bayesian`` and ``qp`` (deterministic and sampled), ``nullspace``, ``damped`` at the
+   tuned λ, the priority ablations of ``bayesian`` and ``qp``, and the model-mismatch rows,
+4. write ``<out>/table3.md``, ``<out>/paths.png``, ``<out>/priorities.png``,
+   ``<out>/summary.json`` and a few frames.
 
 Finished reproductions are kept on disk: run it again and only the missing ones are done
 (``--fresh`` starts over). Extra arguments are Hydra overrides of
@@ -20,27 +24,66 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 from joblib import Parallel, delayed
 from omegaconf import DictConfig, OmegaConf
 
 from experiments._common import compose_config
-from experiments.table3 import library, report, run, scene
-from wbc.errors import WbcError
+from experiments.table3 import priorities, report, run, scene
+from wbc.errors import InvalidInputError, WbcError
 
 DEFAULT_LAMBDAS = (1e-2, 1e-1, 1.0, 10.0, 100.0)
 
 
-def configs(overrides: list[str], lambdas) -> list[DictConfig]:
-    """One config per run of the table, composed by Hydra from the config groups."""
+MISMATCH = "mismatch.enabled=true"
+
+
+def tuning_configs(overrides: list[str], lambdas, tune_seed: int) -> list[DictConfig]:
+    """The λ sweep of ``damped`` on the reproductions of ``tune_seed``, nominal and mismatched."""
+    grid = [
+        [f"primitive={prim}", "solver=damped", f"solver.options.lam={lam}", *mm]
+        for prim in scene.PRIMITIVES
+        for mm in ([], [MISMATCH])
+        for lam in lambdas
+    ]
+    return [compose_config("table3", g + overrides + [f"seed={tune_seed}"]) for g in grid]
+
+
+def configs(overrides: list[str], lam: dict | None = None) -> list[DictConfig]:
+    """One config per scored run of the table, composed by Hydra from the config groups.
+    ``lam`` maps (primitive, mismatch) to the tuned λ of ``damped`` (no damped rows if None)."""
     grid = []
     for prim in scene.PRIMITIVES:
-        grid.append([f"primitive={prim}", "adapt=false", "solver=bayesian"])
-        for solver in ("bayesian", "qp", "nullspace"):
-            grid.append([f"primitive={prim}", f"solver={solver}"])
-        for lam in lambdas:
-            grid.append([f"primitive={prim}", "solver=damped", f"solver.options.lam={lam}"])
+        p = f"primitive={prim}"
+        for mm in ([], [MISMATCH]):
+            grid.append([p, "adapt=false", "solver=bayesian", *mm])
+            for solver in ("bayesian", "qp"):
+                grid.append([p, f"solver={solver}", *mm])
+                grid.append([p, f"solver={solver}", "stochastic=true", *mm])
+                grid += [[p, f"solver={solver}", f"priority={a}", *mm] for a in ABLATIONS]
+            grid.append([p, "solver=nullspace", *mm])
+            if lam is not None and (prim, bool(mm)) in lam:
+                grid.append([p, "solver=damped", f"solver.options.lam={lam[prim, bool(mm)]}", *mm])
     return [compose_config("table3", g + overrides) for g in grid]
+
+
+ABLATIONS = [a for a in run.PRIORITIES if a != "learned"]
+
+
+def run_all(cfgs: list[DictConfig], jobs: int, what: str) -> dict:
+    """Run ``cfgs`` on ``jobs`` cores, printing each as it finishes; (primitive, key) → records."""
+    runs = {}
+    todo = (delayed(_job)(OmegaConf.to_container(c, resolve=True)) for c in cfgs)
+    results = Parallel(n_jobs=jobs, return_as="generator_unordered")(todo)
+    for k, (prim, key, records, secs) in enumerate(results, 1):
+        runs[(prim, key)] = records
+        s = report.stats(records)
+        print(
+            f"{what} [{k:2d}/{len(cfgs)}] {prim:7s} {key:40s} avoidance "
+            f"{s['avoidance_rate']:.1f}  error {s['final_error_cm_mean']:6.2f} ± "
+            f"{s['final_error_cm_std']:5.2f} cm  ({secs:.1f} s)",
+            flush=True,
+        )
+    return runs
 
 
 def _job(cfg_dict: dict) -> tuple[str, str, list[dict], float]:
@@ -51,42 +94,26 @@ def _job(cfg_dict: dict) -> tuple[str, str, list[dict], float]:
 
 
 def render_frames(cfg: DictConfig, out: Path, times=(0.5, 1.0, 1.5, 2.0)) -> Path | None:
-    """Frames of reproduction 0 of the bottle, before and after adaptation (bayesian)."""
+    """Frames of reproduction 0 of the bottle, before and after adaptation (``cfg``'s solver,
+    nominal plant)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from wbc.control import Controller, simulate
-    from wbc.promp import ProMPController
+    from wbc.control import simulate
     from wbc.robots import get_robot
-    from wbc.tasks import DefaultPrior, FrameProMPTask
 
     robot = get_robot(cfg.robot.name)
     prims = run.load_library(cfg, robot)
-    obj = scene.sample_object(np.random.default_rng([int(cfg.seed), 0]))
-    goal = scene.target("bottle", obj)
+    cfg = OmegaConf.merge(cfg, {"primitive": "bottle", "adapt": False})
+    obj, _, lib = run.conditioned_library(cfg, prims, 0)
     dt = float(cfg.dt)
-    lib = prims["bottle"].condition(
-        prims["bottle"].duration, goal, cov=float(cfg.condition_cov) * np.eye(3)
-    )
     rows = []
     for adapt in (False, True):
-        tasks = [FrameProMPTask("library", robot.ee_frame, ProMPController(lib, dt))]
-        if adapt:
-            tasks.append(
-                FrameProMPTask(
-                    "avoidance", robot.ee_frame, ProMPController(prims[library.AVOIDANCE], dt)
-                )
-            )
+        cfg.adapt = adapt
+        ctrl = run.build_controller(cfg, robot, prims, lib, 0)
         spec = scene.build_spec(robot, obstacle=True, primitive="bottle", obj=obj)
-        ctrl = Controller(
-            robot.model,
-            DefaultPrior(kd=float(cfg.prior.kd), sigma=float(cfg.prior.sigma)),
-            tasks,
-            "bayesian",
-            dt=dt,
-        )
         plant = robot.plant(dt=dt, spec=spec)
         roll = simulate(plant, ctrl, lib.duration, record=())
         images = []
@@ -120,6 +147,12 @@ def main(argv: list[str] | None = None) -> int:
         default=list(DEFAULT_LAMBDAS),
         help="λ values of the damped sweep",
     )
+    ap.add_argument(
+        "--tune-seed",
+        type=int,
+        default=None,
+        help="seed of the reproductions λ is tuned on (default: the scored seed + 1)",
+    )
     ap.add_argument("--out", default="results/table3", help="output folder")
     ap.add_argument("--fresh", action="store_true", help="discard finished reproductions")
     ap.add_argument("--no-frames", action="store_true", help="skip the rendered frames")
@@ -130,7 +163,13 @@ def main(argv: list[str] | None = None) -> int:
         shutil.rmtree(out / "runs")
     overrides = [*args.overrides, f"n_reproductions={args.reproductions}", f"out={out}"]
     try:
-        cfgs = configs(overrides, args.lambdas)
+        base = compose_config("table3", overrides)
+        seed = int(base.seed)
+        tune_seed = seed + 1 if args.tune_seed is None else int(args.tune_seed)
+        if tune_seed == seed:
+            raise InvalidInputError(
+                "--tune-seed", f"must differ from the scored seed {seed}: λ is tuned on others"
+            )
         t0 = time.perf_counter()
         print(
             f"learning the library (10 demonstrations per primitive) in {out}/library ...",
@@ -138,38 +177,34 @@ def main(argv: list[str] | None = None) -> int:
         )
         from wbc.robots import get_robot
 
-        run.load_library(cfgs[0], get_robot(cfgs[0].robot.name))
+        run.load_library(base, get_robot(base.robot.name))
+        tuning = tuning_configs(overrides, args.lambdas, tune_seed)
         print(
-            f"  {time.perf_counter() - t0:.1f} s\n{len(cfgs)} runs × {args.reproductions} "
-            f"reproductions on {args.jobs} cores",
+            f"  {time.perf_counter() - t0:.1f} s\ntuning λ of damped: {len(tuning)} runs × "
+            f"{args.reproductions} reproductions (seed {tune_seed}) on {args.jobs} cores",
             flush=True,
         )
-        runs = {}
-        jobs = (delayed(_job)(OmegaConf.to_container(c, resolve=True)) for c in cfgs)
-        results = Parallel(n_jobs=args.jobs, return_as="generator_unordered")(jobs)
-        for k, (prim, key, records, secs) in enumerate(results, 1):
-            runs[(prim, key)] = records
-            s = report.stats(records)
-            print(
-                f"[{k:2d}/{len(cfgs)}] {prim:7s} {key:32s} avoidance {s['avoidance_rate']:.1f}"
-                f"  error {s['final_error_cm_mean']:6.2f} ± {s['final_error_cm_std']:5.2f} cm"
-                f"  ({secs:.1f} s)",
-                flush=True,
-            )
-        runs = dict(sorted(runs.items()))
+        tune_runs = run_all(tuning, args.jobs, "tune")
+        lam, _ = report.tune_lambda(tune_runs)
+        cfgs = configs(overrides, lam)
+        print(f"scored: {len(cfgs)} runs × {args.reproductions} reproductions (seed {seed})")
+        runs = dict(sorted({**tune_runs, **run_all(cfgs, args.jobs, "run")}.items()))
         config = {
-            "runs": [OmegaConf.to_container(c, resolve=True) for c in cfgs],
+            "runs": [OmegaConf.to_container(c, resolve=True) for c in tuning + cfgs],
             "lambdas": args.lambdas,
+            "seed": seed,
+            "tune_seed": tune_seed,
             "argv": sys.argv[1:] if argv is None else argv,
         }
         summary = report.write(out, runs, config)
         print("\n" + summary["markdown"])
+        fig = priorities.figure(base, out / "priorities.png")
         frames = None if args.no_frames else render_frames(cfgs[0], out)
     except WbcError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(
-        f"wrote {out / 'table3.md'}, {out / 'paths.png'}, {out / 'summary.json'}"
+        f"wrote {out / 'table3.md'}, {out / 'paths.png'}, {fig}, {out / 'summary.json'}"
         + (f", {frames}" if frames else "")
         + f"  ({time.perf_counter() - t0:.0f} s)"
     )

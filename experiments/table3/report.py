@@ -11,7 +11,7 @@ from experiments.table3 import scene
 from wbc._io import atomic_open, save_json
 
 SUMMARY_KIND = "wbc.experiments.table3.summary"
-SUMMARY_VERSION = 1
+SUMMARY_VERSION = 2
 METHODS = ("before", "bayesian", "qp", "damped", "nullspace")
 
 #: The paper's Table III (Sec. V-E), per primitive: avoidance rate before adaptation, after
@@ -60,46 +60,87 @@ def stats(records: list[dict]) -> dict:
     }
 
 
-def summarise(runs: dict[tuple[str, str], list[dict]], lambdas: dict[str, float]) -> dict:
-    """Rows of the table. ``runs`` maps (primitive, run key) to records; ``damped`` takes, per
-    primitive, the λ in ``lambdas`` (chosen by :func:`tune_lambda`)."""
-    rows = []
-    for prim in scene.PRIMITIVES:
-        for method in METHODS:
-            recs = None
-            for (p, key), r in runs.items():
-                if p != prim or key.split("__")[0] != method:
-                    continue
-                if method == "damped" and f"lam={lambdas[prim]}" not in key.split("__"):
-                    continue
-                recs = r
-            if recs is None:
-                continue
-            row = {"primitive": prim, "method": method, **stats(recs)}
-            if method == "damped":
-                row["lam"] = lambdas[prim]
-            rows.append(row)
-    return {"rows": rows}
+def variant(records: list[dict]) -> dict:
+    """What distinguishes a run: method, priority, sampled, mismatch, seed, λ (damped)."""
+    r = records[0]
+    out = {
+        "method": r["method"],
+        "priority": r.get("priority", "learned"),
+        "sampled": bool(r.get("stochastic", False)),
+        "mismatch": bool(r.get("mismatch", False)),
+        "seed": int(r.get("seed", 0)),
+    }
+    if r["method"] == "damped":
+        out["lam"] = float(r["options"]["lam"])
+    return out
 
 
-def tune_lambda(runs: dict[tuple[str, str], list[dict]]) -> tuple[dict[str, float], list[dict]]:
-    """Per primitive, the λ of ``damped`` with the smallest mean final error (the paper's
-    tuning), and the whole sweep."""
+def tune_lambda(runs: dict[tuple[str, str], list[dict]]) -> tuple[dict, list[dict]]:
+    """Per (primitive, mismatch), the λ of ``damped`` with the smallest mean final error over
+    the damped runs in ``runs`` (the caller passes the tuning runs only: reproductions other
+    than the scored ones), and that sweep."""
     sweep = []
-    for (prim, key), recs in runs.items():
-        parts = key.split("__")
-        if parts[0] != "damped":
+    for (prim, _), recs in runs.items():
+        v = variant(recs)
+        if v["method"] != "damped":
             continue
-        lam = float(next(p for p in parts if p.startswith("lam="))[4:])
-        sweep.append({"primitive": prim, "lam": lam, **stats(recs)})
+        sweep.append({"primitive": prim, **v, **stats(recs)})
     best = {}
     for prim in scene.PRIMITIVES:
-        cands = [
-            s for s in sweep if s["primitive"] == prim and not math.isnan(s["final_error_cm_mean"])
-        ]
-        if cands:
-            best[prim] = min(cands, key=lambda s: s["final_error_cm_mean"])["lam"]
-    return best, sorted(sweep, key=lambda s: (s["primitive"], s["lam"]))
+        for mm in (False, True):
+            cands = [
+                s
+                for s in sweep
+                if s["primitive"] == prim
+                and s["mismatch"] == mm
+                and not math.isnan(s["final_error_cm_mean"])
+            ]
+            if cands:
+                best[(prim, mm)] = min(cands, key=lambda s: s["final_error_cm_mean"])["lam"]
+    return best, sorted(sweep, key=lambda s: (s["primitive"], s["mismatch"], s["lam"]))
+
+
+def summarise(runs: dict[tuple[str, str], list[dict]], tune_seed: int | None) -> dict:
+    """Rows of the tables: one per scored run (seed other than ``tune_seed``), with its
+    variant and statistics; the runs of ``tune_seed`` make the λ sweep (``lambda_sweep``)
+    and choose the λ of the scored damped rows (``lambda_chosen``, per primitive and plant)."""
+    tuning = {k: r for k, r in runs.items() if variant(r)["seed"] == tune_seed}
+    lam, sweep = tune_lambda(tuning)
+    rows = []
+    for (prim, _), recs in runs.items():
+        v = variant(recs)
+        if v["seed"] == tune_seed:
+            continue
+        rows.append({"primitive": prim, **v, **stats(recs)})
+    order = {m: i for i, m in enumerate(METHODS)}
+    rows.sort(
+        key=lambda r: (
+            r["primitive"],
+            r["mismatch"],
+            order.get(r["method"], 99),
+            r["sampled"],
+            r["priority"],
+            r.get("lam", 0.0),
+        )
+    )
+    chosen = [{"primitive": p, "mismatch": mm, "lam": v} for (p, mm), v in sorted(lam.items())]
+    return {"rows": rows, "lambda_sweep": sweep, "lambda_chosen": chosen}
+
+
+def find(summary: dict, prim: str, method: str, **want) -> dict | None:
+    """The scored row of ``prim`` and ``method`` with ``want`` (defaults: learned priority,
+    deterministic, nominal plant; damped: the λ chosen on the tuning reproductions)."""
+    want = {"priority": "learned", "sampled": False, "mismatch": False, **want}
+    if method == "damped" and "lam" not in want:
+        lam = {c["mismatch"]: c["lam"] for c in summary["lambda_chosen"] if c["primitive"] == prim}
+        if want["mismatch"] not in lam:
+            return None
+        want["lam"] = lam[want["mismatch"]]
+    for r in summary["rows"]:
+        if r["primitive"] == prim and r["method"] == method:
+            if all(r.get(k) == v for k, v in want.items()):
+                return r
+    return None
 
 
 def _fmt(mean: float, std: float) -> str:
@@ -108,34 +149,56 @@ def _fmt(mean: float, std: float) -> str:
     return f"{mean:.2f} ± {std:.2f}" if not math.isnan(std) else f"{mean:.2f}"
 
 
+def _cell(r: dict | None) -> str:
+    """``avoidance rate · error mean ± std [cm]`` of a row."""
+    if r is None:
+        return "—"
+    fails = f" ({r['n_failed']} failed)" if r["n_failed"] else ""
+    return (
+        f"{r['avoidance_rate']:.1f} · "
+        f"{_fmt(r['final_error_cm_mean'], r['final_error_cm_std'])}{fails}"
+    )
+
+
+#: Rows of the main table: label, method, selection, key of the paper's number.
+MAIN_ROWS = (
+    ("Before adaptation", "before", {}, "before"),
+    ("After adaptation: bayesian", "bayesian", {}, "after"),
+    ("After adaptation: bayesian, sampled", "bayesian", {"sampled": True}, "after"),
+    ("After adaptation: qp", "qp", {}, "after"),
+    ("After adaptation: qp, sampled", "qp", {"sampled": True}, "after"),
+    ("Std. approach: damped (λI, λ tuned on other reproductions)", "damped", {}, "std"),
+    ("Std. approach: nullspace (strict)", "nullspace", {}, None),
+)
+
+#: Rows of the priority-ablation table.
+ABLATION_LABELS = {
+    "learned": "learned, time-varying (default)",
+    "time_average": "time average (fixed in time)",
+    "equal": "equal",
+    "literal": "literal Σ_u/dt",
+}
+
+
 def markdown(summary: dict) -> str:
-    """Table III laid out as in the paper, ours beside the paper's numbers (in brackets)."""
-    rows = {(r["primitive"], r["method"]): r for r in summary["rows"]}
+    """Table III laid out as in the paper, ours beside the paper's numbers (in brackets), then
+    the priority ablation, the model mismatch and the λ sweep."""
     prims = scene.PRIMITIVES
     head = "| | " + " | ".join(p.capitalize() for p in prims) + " |\n|---|" + "---|" * len(prims)
     lines = ["**Obstacle avoidance rate** — ours (paper)", "", head]
-    labels = {
-        "before": ("Before adaptation", "before"),
-        "bayesian": ("After adaptation: bayesian", "after"),
-        "qp": ("After adaptation: qp", "after"),
-        "damped": ("Std. approach: damped (λI, λ tuned)", "std"),
-        "nullspace": ("Std. approach: nullspace (strict)", None),
-    }
-    for m in METHODS:
-        label, key = labels[m]
+    for label, m, sel, key in MAIN_ROWS:
         cells = []
         for p in prims:
-            r = rows.get((p, m))
+            r = find(summary, p, m, **sel)
             ours = "—" if r is None else f"{r['avoidance_rate']:.1f}"
             paper = f" ({PAPER[p][key]:.1f})" if key else ""
             cells.append(ours + paper)
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     lines += ["", "**Final end-effector error [cm]**, mean ± std — ours (paper)", "", head]
-    for m in METHODS:
-        label, key = labels[m]
+    for label, m, sel, key in MAIN_ROWS:
         cells = []
         for p in prims:
-            r = rows.get((p, m))
+            r = find(summary, p, m, **sel)
             ours = "—" if r is None else _fmt(r["final_error_cm_mean"], r["final_error_cm_std"])
             pk = {"after": "err_after", "std": "err_std"}.get(key)
             paper = f" ({PAPER[p][pk][0]:.2f} ± {PAPER[p][pk][1]:.2f})" if pk else ""
@@ -143,15 +206,53 @@ def markdown(summary: dict) -> str:
                 ours += f" [λ = {r['lam']:g}]"
             cells.append(ours + paper)
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
-    n = {r["n_reproductions"] for r in summary["rows"]}
-    failed = sum(r["n_failed"] for r in summary["rows"])
+    scored = summary["rows"]
+    n = {r["n_reproductions"] for r in scored}
+    failed = sum(r["n_failed"] for r in scored)
     lines += [
         "",
         f"{'/'.join(map(str, sorted(n)))} reproductions per cell; "
-        f"{failed} failed solves or simulations in all. The paper reports no "
-        'strict-hierarchy row; its "Std. approaches" row is Σ_q = I, Σ_ẍ = λI '
+        f"{failed} failed solves or simulations in all. Prior: `DefaultPrior` "
+        "N(−k_d q̇, σ² I) (a damping prior, not a learned joint-space ProMP). The paper "
+        'reports no strict-hierarchy row; its "Std. approaches" row is Σ_q = I, Σ_ẍ = λI '
         "(our `damped`).",
     ]
+    cell_head = "avoidance rate · final error [cm] (mean ± std)"
+    for title, mm in (
+        ("**Priority ablation** (nominal plant)", False),
+        ("**Priority ablation, model mismatch**", True),
+    ):
+        lines += ["", f"{title} — {cell_head}", "", head]
+        for m in ("bayesian", "qp"):
+            for a, label in ABLATION_LABELS.items():
+                cells = [_cell(find(summary, p, m, priority=a, mismatch=mm)) for p in prims]
+                lines.append(f"| {m}: {label} | " + " | ".join(cells) + " |")
+    lines += ["", f"**Model mismatch** (plant ≠ controller's model) — {cell_head}", "", head]
+    for label, m, sel, _ in MAIN_ROWS:
+        cells = []
+        for p in prims:
+            r = find(summary, p, m, mismatch=True, **sel)
+            lam = f" [λ = {r['lam']:g}]" if r is not None and m == "damped" else ""
+            cells.append(_cell(r) + lam)
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    sweep = summary["lambda_sweep"]
+    if sweep:
+        lams = sorted({s["lam"] for s in sweep})
+        lines += [
+            "",
+            "**λ sweep of damped on the tuning reproductions** (other objects than the scored "
+            f"ones) — {cell_head}",
+            "",
+            "| primitive, plant | " + " | ".join(f"λ = {v:g}" for v in lams) + " |",
+            "|---|" + "---|" * len(lams),
+        ]
+        for p in prims:
+            for mm in (False, True):
+                by = {s["lam"]: s for s in sweep if s["primitive"] == p and s["mismatch"] == mm}
+                if by:
+                    cells = [_cell(by.get(v)) for v in lams]
+                    plant = "mismatch" if mm else "nominal"
+                    lines.append(f"| {p}, {plant} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -163,7 +264,6 @@ def plot(runs: dict[tuple[str, str], list[dict]], summary: dict, path: Path) -> 
     import matplotlib.pyplot as plt
     from matplotlib.patches import Rectangle
 
-    chosen = {(r["primitive"], r["method"]): r for r in summary["rows"]}
     colors = {
         "before": "tab:red",
         "bayesian": "tab:blue",
@@ -173,25 +273,36 @@ def plot(runs: dict[tuple[str, str], list[dict]], summary: dict, path: Path) -> 
     fig, axes = plt.subplots(2, len(scene.PRIMITIVES), figsize=(15, 8.5), squeeze=False)
     for col, prim in enumerate(scene.PRIMITIVES):
         side, top = axes[0, col], axes[1, col]
-        for (p, key), recs in runs.items():
-            method = key.split("__")[0]
-            if p != prim or method not in colors or (prim, method) not in chosen:
+        for method, color in colors.items():
+            row = find(summary, prim, method)
+            if row is None:
                 continue
-            if method == "damped" and f"lam={chosen[(prim, method)]['lam']}" not in key:
-                continue
+            recs = next(
+                (
+                    r
+                    for (p, _), r in runs.items()
+                    if p == prim and {**variant(r), "primitive": p}.items() <= row.items()
+                ),
+                [],
+            )
             for j, r in enumerate(recs):
                 if "path" not in r:
                     continue
                 x = np.asarray(r["path"])
-                kw = dict(color=colors[method], lw=0.9, alpha=0.7, label=method if j == 0 else None)
+                kw = dict(color=color, lw=0.9, alpha=0.7, label=method if j == 0 else None)
                 side.plot(x[:, 0], x[:, 2], **kw)
                 top.plot(x[:, 0], x[:, 1], **kw)
         tgts = np.array(
             [
                 r["target"]
-                for (p, k), rs in runs.items()
-                if p == prim and k.startswith("bayesian")
-                for r in rs
+                for r in next(
+                    (
+                        rs
+                        for (p, _), rs in runs.items()
+                        if p == prim and rs[0]["method"] == "bayesian"
+                    ),
+                    [],
+                )
             ]
         )
         if tgts.size:
@@ -215,7 +326,7 @@ def plot(runs: dict[tuple[str, str], list[dict]], summary: dict, path: Path) -> 
             side.legend(loc="upper right", fontsize=8)
     fig.suptitle(
         "Table III: end-effector paths without adaptation (red) and with the avoidance "
-        "primitive combined by each solver"
+        "primitive combined by each solver (nominal plant, deterministic, learned priorities)"
     )
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -225,12 +336,10 @@ def plot(runs: dict[tuple[str, str], list[dict]], summary: dict, path: Path) -> 
 
 
 def write(out: Path, runs, config: dict) -> dict:
-    """Tune λ, summarise, write ``summary.json``, ``table3.md`` and ``paths.png``."""
-    lambdas, sweep = tune_lambda(runs)
-    summary = summarise(runs, lambdas)
-    summary.update(
-        {"lambda_sweep": sweep, "lambda_chosen": lambdas, "paper": PAPER, "config": config}
-    )
+    """Tune λ on the runs of ``config["tune_seed"]``, summarise the others, write
+    ``summary.json``, ``table3.md`` and ``paths.png``."""
+    summary = summarise(runs, config.get("tune_seed"))
+    summary.update({"paper": PAPER, "config": config})
     save_json(out / "summary.json", summary, kind=SUMMARY_KIND, version=SUMMARY_VERSION)
     table = markdown(summary)
     with atomic_open(out / "table3.md", "w") as f:

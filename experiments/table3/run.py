@@ -16,6 +16,15 @@ the same objects), the library primitive (end-effector ProMP) is conditioned on 
 target at its end, the wall stands in the scene, and the Panda is simulated under torque
 control (inverse dynamics of the solver's command). With ``adapt`` the avoidance primitive is
 a second task on the same end effector; the solver combines the two.
+
+Variants, each a config key (and a part of the run's folder name when not the default):
+``priority`` (the priority ablation of the two ProMP tasks, :data:`wbc.promp.PRIORITY_ABLATIONS`),
+``stochastic`` (commands sampled from the ProMP controllers' Gaussians, seeded per
+reproduction), ``mismatch.enabled`` (a plant that is not the controller's model:
+:mod:`experiments.table3.mismatch`) and ``seed`` (which objects are drawn).
+
+The prior over joint accelerations is ``DefaultPrior``, ``N(−kd q̇, σ² I)`` (a damping prior),
+not a joint-space ProMP learned from the demonstrations.
 """
 
 from __future__ import annotations
@@ -27,7 +36,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from experiments._common import cached_record, hydra_cli
-from experiments.table3 import library, scene
+from experiments.table3 import library, mismatch, scene
 from experiments.table3.tasks import FrameMeanTrajectoryTask
 from wbc.control import Controller, simulate
 from wbc.errors import InvalidInputError, UnknownNameError, WbcError
@@ -37,8 +46,10 @@ from wbc.solvers import available_solvers
 from wbc.tasks import DefaultPrior, FrameProMPTask
 
 REP_KIND = "wbc.experiments.table3.reproduction"
-REP_VERSION = 1
+REP_VERSION = 2
 PATH_STRIDE = 10  # keep every 10th tick of the end-effector path in the result file
+#: The values of ``priority`` (those of wbc.promp.PRIORITY_ABLATIONS, in that order).
+PRIORITIES = ("learned", "time_average", "equal", "literal")
 
 
 def method_label(cfg: DictConfig) -> str:
@@ -63,6 +74,14 @@ def run_key(cfg: DictConfig) -> str:
         parts.append(f"order={cfg.nullspace_order}")
     if tracking(cfg) == "mean":
         parts.append(f"mean_kp={cfg.mean_kp:g}")
+    if cfg.priority != "learned":
+        parts.append(f"priority={cfg.priority}")
+    if cfg.stochastic:
+        parts.append("sampled")
+    if cfg.mismatch.enabled:
+        parts.append("mismatch")
+    if int(cfg.seed) != 0:
+        parts.append(f"seed={int(cfg.seed)}")
     return "__".join(parts)
 
 
@@ -78,6 +97,17 @@ def check_config(cfg: DictConfig) -> None:
         raise UnknownNameError(
             "nullspace_order", str(cfg.nullspace_order), ["avoidance_first", "library_first"]
         )
+    if cfg.priority not in PRIORITIES:
+        raise UnknownNameError("priority", str(cfg.priority), PRIORITIES)
+    if tracking(cfg) == "mean" and (cfg.priority != "learned" or cfg.stochastic):
+        key = "priority" if cfg.priority != "learned" else "stochastic"
+        raise InvalidInputError(
+            key, "applies to the ProMP controllers (tracking=promp); this run tracks the means"
+        )
+    if not isinstance(cfg.stochastic, bool):
+        raise InvalidInputError("stochastic", f"expected true or false, got {cfg.stochastic!r}")
+    if cfg.mismatch.enabled:
+        mismatch.check(cfg.mismatch)
     for key in ("n_reproductions",):
         if int(cfg[key]) < 1:
             raise InvalidInputError(key, f"expected a positive integer, got {cfg[key]}")
@@ -102,41 +132,86 @@ def load_library(cfg: DictConfig, robot) -> dict[str, ProMP]:
     return {name: ProMP.load(path) for name, path in paths.items()}
 
 
-def reproduce(cfg: DictConfig, robot, prims: dict[str, ProMP], i: int) -> dict:
-    """Reproduction ``i`` of the run; returns its result record."""
-    rng = np.random.default_rng([int(cfg.seed), i])
-    obj = scene.sample_object(rng)
-    goal = scene.target(cfg.primitive, obj)
+def task_controllers(cfg: DictConfig, prims: dict[str, ProMP], lib: ProMP, i: int) -> dict:
+    """The ProMP controllers of the run's tasks (``library``, and ``avoidance`` with
+    ``adapt``), with the run's priority ablation and, if ``stochastic``, each its own
+    generator seeded from ``[seed, i, 1]`` (reproduction ``i``)."""
     dt = float(cfg.dt)
-    lib = prims[cfg.primitive]
-    lib = lib.condition(lib.duration, goal, cov=float(cfg.condition_cov) * np.eye(3))
-    mean = tracking(cfg) == "mean"
-
-    def make_task(name: str, pm: ProMP):
-        if mean:
-            return FrameMeanTrajectoryTask(name, robot.ee_frame, pm, dt, kp=float(cfg.mean_kp))
-        return FrameProMPTask(name, robot.ee_frame, ProMPController(pm, dt))
-
-    tasks = [make_task("library", lib)]
-    duration = lib.duration
+    pms = {"library": lib}
     if cfg.adapt:
-        avoid = prims[library.AVOIDANCE]
-        task = make_task("avoidance", avoid)
-        first = cfg.solver.name == "nullspace" and cfg.nullspace_order == "avoidance_first"
-        tasks = [task, *tasks] if first else [*tasks, task]
-        duration = min(duration, avoid.duration)
+        pms["avoidance"] = prims[library.AVOIDANCE]
+    rngs = [None] * len(pms)
+    if cfg.stochastic:
+        seq = np.random.SeedSequence([int(cfg.seed), i, 1])
+        rngs = [np.random.default_rng(s) for s in seq.spawn(len(pms))]
+    ctrls = [
+        ProMPController(pm, dt) if r is None else ProMPController(pm, dt, rng=r)
+        for pm, r in zip(pms.values(), rngs)
+    ]
+    if cfg.priority != "learned":
+        from wbc.promp import ablate_priorities
+
+        ctrls = ablate_priorities(ctrls, str(cfg.priority))
+    return dict(zip(pms, ctrls))
+
+
+def build_controller(cfg: DictConfig, robot, prims: dict[str, ProMP], lib: ProMP, i: int):
+    """The whole-body controller of reproduction ``i``: prior, tasks (avoidance first for
+    ``nullspace`` with ``avoidance_first``), solver."""
+    dt = float(cfg.dt)
+    if tracking(cfg) == "mean":
+        pms = {"library": lib}
+        if cfg.adapt:
+            pms["avoidance"] = prims[library.AVOIDANCE]
+        tasks = {
+            n: FrameMeanTrajectoryTask(n, robot.ee_frame, pm, dt, kp=float(cfg.mean_kp))
+            for n, pm in pms.items()
+        }
+    else:
+        tasks = {
+            n: FrameProMPTask(n, robot.ee_frame, c)
+            for n, c in task_controllers(cfg, prims, lib, i).items()
+        }
+    order = list(tasks.values())
+    if cfg.adapt and cfg.solver.name == "nullspace" and cfg.nullspace_order == "avoidance_first":
+        order = order[::-1]
     options = OmegaConf.to_container(cfg.solver.options, resolve=True) or {}
-    ctrl = Controller(
+    return Controller(
         robot.model,
         DefaultPrior(kd=float(cfg.prior.kd), sigma=float(cfg.prior.sigma)),
-        tasks,
+        order,
         str(cfg.solver.name),
         dt=dt,
         solver_options=options,
     )
-    plant = robot.plant(
-        dt=dt, spec=scene.build_spec(robot, obstacle=True, primitive=cfg.primitive, obj=obj)
-    )
+
+
+def conditioned_library(cfg: DictConfig, prims: dict[str, ProMP], i: int):
+    """Reproduction ``i``'s object (x, y) [m], target (3,) [m] and the library primitive
+    conditioned on reaching that target at its end."""
+    obj = scene.sample_object(np.random.default_rng([int(cfg.seed), i]))
+    goal = scene.target(cfg.primitive, obj)
+    lib = prims[cfg.primitive]
+    lib = lib.condition(lib.duration, goal, cov=float(cfg.condition_cov) * np.eye(3))
+    return obj, goal, lib
+
+
+def reproduce(cfg: DictConfig, robot, prims: dict[str, ProMP], i: int) -> dict:
+    """Reproduction ``i`` of the run; returns its result record."""
+    obj, goal, lib = conditioned_library(cfg, prims, i)
+    dt = float(cfg.dt)
+    duration = lib.duration
+    if cfg.adapt:
+        duration = min(duration, prims[library.AVOIDANCE].duration)
+    ctrl = build_controller(cfg, robot, prims, lib, i)
+    spec = scene.build_spec(robot, obstacle=True, primitive=cfg.primitive, obj=obj)
+    drawn = None
+    if cfg.mismatch.enabled:
+        plant, drawn = mismatch.mismatched_plant(
+            robot, spec, dt, cfg.mismatch, np.random.default_rng([int(cfg.seed), i, 2])
+        )
+    else:
+        plant = robot.plant(dt=dt, spec=spec)
     t0 = time.perf_counter()
     failure = ""
     try:
@@ -148,8 +223,13 @@ def reproduce(cfg: DictConfig, robot, prims: dict[str, ProMP], i: int) -> dict:
         "method": method_label(cfg),
         "run": run_key(cfg),
         "solver": cfg.solver.name,
-        "options": options,
+        "options": OmegaConf.to_container(cfg.solver.options, resolve=True) or {},
         "tracking": tracking(cfg),
+        "priority": str(cfg.priority),
+        "stochastic": bool(cfg.stochastic),
+        "mismatch": bool(cfg.mismatch.enabled),
+        "mismatch_drawn": drawn,
+        "seed": int(cfg.seed),
         "index": i,
         "object": obj,
         "target": goal,
@@ -159,7 +239,10 @@ def reproduce(cfg: DictConfig, robot, prims: dict[str, ProMP], i: int) -> dict:
     if roll is None:
         return {**record, "contact": None, "final_error_cm": float("nan")}
     hits = [k for k, g in zip(roll.contact_tick, roll.contact_geoms) if scene.OBSTACLE in g]
-    path = roll.task_positions["library"]  # (N, 3) end-effector positions [m]
+    if cfg.mismatch.enabled:  # scored where the robot was, not where its sensors said
+        path = true_path(robot, np.asarray(plant.q_log))
+    else:
+        path = roll.task_positions["library"]  # (N, 3) end-effector positions [m]
     return {
         **record,
         "contact": bool(hits),
@@ -170,6 +253,17 @@ def reproduce(cfg: DictConfig, robot, prims: dict[str, ProMP], i: int) -> dict:
         "mean_solve_time_us": 1e6 * float(np.mean(roll.solve_time)),
         "path": path[::PATH_STRIDE],
     }
+
+
+def true_path(robot, q: np.ndarray) -> np.ndarray:
+    """End-effector positions (N, 3) [m] of the joint positions ``q`` (N, n) [rad]."""
+    model = robot.model
+    zero = np.zeros(model.nv)
+    out = np.empty((q.shape[0], 3))
+    for k, qk in enumerate(q):
+        model.update(qk, zero)
+        out[k] = model.frame_position(robot.ee_frame)
+    return out
 
 
 def rep_path(cfg: DictConfig, i: int) -> Path:
