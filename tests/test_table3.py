@@ -5,10 +5,12 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
+from omegaconf import OmegaConf
 
 from experiments._common import compose_config
 from experiments.table3 import library, mismatch, report, run, scene
 from wbc.errors import InvalidInputError, UnknownNameError
+from wbc.promp import ProMPController
 from wbc.robots import get_robot
 
 SMALL = ("primitive=bottle", "library.n_demos=6")
@@ -33,6 +35,8 @@ def results(tmp_path_factory):
         ["solver=damped", "solver.options.lam=1e-4", "seed=1"],
         ["solver=damped", "solver.options.lam=100", "seed=1"],
         ["solver=bayesian", "mismatch.enabled=true"],
+        ["solver=bayesian", "stochastic=true"],
+        ["solver=bayesian", "priority=equal"],
     ):
         c = cfg(out, *SMALL, *ov)
         runs[("bottle", run.run_key(c))] = run.run(c, quiet=True)
@@ -40,6 +44,7 @@ def results(tmp_path_factory):
 
 
 def _by(runs, **want):
+    want = {"sampled": False, "priority": "learned", **want}
     for recs in runs.values():
         v = report.variant(recs)
         if all(v.get(k) == x for k, x in want.items()):
@@ -60,6 +65,112 @@ def test_prioritised_avoidance_primitive_adapts_the_library(results):
     # fixed priorities cannot do it: both standard approaches end far from the target
     assert by["damped"]["final_error_cm"] > 2.0
     assert by["nullspace"]["final_error_cm"] > 2.0
+    # equal priorities for the two ProMP tasks (same controllers otherwise): far worse
+    equal = _by(runs, method="bayesian", priority="equal")
+    assert equal["final_error_cm"] > 5 * by["bayesian"]["final_error_cm"]
+
+
+def test_sampled_reproduction_differs_and_still_adapts(results):
+    _, runs = results
+    det = _by(runs, method="bayesian", mismatch=False, seed=0)
+    smp = _by(runs, method="bayesian", sampled=True)
+    np.testing.assert_array_equal(smp["object"], det["object"])
+    assert smp["contact"] is False and smp["final_error_cm"] < 1.5
+    assert np.max(np.abs(np.subtract(smp["final_position"], det["final_position"]))) > 1e-6
+
+
+def _controllers(tmp_path, *overrides, i=0):
+    robot = get_robot("panda")
+    c = cfg(tmp_path, *SMALL, *overrides)
+    prims = run.load_library(c, robot)
+    _, _, lib = run.conditioned_library(c, prims, i)
+    return c, robot, prims, lib
+
+
+def test_priority_ablation_changes_the_covariances_handed_to_the_solver(tmp_path):
+    """The covariances in the solver's problem, per ablation, against what each ablation
+    means, computed here from the plain ProMP controllers of the two primitives."""
+    c, robot, prims, lib = _controllers(tmp_path)
+    plain = {
+        "library": ProMPController(lib, float(c.dt)),
+        "avoidance": ProMPController(prims[library.AVOIDANCE], float(c.dt)),
+    }
+    times = (0.3, 0.95, 1.5, 1.85)
+    q, qd = robot.q_home, np.zeros(7)
+
+    def handed(priority):
+        ctrl = run.build_controller(
+            OmegaConf.merge(c, {"priority": priority}), robot, prims, lib, 0
+        )
+        out = {}
+        for t in times:
+            for term in ctrl.problem(t, q, qd).tasks:
+                out.setdefault(term.name, []).append(term.target.cov)
+        return {n: np.array(v) for n, v in out.items()}
+
+    learned = handed("learned")
+    for n, ctrl in plain.items():  # the learned priority is the controller's own
+        want = np.array([ctrl.priority_cov(t) for t in times])
+        np.testing.assert_allclose(learned[n], want, rtol=1e-10)
+        assert np.ptp(learned[n][:, 2, 2]) > 0.5 * learned[n][:, 2, 2].max()  # time-varying
+    # the learned ordering follows the demonstrated spread in z: the tighter task weighs more
+    checked = 0
+    for k, t in enumerate(times):
+        sd = {
+            n: np.sqrt(ctrl.promp.marginal(np.array([t]), (0,))[1][0, 2, 2])
+            for n, ctrl in plain.items()
+        }
+        tighter = min(sd, key=sd.get)
+        looser = max(sd, key=sd.get)
+        if sd[looser] > 2 * sd[tighter]:
+            assert learned[tighter][k, 2, 2] < learned[looser][k, 2, 2]
+            checked += 1
+    assert checked >= 2  # at the wall the avoidance task, at the end the library
+    avg = handed("time_average")
+    for n, ctrl in plain.items():  # constant: the time average of the learned series
+        want = ctrl.priority_series().mean(axis=0)
+        for cov in avg[n]:
+            np.testing.assert_allclose(cov, want, rtol=1e-10)
+    equal = handed("equal")
+    scale = np.mean(
+        [np.trace(ct.priority_series(), axis1=1, axis2=2).mean() / 3 for ct in plain.values()]
+    )
+    for n in plain:  # the same c I for both tasks at every time
+        for cov in equal[n]:
+            np.testing.assert_allclose(cov, scale * np.eye(3), rtol=1e-10)
+    literal = handed("literal")
+    for n, ctrl in plain.items():  # Σ_u/dt, the command noise of Eq. 3
+        want = np.array([ctrl.command_cov(t) for t in times])
+        np.testing.assert_allclose(literal[n], want, rtol=1e-10)
+        assert not np.allclose(literal[n], learned[n], rtol=0.1)
+
+
+def test_stochastic_switch_samples_seeded_commands(tmp_path):
+    """``stochastic``: each task controller gets its own generator seeded from (seed, i):
+    the same reproduction draws the same commands, another draws others, the covariance
+    handed on is the deterministic one, and the draws average to the mean command."""
+    c, _, prims, lib = _controllers(tmp_path, "stochastic=true")
+    det = run.task_controllers(OmegaConf.merge(c, {"stochastic": False}), prims, lib, 0)
+    a = run.task_controllers(c, prims, lib, 0)
+    b = run.task_controllers(c, prims, lib, 0)
+    other = run.task_controllers(c, prims, lib, 1)
+    t = 0.95
+    y = np.concatenate([lib.marginal(np.array([t]), (0, 1))[0][0]])
+    for n in ("library", "avoidance"):
+        assert det[n].rng is None and a[n].rng is not None
+        ua, ub, uo = (x[n].acceleration(t, y).mean for x in (a, b, other))
+        np.testing.assert_array_equal(ua, ub)
+        assert not np.allclose(ua, uo)
+        np.testing.assert_array_equal(a[n].acceleration(t, y).cov, det[n].acceleration(t, y).cov)
+        draws = np.array([a[n].acceleration(t, y).mean for _ in range(4000)])
+        mean = det[n].acceleration(t, y).mean
+        sd = np.sqrt(np.diag(a[n].command_cov(t)))
+        assert np.all(np.abs(draws.mean(axis=0) - mean) < 5 * sd / np.sqrt(4000))
+        np.testing.assert_allclose(draws.std(axis=0), sd, rtol=0.08)
+    assert not np.allclose(
+        a["library"].acceleration(t, y).mean - det["library"].acceleration(t, y).mean,
+        a["avoidance"].acceleration(t, y).mean - det["avoidance"].acceleration(t, y).mean,
+    )  # two generators, not one shared stream
 
 
 def test_model_mismatch_is_scored_on_the_true_state(results):

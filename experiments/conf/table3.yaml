@@ -19,12 +19,15 @@ nullspace_order: avoidance_first   # task order for solver=nullspace: avoidance_
 n_reproductions: 10        # object positions drawn in the 25 cm x 25 cm area
 seed: 0                    # reproduction i uses object position from seed [seed, i]
 dt: 0.002                  # control step [s], a multiple of the Panda scene's 2 ms timestep
-prior:                     # joint-space prior N(-kd qd, sigma^2 I) over qdd
+prior:                     # joint-space prior N(-kd qd, sigma^2 I) over qdd (a damping prior,
+                           # not a joint-space ProMP learned from the demonstrations)
   kd: 5.0                  # [1/s]
-  sigma: 10.0              # [rad/s^2]
+  sigma: 100.0             # [rad/s^2] (the smallest of 10, 30, 100, 300, 1000 within 5 % of the
+                           # best final error on the seed-1 reproductions, bayesian)
 priority: learned          # priorities of the two ProMP tasks (tracking=promp): learned (the
                            # controllers' own, from the demonstrated spread) | time_average |
                            # equal | literal (Σ_u/dt): wbc.promp.PRIORITY_ABLATIONS
+robust: true               # the ProMP controllers' robust tracking (paper Sec. III-D, Eq. 10-12)
 stochastic: false          # true: the ProMP commands are sampled from their Gaussians (rng
                            # seeded per reproduction); false: their means
 mismatch:                  # the plant is not the controller's model (experiments/table3/mismatch.py)

@@ -61,6 +61,10 @@ def configs(overrides: list[str], lam: dict | None = None) -> list[DictConfig]:
                 grid.append([p, f"solver={solver}", "stochastic=true", *mm])
                 grid += [[p, f"solver={solver}", f"priority={a}", *mm] for a in ABLATIONS]
             grid.append([p, "solver=nullspace", *mm])
+            # without the robust tracking of Sec. III-D: the ProMP feedback gains alone
+            grid.append([p, "solver=bayesian", "robust=false", *mm])
+            if not mm:
+                grid += [[p, "solver=bayesian", "robust=false", f"priority={a}"] for a in ABLATIONS]
             if lam is not None and (prim, bool(mm)) in lam:
                 grid.append([p, "solver=damped", f"solver.options.lam={lam[prim, bool(mm)]}", *mm])
     return [compose_config("table3", g + overrides) for g in grid]

@@ -61,8 +61,9 @@ def _primitive(cfg: DictConfig, robot, prims, prim: str) -> dict:
     for mode in run.PRIORITIES:
         c.priority = mode
         ctrls = run.task_controllers(c, prims, lib, 0)
-        grid = ctrls["library"].grid
-        covs = {n: ctrl.priority_series() for n, ctrl in ctrls.items()}
+        n_t = min(ctrl.grid.shape[0] for ctrl in ctrls.values())  # both primitives' times
+        grid = ctrls["library"].grid[:n_t]
+        covs = {n: ctrl.priority_series()[:n_t] for n, ctrl in ctrls.items()}
         z_share[mode] = direction_shares(covs)["avoidance"][:, 2]
     weights = {}
     wall_t = None

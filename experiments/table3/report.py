@@ -65,6 +65,7 @@ def variant(records: list[dict]) -> dict:
     r = records[0]
     out = {
         "method": r["method"],
+        "robust": bool(r.get("robust", False)),
         "priority": r.get("priority", "learned"),
         "sampled": bool(r.get("stochastic", False)),
         "mismatch": bool(r.get("mismatch", False)),
@@ -118,6 +119,7 @@ def summarise(runs: dict[tuple[str, str], list[dict]], tune_seed: int | None) ->
             r["primitive"],
             r["mismatch"],
             order.get(r["method"], 99),
+            not r["robust"],
             r["sampled"],
             r["priority"],
             r.get("lam", 0.0),
@@ -129,8 +131,10 @@ def summarise(runs: dict[tuple[str, str], list[dict]], tune_seed: int | None) ->
 
 def find(summary: dict, prim: str, method: str, **want) -> dict | None:
     """The scored row of ``prim`` and ``method`` with ``want`` (defaults: learned priority,
-    deterministic, nominal plant; damped: the λ chosen on the tuning reproductions)."""
-    want = {"priority": "learned", "sampled": False, "mismatch": False, **want}
+    deterministic, nominal plant, robust tracking for the ProMP methods; damped: the λ chosen
+    on the tuning reproductions)."""
+    promp = method in ("before", "bayesian", "qp")
+    want = {"priority": "learned", "sampled": False, "mismatch": False, "robust": promp, **want}
     if method == "damped" and "lam" not in want:
         lam = {c["mismatch"]: c["lam"] for c in summary["lambda_chosen"] if c["primitive"] == prim}
         if want["mismatch"] not in lam:
@@ -169,6 +173,7 @@ MAIN_ROWS = (
     ("After adaptation: qp, sampled", "qp", {"sampled": True}, "after"),
     ("Std. approach: damped (λI, λ tuned on other reproductions)", "damped", {}, "std"),
     ("Std. approach: nullspace (strict)", "nullspace", {}, None),
+    ("bayesian without robust tracking", "bayesian", {"robust": False}, None),
 )
 
 #: Rows of the priority-ablation table.
@@ -218,14 +223,23 @@ def markdown(summary: dict) -> str:
         "(our `damped`).",
     ]
     cell_head = "avoidance rate · final error [cm] (mean ± std)"
-    for title, mm in (
-        ("**Priority ablation** (nominal plant)", False),
-        ("**Priority ablation, model mismatch**", True),
+    for title, mm, robust, methods in (
+        ("**Priority ablation** (nominal plant)", False, True, ("bayesian", "qp")),
+        ("**Priority ablation, model mismatch**", True, True, ("bayesian", "qp")),
+        (
+            "**Priority ablation without robust tracking** (nominal plant)",
+            False,
+            False,
+            ("bayesian",),
+        ),
     ):
         lines += ["", f"{title} — {cell_head}", "", head]
-        for m in ("bayesian", "qp"):
+        for m in methods:
             for a, label in ABLATION_LABELS.items():
-                cells = [_cell(find(summary, p, m, priority=a, mismatch=mm)) for p in prims]
+                cells = [
+                    _cell(find(summary, p, m, priority=a, mismatch=mm, robust=robust))
+                    for p in prims
+                ]
                 lines.append(f"| {m}: {label} | " + " | ".join(cells) + " |")
     lines += ["", f"**Model mismatch** (plant ≠ controller's model) — {cell_head}", "", head]
     for label, m, sel, _ in MAIN_ROWS:

@@ -18,6 +18,7 @@ control (inverse dynamics of the solver's command). With ``adapt`` the avoidance
 a second task on the same end effector; the solver combines the two.
 
 Variants, each a config key (and a part of the run's folder name when not the default):
+``robust`` (the ProMP controllers' robust tracking, paper Sec. III-D; on by default),
 ``priority`` (the priority ablation of the two ProMP tasks, :data:`wbc.promp.PRIORITY_ABLATIONS`),
 ``stochastic`` (commands sampled from the ProMP controllers' Gaussians, seeded per
 reproduction), ``mismatch.enabled`` (a plant that is not the controller's model:
@@ -40,7 +41,7 @@ from experiments.table3 import library, mismatch, scene
 from experiments.table3.tasks import FrameMeanTrajectoryTask
 from wbc.control import Controller, simulate
 from wbc.errors import InvalidInputError, UnknownNameError, WbcError
-from wbc.promp import ProMP, ProMPController
+from wbc.promp import PRIORITY_ABLATIONS, ProMP, ProMPController, ablate_priorities
 from wbc.robots import get_robot
 from wbc.solvers import available_solvers
 from wbc.tasks import DefaultPrior, FrameProMPTask
@@ -48,8 +49,8 @@ from wbc.tasks import DefaultPrior, FrameProMPTask
 REP_KIND = "wbc.experiments.table3.reproduction"
 REP_VERSION = 2
 PATH_STRIDE = 10  # keep every 10th tick of the end-effector path in the result file
-#: The values of ``priority`` (those of wbc.promp.PRIORITY_ABLATIONS, in that order).
-PRIORITIES = ("learned", "time_average", "equal", "literal")
+#: The values of ``priority``: learned | time_average | equal | literal.
+PRIORITIES = tuple(PRIORITY_ABLATIONS)
 
 
 def method_label(cfg: DictConfig) -> str:
@@ -74,6 +75,8 @@ def run_key(cfg: DictConfig) -> str:
         parts.append(f"order={cfg.nullspace_order}")
     if tracking(cfg) == "mean":
         parts.append(f"mean_kp={cfg.mean_kp:g}")
+    if tracking(cfg) == "promp" and not cfg.robust:
+        parts.append("robust=false")
     if cfg.priority != "learned":
         parts.append(f"priority={cfg.priority}")
     if cfg.stochastic:
@@ -99,13 +102,18 @@ def check_config(cfg: DictConfig) -> None:
         )
     if cfg.priority not in PRIORITIES:
         raise UnknownNameError("priority", str(cfg.priority), PRIORITIES)
+    for key in ("stochastic", "robust", "adapt"):
+        if not isinstance(cfg[key], bool):
+            raise InvalidInputError(key, f"expected true or false, got {cfg[key]!r}")
     if tracking(cfg) == "mean" and (cfg.priority != "learned" or cfg.stochastic):
         key = "priority" if cfg.priority != "learned" else "stochastic"
         raise InvalidInputError(
             key, "applies to the ProMP controllers (tracking=promp); this run tracks the means"
         )
-    if not isinstance(cfg.stochastic, bool):
-        raise InvalidInputError("stochastic", f"expected true or false, got {cfg.stochastic!r}")
+    if not isinstance(cfg.mismatch.enabled, bool):
+        raise InvalidInputError(
+            "mismatch.enabled", f"expected true or false, got {cfg.mismatch.enabled!r}"
+        )
     if cfg.mismatch.enabled:
         mismatch.check(cfg.mismatch)
     for key in ("n_reproductions",):
@@ -144,13 +152,9 @@ def task_controllers(cfg: DictConfig, prims: dict[str, ProMP], lib: ProMP, i: in
     if cfg.stochastic:
         seq = np.random.SeedSequence([int(cfg.seed), i, 1])
         rngs = [np.random.default_rng(s) for s in seq.spawn(len(pms))]
-    ctrls = [
-        ProMPController(pm, dt) if r is None else ProMPController(pm, dt, rng=r)
-        for pm, r in zip(pms.values(), rngs)
-    ]
+    robust = bool(cfg.robust)
+    ctrls = [ProMPController(pm, dt, robust=robust, rng=r) for pm, r in zip(pms.values(), rngs)]
     if cfg.priority != "learned":
-        from wbc.promp import ablate_priorities
-
         ctrls = ablate_priorities(ctrls, str(cfg.priority))
     return dict(zip(pms, ctrls))
 
@@ -225,6 +229,7 @@ def reproduce(cfg: DictConfig, robot, prims: dict[str, ProMP], i: int) -> dict:
         "solver": cfg.solver.name,
         "options": OmegaConf.to_container(cfg.solver.options, resolve=True) or {},
         "tracking": tracking(cfg),
+        "robust": bool(cfg.robust) and tracking(cfg) == "promp",
         "priority": str(cfg.priority),
         "stochastic": bool(cfg.stochastic),
         "mismatch": bool(cfg.mismatch.enabled),
