@@ -108,11 +108,18 @@ def summarise(runs: dict[tuple[str, str], list[dict]], tune_seed: int | None) ->
     tuning = {k: r for k, r in runs.items() if variant(r)["seed"] == tune_seed}
     lam, sweep = tune_lambda(tuning)
     rows = []
-    for (prim, _), recs in runs.items():
-        v = variant(recs)
-        if v["seed"] == tune_seed:
-            continue
-        rows.append({"primitive": prim, **v, **stats(recs)})
+    scored = {
+        (prim, tuple(sorted(variant(r).items()))): r
+        for (prim, _), r in runs.items()
+        if variant(r)["seed"] != tune_seed
+    }
+    for (prim, key), recs in scored.items():
+        v = dict(key)
+        row = {"primitive": prim, **v, **stats(recs)}
+        det = scored.get((prim, tuple(sorted({**v, "sampled": False}.items()))))
+        if v["sampled"] and det is not None:
+            row["sampled_path_deviation_mm"] = path_deviation_mm(recs, det)
+        rows.append(row)
     order = {m: i for i, m in enumerate(METHODS)}
     rows.sort(
         key=lambda r: (
@@ -127,6 +134,17 @@ def summarise(runs: dict[tuple[str, str], list[dict]], tune_seed: int | None) ->
     )
     chosen = [{"primitive": p, "mismatch": mm, "lam": v} for (p, mm), v in sorted(lam.items())]
     return {"rows": rows, "lambda_sweep": sweep, "lambda_chosen": chosen}
+
+
+def path_deviation_mm(sampled: list[dict], det: list[dict]) -> float:
+    """The largest distance [mm] between a sampled reproduction's end-effector path and the
+    deterministic one of the same object, over time and reproductions (nan if none pairs)."""
+    devs = []
+    for a, b in zip(sampled, det):
+        if "path" in a and "path" in b and np.shape(a["path"]) == np.shape(b["path"]):
+            d = np.linalg.norm(np.subtract(a["path"], b["path"]), axis=1)
+            devs.append(1000.0 * float(d.max()))
+    return max(devs) if devs else math.nan
 
 
 def find(summary: dict, prim: str, method: str, **want) -> dict | None:
@@ -214,13 +232,22 @@ def markdown(summary: dict) -> str:
     scored = summary["rows"]
     n = {r["n_reproductions"] for r in scored}
     failed = sum(r["n_failed"] for r in scored)
+    devs = [r["sampled_path_deviation_mm"] for r in scored if "sampled_path_deviation_mm" in r]
+    devs = [d for d in devs if not math.isnan(d)]
+    sampled = (
+        f" Sampled: the commands drawn from the ProMP controllers' Gaussians (seeded per "
+        f"reproduction); their paths stay within {max(devs):.2f} mm of the deterministic "
+        "ones (largest distance over time, reproductions, rows)."
+        if devs
+        else ""
+    )
     lines += [
         "",
         f"{'/'.join(map(str, sorted(n)))} reproductions per cell; "
         f"{failed} failed solves or simulations in all. Prior: `DefaultPrior` "
         "N(−k_d q̇, σ² I) (a damping prior, not a learned joint-space ProMP). The paper "
         'reports no strict-hierarchy row; its "Std. approaches" row is Σ_q = I, Σ_ẍ = λI '
-        "(our `damped`).",
+        f"(our `damped`).{sampled}",
     ]
     cell_head = "avoidance rate · final error [cm] (mean ± std)"
     for title, mm, robust, methods in (
