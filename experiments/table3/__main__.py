@@ -27,7 +27,7 @@ from pathlib import Path
 from joblib import Parallel, delayed
 from omegaconf import DictConfig, OmegaConf
 
-from experiments._common import compose_config
+from experiments._common import compose_config, end_with_parent
 from experiments.table3 import priorities, report, run, scene
 from wbc.errors import InvalidInputError, WbcError
 
@@ -84,13 +84,15 @@ def run_all(cfgs: list[DictConfig], jobs: int, what: str) -> dict:
         print(
             f"{what} [{k:2d}/{len(cfgs)}] {prim:7s} {key:40s} avoidance "
             f"{s['avoidance_rate']:.1f}  error {s['final_error_cm_mean']:6.2f} ± "
-            f"{s['final_error_cm_std']:5.2f} cm  ({secs:.1f} s)",
+            f"{s['final_error_cm_std']:5.2f} cm  saturated {s.get('saturated_ticks', 0)} ticks"
+            f"  ({secs:.1f} s)",
             flush=True,
         )
     return runs
 
 
 def _job(cfg_dict: dict) -> tuple[str, str, list[dict], float]:
+    end_with_parent()  # a killed driver leaves no worker running
     cfg = OmegaConf.create(cfg_dict)
     t0 = time.perf_counter()
     records = run.run(cfg, quiet=True)

@@ -47,7 +47,15 @@ from wbc.solvers import available_solvers
 from wbc.tasks import DefaultPrior, FrameProMPTask
 
 REP_KIND = "wbc.experiments.table3.reproduction"
-REP_VERSION = 2
+REP_VERSION = 3  # 2: the limits summary (saturated ticks, velocity limits) in each record;
+#                 3: the variant (robust, priority, stochastic, mismatch, seed) in each record
+#: What the report reads from a record, checked before a saved one is reused.
+REP_SCHEMA = {
+    "index": int,
+    "failure": str,
+    "contact": (bool, type(None)),
+    "final_error_cm": (float, type(None)),
+}
 PATH_STRIDE = 10  # keep every 10th tick of the end-effector path in the result file
 #: The values of ``priority``: learned | time_average | equal | literal.
 PRIORITIES = tuple(PRIORITY_ABLATIONS)
@@ -256,6 +264,7 @@ def reproduce(cfg: DictConfig, robot, prims: dict[str, ProMP], i: int) -> dict:
         "final_position": path[-1],
         "final_error_cm": 100.0 * float(np.linalg.norm(path[-1] - goal)),
         "mean_solve_time_us": 1e6 * float(np.mean(roll.solve_time)),
+        **roll.limits_summary(),  # saturated_ticks, velocity_exceeded_ticks, peak ratios
         "path": path[::PATH_STRIDE],
     }
 
@@ -289,6 +298,7 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> list[dict]:
             cfg,
             kind=REP_KIND,
             version=REP_VERSION,
+            schema=REP_SCHEMA,
         )
         records.append(rec)
         if computed and not quiet:
