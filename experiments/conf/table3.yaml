@@ -22,8 +22,9 @@ dt: 0.002                  # control step [s], a multiple of the Panda scene's 2
 prior:                     # joint-space prior N(-kd qd, sigma^2 I) over qdd (a damping prior,
                            # not a joint-space ProMP learned from the demonstrations)
   kd: 5.0                  # [1/s]
-  sigma: 100.0             # [rad/s^2] (the smallest of 10, 30, 100, 300, 1000 within 5 % of the
-                           # best final error on the seed-1 reproductions, bayesian)
+  sigma: 100.0             # [rad/s^2] the smallest of 10, 30, 100, 300, 1000 whose mean final
+                           # error (bayesian) on the seed-1 reproductions is within 0.1 mm of
+                           # the best, for each primitive
 priority: learned          # priorities of the two ProMP tasks (tracking=promp): learned (the
                            # controllers' own, from the demonstrated spread) | time_average |
                            # equal | literal (Σ_u/dt): wbc.promp.PRIORITY_ABLATIONS

@@ -58,6 +58,8 @@ def configs(overrides: list[str], lam: dict | None = None) -> list[DictConfig]:
             grid.append([p, "adapt=false", "solver=bayesian", *mm])
             for solver in ("bayesian", "qp"):
                 grid.append([p, f"solver={solver}", *mm])
+                if solver == "qp" and mm:
+                    continue  # qp = bayesian (same objective, no limits): checked on nominal
                 grid.append([p, f"solver={solver}", "stochastic=true", *mm])
                 grid += [[p, f"solver={solver}", f"priority={a}", *mm] for a in ABLATIONS]
             grid.append([p, "solver=nullspace", *mm])

@@ -253,7 +253,7 @@ def markdown(summary: dict) -> str:
     cell_head = "avoidance rate · final error [cm] (mean ± std)"
     for title, mm, robust, methods in (
         ("**Priority ablation** (nominal plant)", False, True, ("bayesian", "qp")),
-        ("**Priority ablation, model mismatch**", True, True, ("bayesian", "qp")),
+        ("**Priority ablation, model mismatch**", True, True, ("bayesian",)),
         (
             "**Priority ablation without robust tracking** (nominal plant)",
             False,
@@ -276,7 +276,8 @@ def markdown(summary: dict) -> str:
             r = find(summary, p, m, mismatch=True, **sel)
             lam = f" [λ = {r['lam']:g}]" if r is not None and m == "damped" else ""
             cells.append(_cell(r) + lam)
-        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+        if any(c != "—" for c in cells):  # rows not run on the mismatched plant: left out
+            lines.append(f"| {label} | " + " | ".join(cells) + " |")
     sweep = summary["lambda_sweep"]
     if sweep:
         lams = sorted({s["lam"] for s in sweep})
