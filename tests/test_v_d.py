@@ -122,6 +122,12 @@ def test_bad_config_is_a_named_error(tmp_path):
     with pytest.raises(InvalidInputError) as e:
         run.check_config(_cfg(tmp_path, "stochastic=often"))
     assert e.value.param == "stochastic"
+    with pytest.raises(UnknownNameError) as e:
+        run.check_config(_cfg(tmp_path, "prior_demos=some"))
+    assert e.value.param == "prior_demos"
+    with pytest.raises(InvalidInputError) as e:
+        run.check_config(_cfg(tmp_path, "robust=maybe"))
+    assert e.value.param == "robust"
     with pytest.raises(UnknownNameError):
         variants(["learned", "greedy"], True)
     assert variants(["learned", "equal"], True) == [
@@ -129,3 +135,45 @@ def test_bad_config_is_a_named_error(tmp_path):
         ("equal", False),
         ("learned", True),
     ]
+
+
+def test_own_prior_takes_each_arm_from_its_own_demonstrations(out):
+    """``prior_demos=own``: the left arm's joints move as the left primitive's joint ProMP
+    says and the right arm's as the right one's (same phase), and the torso is the Gaussian
+    of the two sets of demonstrations together (checked by sampling both primitives)."""
+    robot = get_robot("icub")
+    prims = run.load_library(_cfg(out), robot)
+    left, right = prims["joint_left_red"], prims["joint_right_ball"]
+    own = run.own_prior(left, right)
+    for z in (0.2, 0.6, 1.0):
+        m = own.mean(z * own.duration)[: robot.model.nv]
+        c = own.cov(z * own.duration)[: robot.model.nv, : robot.model.nv]
+        for pm, ix in ((left, run.LEFT_ARM), (right, run.RIGHT_ARM)):
+            np.testing.assert_allclose(m[ix], pm.mean(z * pm.duration)[ix], atol=1e-9)
+            cp = pm.cov(z * pm.duration)
+            np.testing.assert_allclose(c[np.ix_(ix, ix)], cp[np.ix_(ix, ix)], atol=1e-9)
+        # the two arms are independent in the prior
+        np.testing.assert_allclose(c[np.ix_(run.LEFT_ARM, run.RIGHT_ARM)], 0.0, atol=1e-12)
+    # torso: Monte-Carlo of the union of the two primitives (equal numbers of samples)
+    rng = np.random.default_rng(3)
+    z, n, N = 0.6, 20000, left.n_basis
+    phi = left.psi(z * left.duration, (0,))[0, :N]  # position basis row of one dimension (N,)
+    samples = []
+    for pm in (left, right):
+        w = pm.sample(n, rng=rng)  # (n, d N)
+        samples.append(np.stack([w[:, j * N : (j + 1) * N] @ phi for j in run.TORSO], axis=1))
+    x = np.concatenate(samples)
+    mt = own.mean(z * own.duration)[run.TORSO]
+    ct = own.cov(z * own.duration)[np.ix_(run.TORSO, run.TORSO)]
+    np.testing.assert_allclose(x.mean(axis=0), mt, atol=0.05 * np.sqrt(np.diag(ct)).max())
+    np.testing.assert_allclose(np.cov(x, rowvar=False), ct, rtol=0.1, atol=0.05 * ct.max())
+    # reaches the solver: the prior of a run with prior_demos=own is this ProMP's
+    cfg = _cfg(out, "contact=red", "object=ball", "prior_demos=own", "dt=0.05")
+    prior, tasks = run.build(cfg, prims, 0)
+    assert prior.controller.promp.duration == own.duration
+    np.testing.assert_array_equal(prior.controller.promp.mean_w, own.mean_w)
+    assert all(t.controller.robust for t in tasks)  # the default: robust tracking
+    _, plain = run.build(
+        _cfg(out, "contact=red", "object=ball", "robust=false", "dt=0.05"), prims, 0
+    )
+    assert not any(t.controller.robust for t in plain)

@@ -21,7 +21,11 @@ default_prior:             # used when prior = default
 priorities: learned        # the hand tasks' priorities (wbc.promp PRIORITY_ABLATIONS): learned
                            # (time-varying, from the demonstrated spread) | time_average |
                            # equal | literal (Sigma_u/dt); the prior's are never ablated
-prior_scale: 1.0           # prior = joint: its priority x c (K_ref x sqrt(c)), 1/c of its weight
+prior_scale: 10.0          # prior = joint: its priority x c (K_ref x sqrt(c)), 1/c of its weight
+prior_demos: all           # prior = joint, learned from: all (the 60 single-arm demonstrations) |
+                           # own (each arm's joints from its own primitive's 10 demonstrations,
+                           # the torso from those 20; no cross-covariance between the blocks)
+robust: true               # robust tracking (paper Sec. III-D) of the hand ProMPs
 stochastic: false          # true: every controller samples its command (rng seeded per
                            # reproduction); false: the mean command
 n_reproductions: 5         # each from q_home perturbed by N(0, init_noise^2) per joint

@@ -130,6 +130,8 @@ def aggregate(records: list[dict]) -> dict:
         "sum_error_cm_mean": _ms([r["left_error_cm"] + r["right_error_cm"] for r in ok])[0],
         "n_touched": sum(bool(r["hand_table_contact"]) for r in ok),
         "n_contact_at_end": sum(bool(r["contact_at_end"]) for r in ok),
+        # reproductions in which MuJoCo clipped a torque at some tick (issue 10)
+        "n_saturated": sum(int(r.get("saturated_ticks") or 0) > 0 for r in ok),
     }
 
 
@@ -139,8 +141,9 @@ def ablation_markdown(variants: dict[str, dict[tuple[str, str], list[dict]]]) ->
     base = variants.get("learned")
     lines = [
         "| priorities | left err. [cm] | right err. [cm] | left + right [cm] "
-        "| touched table | in contact at end | failed | cells where learned is better |",
-        "|---|---|---|---|---|---|---|---|",
+        "| touched table | in contact at end | torque saturated | failed "
+        "| cells where learned is better |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, runs in variants.items():
         a = aggregate([r for recs in runs.values() for r in recs])
@@ -157,7 +160,8 @@ def ablation_markdown(variants: dict[str, dict[tuple[str, str], list[dict]]]) ->
             f"| {name} | {_fmt(a['left_error_cm_mean'], a['left_error_cm_std'])} "
             f"| {_fmt(a['right_error_cm_mean'], a['right_error_cm_std'])} "
             f"| {a['sum_error_cm_mean']:.2f} | {a['n_touched']}/{a['n_reproductions']} "
-            f"| {a['n_contact_at_end']}/{a['n_reproductions']} | {a['n_failed']} | {better} |"
+            f"| {a['n_contact_at_end']}/{a['n_reproductions']} "
+            f"| {a['n_saturated']}/{a['n_reproductions']} | {a['n_failed']} | {better} |"
         )
     return "\n".join(lines) + "\n"
 

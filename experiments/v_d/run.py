@@ -46,9 +46,10 @@ from wbc.solvers import available_solvers, weight_shares
 from wbc.tasks import DefaultPrior, FrameProMPTask, JointPrior
 
 REP_KIND = "wbc.experiments.v_d.reproduction"
-REP_VERSION = 2
+REP_VERSION = 3
 PATH_STRIDE = 10  # keep every 10th tick of the hand paths in the result file
 SAMPLE_RATE = 100.0  # [Hz] of the demonstrations
+PRIOR_DEMOS = ("all", "own")  # what the joint prior is learned from (own_prior)
 HAND_GEOMS = ("l_hand_palm",)  # the left hand's geometry that must touch the table
 
 
@@ -64,6 +65,10 @@ def check_config(cfg: DictConfig) -> None:
         raise UnknownNameError("prior", str(cfg.prior), ["joint", "default"])
     if cfg.priorities not in PRIORITY_ABLATIONS:
         raise UnknownNameError("priorities", str(cfg.priorities), list(PRIORITY_ABLATIONS))
+    if cfg.prior_demos not in PRIOR_DEMOS:
+        raise UnknownNameError("prior_demos", str(cfg.prior_demos), list(PRIOR_DEMOS))
+    if not isinstance(cfg.robust, bool):
+        raise InvalidInputError("robust", f"expected true or false, got {cfg.robust!r}")
     if not float(cfg.prior_scale) > 0:
         raise InvalidInputError("prior_scale", f"expected a positive factor, got {cfg.prior_scale}")
     if not isinstance(cfg.stochastic, bool):
@@ -121,6 +126,7 @@ def load_library(cfg: DictConfig, robot: Robot) -> dict[str, ProMP]:
     learned on first use and read from ``<out>/library`` afterwards."""
     folder = library_folder(cfg)
     names = [f"left_{c}" for c in scene.CONTACTS] + [f"right_{o}" for o in scene.OBJECTS]
+    names += [f"joint_{n}" for n in names]  # each primitive's demonstrations in joint space
     paths = {name: folder / f"{name}.npz" for name in [*names, "joint"]}
     if not all(p.exists() for p in paths.values()):
         folder.mkdir(parents=True, exist_ok=True)
@@ -132,9 +138,48 @@ def load_library(cfg: DictConfig, robot: Robot) -> dict[str, ProMP]:
             rng = np.random.default_rng([int(d.seed), i])
             demos = demonstrate(robot, frame, target, int(d.n_demos), rng, d)
             ProMP.fit([(t, x) for t, _, x in demos], n_basis=int(d.n_basis)).save(paths[name])
-            joint_demos += [(t, q) for t, q, _ in demos]
+            q_demos = [(t, q) for t, q, _ in demos]
+            ProMP.fit(q_demos, n_basis=int(d.n_basis)).save(paths[f"joint_{name}"])
+            joint_demos += q_demos
         ProMP.fit(joint_demos, n_basis=int(d.n_basis)).save(paths["joint"])
     return {name: ProMP.load(p) for name, p in paths.items()}
+
+
+#: Joint indices (velocity coordinates) of the iCub's torso and arms in the upper-body model.
+TORSO, LEFT_ARM, RIGHT_ARM = np.arange(0, 3), np.arange(3, 10), np.arange(10, 17)
+
+
+def own_prior(left: ProMP, right: ProMP) -> ProMP:
+    """The joint prior of one combination from the two single-arm primitives' joint-space
+    ProMPs (``joint_left_<contact>``, ``joint_right_<object>``, all nv joints each): the left
+    arm's weights from ``left``, the right arm's from ``right`` (each arm's spread from its
+    own demonstrations, not from the demonstrations in which it rested), the torso's the
+    moment-matched union of the two (mean ``(μ_L + μ_R)/2``, covariance
+    ``(Σ_L + Σ_R)/2 + ¼ δ δᵀ``, ``δ = μ_L − μ_R``: the Gaussian of the 20 demonstrations
+    together); no cross-covariance between the three blocks. Duration: the mean of the two."""
+    if left.n_dims != right.n_dims or left.n_basis != right.n_basis:
+        raise InvalidInputError("right", "the two joint ProMPs must have the same shape")
+    N = left.n_basis
+    idx = {
+        "torso": np.concatenate([np.arange(j * N, (j + 1) * N) for j in TORSO]),
+        "left": np.concatenate([np.arange(j * N, (j + 1) * N) for j in LEFT_ARM]),
+        "right": np.concatenate([np.arange(j * N, (j + 1) * N) for j in RIGHT_ARM]),
+    }
+    mean = np.zeros(left.n_weights)
+    cov = np.zeros((left.n_weights, left.n_weights))
+    for key, pm in (("left", left), ("right", right)):
+        ix = idx[key]
+        mean[ix] = pm.mean_w[ix]
+        cov[np.ix_(ix, ix)] = pm.cov_w[np.ix_(ix, ix)]
+    ix = idx["torso"]
+    mu_l, mu_r = left.mean_w[ix], right.mean_w[ix]
+    delta = mu_l - mu_r
+    mean[ix] = 0.5 * (mu_l + mu_r)
+    cov[np.ix_(ix, ix)] = 0.5 * (
+        left.cov_w[np.ix_(ix, ix)] + right.cov_w[np.ix_(ix, ix)]
+    ) + 0.25 * np.outer(delta, delta)
+    duration = 0.5 * (left.duration + right.duration)
+    return ProMP(mean, cov, duration, left.basis, left.n_dims)
 
 
 # ---------------------------------------------------------------------------- reproduction
@@ -149,8 +194,12 @@ def build(cfg: DictConfig, prims: dict[str, ProMP], i: int):
     dt = float(cfg.dt)
     rng = np.random.default_rng([int(cfg.seed), 1, i]) if bool(cfg.stochastic) else None
     left, right = prims[f"left_{cfg.contact}"], prims[f"right_{cfg.object}"]
+    robust = bool(cfg.robust)
     ctrls = ablate_priorities(
-        [ProMPController(left, dt, rng=rng), ProMPController(right, dt, rng=rng)],
+        [
+            ProMPController(left, dt, robust=robust, rng=rng),
+            ProMPController(right, dt, robust=robust, rng=rng),
+        ],
         str(cfg.priorities),
     )
     tasks = [
@@ -159,7 +208,11 @@ def build(cfg: DictConfig, prims: dict[str, ProMP], i: int):
     ]
     if cfg.prior == "joint":
         gains = tuple(np.sqrt(float(cfg.prior_scale)) * np.asarray(DEFAULT_PRIORITY_GAINS))
-        prior = JointPrior(ProMPController(prims["joint"], dt, priority_gains=gains, rng=rng))
+        if cfg.prior_demos == "own":
+            pm = own_prior(prims[f"joint_left_{cfg.contact}"], prims[f"joint_right_{cfg.object}"])
+        else:
+            pm = prims["joint"]
+        prior = JointPrior(ProMPController(pm, dt, priority_gains=gains, rng=rng))
     else:
         prior = DefaultPrior(kd=float(cfg.default_prior.kd), sigma=float(cfg.default_prior.sigma))
     return prior, tasks
@@ -196,6 +249,9 @@ def reproduce(cfg: DictConfig, robot: Robot, prims: dict[str, ProMP], i: int) ->
         "solver": cfg.solver.name,
         "options": options,
         "prior": cfg.prior,
+        "prior_demos": str(cfg.prior_demos),
+        "prior_scale": float(cfg.prior_scale),
+        "robust": bool(cfg.robust),
         "priorities": str(cfg.priorities),
         "stochastic": bool(cfg.stochastic),
         "index": i,
@@ -239,6 +295,7 @@ def reproduce(cfg: DictConfig, robot: Robot, prims: dict[str, ProMP], i: int) ->
             {"|".join(g) for g in map(tuple, roll.contact_geoms) if not set(g) & set(HAND_GEOMS)}
         ),
         "max_torque_ratio": float(np.max(np.abs(roll.tau) / robot.model.tau_max)),
+        **roll.limits_summary(),
         "times": roll.times[::PATH_STRIDE],
         "left_path": xl[::PATH_STRIDE],
         "right_path": xr[::PATH_STRIDE],
@@ -250,6 +307,8 @@ def rep_path(cfg: DictConfig, i: int) -> Path:
     key = "__".join(
         [str(cfg.solver.name), f"prior={cfg.prior}", f"priorities={cfg.priorities}"]
         + ([f"prior_scale={float(cfg.prior_scale):g}"] if float(cfg.prior_scale) != 1.0 else [])
+        + ([f"prior_demos={cfg.prior_demos}"] if cfg.prior_demos != "all" else [])
+        + (["robust"] if cfg.robust else [])
         + (["sampled"] if cfg.stochastic else [])
         + [f"{k}={opts[k]}" for k in sorted(opts)]
     )
