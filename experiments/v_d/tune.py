@@ -5,7 +5,8 @@ learned from, the prior's priority scale) on all nine combinations with reproduc
 ``seed`` (default 1; Table II is scored on seed 0, so the choice is not made on the scored
 runs), for the learned and the equal priorities, and prints per setup the mean left and
 right errors [cm] and the number of reproductions whose left hand touched the table.
-Results go to ``<out>`` (default ``results/v_d_tune``) and are reused like the main run's.
+Results go to ``<out>/seed<seed>`` (default ``results/v_d_tune``) and are reused like the
+main run's.
 """
 
 from __future__ import annotations
@@ -26,6 +27,8 @@ CANDIDATES = {
     "all-robust": ["prior_demos=all", "robust=true"],
     "own-plain": ["prior_demos=own", "robust=false"],
     "own-robust": ["prior_demos=own", "robust=true"],
+    # not the paper's prior (a damping prior N(-5 qd, 10² I)): how much the joint prior costs
+    "default-robust": ["prior=default", "robust=true"],
 }
 #: The prior's priority scales tried with each candidate.
 PRIOR_SCALES = (1.0,)
@@ -41,7 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=1, help="reproduction seed (not the scored 0)")
     ap.add_argument("--reps", type=int, default=2, help="reproductions per combination")
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--out", default="results/v_d_tune")
+    ap.add_argument("--out", default="results/v_d_tune", help="<out>/seed<seed>/ holds the runs")
     ap.add_argument("--candidates", default=",".join(CANDIDATES), help="comma list")
     ap.add_argument("--prior-scales", default=",".join(f"{c:g}" for c in PRIOR_SCALES))
     ap.add_argument("--priorities", default="learned,equal")
@@ -49,7 +52,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.seed == 0:
         print("error: seed 0 is the scored one; tune on another", file=sys.stderr)
         return 2
-    base = [f"seed={args.seed}", f"n_reproductions={args.reps}", f"out={args.out}"]
+    out_dir = f"{args.out}/seed{args.seed}"
+    base = [f"seed={args.seed}", f"n_reproductions={args.reps}", f"out={out_dir}"]
     rows = []
     for name in args.candidates.split(","):
         for c in [float(x) for x in args.prior_scales.split(",")]:
