@@ -43,3 +43,76 @@ def with_covariances(problem: Problem, prior_cov, task_covs, limits=None) -> Pro
         for t, c in zip(problem.tasks, task_covs)
     ]
     return Problem(Gaussian(problem.prior.mean, prior_cov), tasks, limits)
+
+
+# --- an extended-precision reference (x86 long double: 64-bit mantissa, eps ≈ 1.1e-19) -----
+
+_LD = np.longdouble
+
+
+def _ld_cholesky(A: np.ndarray) -> np.ndarray:
+    """Lower Cholesky factor of a symmetric positive definite matrix, in long double."""
+    A = np.asarray(A, dtype=_LD)
+    k = A.shape[0]
+    L = np.zeros((k, k), dtype=_LD)
+    for j in range(k):
+        s = A[j, j] - L[j, :j] @ L[j, :j]
+        if not s > 0:
+            raise np.linalg.LinAlgError("not positive definite in long double")
+        L[j, j] = np.sqrt(s)
+        L[j + 1 :, j] = (A[j + 1 :, j] - L[j + 1 :, :j] @ L[j, :j]) / L[j, j]
+    return L
+
+
+def _ld_forward(L: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """L⁻¹ B for lower-triangular L, B (k,) or (k, c), in long double."""
+    X = np.array(B, dtype=_LD)
+    for i in range(L.shape[0]):
+        X[i] = (X[i] - L[i, :i] @ X[:i]) / L[i, i]
+    return X
+
+
+def _ld_householder_lstsq(A: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """argmin |A z − y| for A (p, c) of full column rank, by Householder QR in long double."""
+    A = np.array(A, dtype=_LD)
+    y = np.array(y, dtype=_LD)
+    p, c = A.shape
+    for k in range(c):
+        v = A[k:, k].copy()
+        nv = np.sqrt(v @ v)
+        if nv == 0:
+            continue
+        alpha = -nv if v[0] >= 0 else nv
+        v[0] -= alpha
+        v /= np.sqrt(v @ v)
+        A[k:, k:] -= 2 * np.outer(v, v @ A[k:, k:])
+        y[k:] -= 2 * v * (v @ y[k:])
+    z = np.zeros(c, dtype=_LD)
+    for i in range(c - 1, -1, -1):
+        z[i] = (y[i] - A[i, i + 1 : c] @ z[i + 1 :]) / A[i, i]
+    return z
+
+
+def whitened_reference(problem: Problem) -> np.ndarray:
+    """The Bayesian mean / unconstrained QP minimiser of ``problem``, computed in long double.
+
+    With ``Σ_q = L_q L_qᵀ`` and ``S = L_S L_Sᵀ`` (both positive definite), ``qdd = μ_q + L_q z``
+    where ``z`` minimises ``|z|² + |L_S⁻¹ (J (μ_q + L_q z) − b)|²``: the stacked whitened
+    least-squares problem ``[L_S⁻¹ J L_q; I] z ≈ [L_S⁻¹ (b − J μ_q); 0]``, solved by Householder
+    QR. Its condition number is that of the stacked matrix, not its square (the normal
+    equations, the information form), so it stays accurate as task covariances vanish.
+    """
+    p = problem
+    mu = np.asarray(p.mu_q, dtype=_LD)
+    Lq = _ld_cholesky(p.Sq)
+    if p.J.shape[0] == 0:
+        return mu.astype(float)
+    LS = _ld_cholesky(p.S)
+    J = np.asarray(p.J, dtype=_LD)
+    W = _ld_forward(LS, J @ Lq)  # (M, n)
+    c = _ld_forward(LS, np.asarray(p.b, dtype=_LD) - J @ mu)
+    n = p.n
+    A = np.concatenate([W, np.eye(n, dtype=_LD)], axis=0)
+    y = np.concatenate([c, np.zeros(n, dtype=_LD)])
+    z = _ld_householder_lstsq(A, y)
+    return (mu + Lq @ z).astype(float)

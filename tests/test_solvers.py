@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-from problems import random_cov, random_problem, with_covariances
+from problems import random_cov, random_problem, whitened_reference, with_covariances
 
 from wbc.solvers import (
     Gaussian,
@@ -20,6 +20,7 @@ from wbc.solvers import (
     joint_limits,
     torque_limits,
 )
+from wbc.errors import SolverError
 from wbc.solvers._bayesian import bayesian_reference
 
 seeds = st.integers(0, 2**32 - 1)
@@ -187,8 +188,14 @@ def test_condition_numbers_and_cut_off():
     assert cut.info["tasks_skipped"] == ["conflict"]
     assert cut.info["condition_numbers"]["conflict"] > 1e6
     np.testing.assert_allclose(cut.qdd, get_solver("bayesian").solve(p).qdd, atol=1e-8)
-    full = get_solver("bayesian").solve(q)
-    assert np.linalg.norm(full.qdd - cut.qdd) > 1.0  # the conflict would have changed it
+    full = whitened_reference(q)  # long double: the near-exact conflict is ill-conditioned
+    assert np.linalg.norm(full - cut.qdd) > 1.0  # the conflict would have changed it
+    try:  # the solver answers it to 1e-6 or refuses it as inaccurate, never a wrong vector
+        got = get_solver("bayesian").solve(q).qdd
+    except SolverError as err:
+        assert err.status == "inaccurate"
+    else:
+        np.testing.assert_allclose(got, full, atol=1e-6 * np.linalg.norm(full))
 
 
 # --- the limit cases: strict hierarchy, damped least squares -------------------------------

@@ -69,5 +69,22 @@ class InfeasibleError(SolverError):
     """The constraints of a problem cannot all be satisfied."""
 
 
+class SolverTimeoutError(SolverError):
+    """A solve ran past its time limit. ``elapsed`` [s] and ``time_limit`` [s] say by how much."""
+
+    def __init__(
+        self,
+        message: str,
+        problem: Any = None,
+        status: str = "timeout",
+        backend: str = "",
+        elapsed: float = float("nan"),
+        time_limit: float = float("nan"),
+    ):
+        self.elapsed = elapsed
+        self.time_limit = time_limit
+        super().__init__(message, problem=problem, status=status, backend=backend)
+
+
 class SimulationError(WbcError, RuntimeError):
     """The simulated state or a command became non-finite or otherwise invalid."""

@@ -6,11 +6,28 @@ import numpy as np
 
 from wbc._validation import as_positive
 from wbc.errors import InvalidInputError, SolverError
-from wbc.solvers import _kernels
+from wbc.solvers import _kernels, _stacked
 from wbc.solvers._registry import Solver, check_no_limits, register_solver
 from wbc.solvers._types import Problem, Solution
 
 _FORMS = ("one_step", "recursive")
+
+#: Largest backward error of the optimality conditions accepted from the covariance form
+#: (relative to each row's own scale: ``_kernels._task_rows_eta``). Measured on the fuzz
+#: (tests/test_solvers_fuzz.py): every answer it accepted was within 3e-11 of the reference.
+ETA_TOL = 1e-12
+
+#: For the square-root forms (``_stacked``), which are backward stable whatever the problem:
+#: the largest backward error of their own optimality conditions, and the largest first-order
+#: bound on the relative error of the command (their perturbation theory, with the condition
+#: number of their triangular factor) that is accepted; above it the problem is refused as
+#: "inaccurate" (its answer is not determined to that accuracy by float64 data).
+STACKED_ETA_TOL = 1e-10
+ERROR_BOUND_TOL = 1e-6
+
+#: Largest relative difference between the recursion's mean and the checked one-step mean for
+#: which the recursion's own answer is returned.
+AGREEMENT_TOL = 1e-9
 _COVARIANCES = {None: 0, "posterior": 1, "sampled": 2}
 
 
@@ -70,54 +87,117 @@ class BayesianSolver(Solver):
         if p.limits is not None:
             check_no_limits(self, p)
         if not self._recursive:
-            status, qdd, L, JS = _kernels.bayes_one_step(p.mu_q, p.Sq, p.J, p.b, p.S)
-            if status == _kernels.NON_FINITE:
-                raise _non_finite(p, "one_step")
-            if status:
-                raise SolverError(
-                    "bayesian: S + J Σ_q Jᵀ is not positive definite (the tasks and the prior "
-                    "leave some task direction with no spread at all); make Σ_i or Σ_q "
-                    "positive definite",
-                    problem=p,
-                    status="singular",
-                    backend="one_step",
-                )
-            if self._mode:
-                sampled = self._mode == 2
+            return _one_step(p, self._mode)
+        return self._solve_recursive(p)
 
-                def cov():
-                    return _kernels.posterior_cov(p.Sq, JS, L, p.S, sampled)
-            else:
-                cov = None
-            return Solution(qdd, cov, "optimal", {"form": "one_step"})
-        status, n_used, qdd, cov, cond = _kernels.bayes_recursive(
-            p.mu_q,
-            p.Sq,
-            p.J,
-            p.b,
-            p.S,
-            p.offsets,
-            float(self.max_condition or 0.0),
-            self._mode == 2,
-            True,
-        )
-        names = p.task_names
-        if status == _kernels.NON_FINITE:
-            raise _non_finite(p, "recursive")
-        if status:
-            raise SolverError(
-                f"bayesian: Σ_i + J_i Σ J_iᵀ of task {names[n_used]!r} is not positive definite",
-                problem=p,
-                status="singular",
-                backend="recursive",
+    def _solve_recursive(self, p: Problem) -> Solution:
+        try:
+            status, n_used, qdd, cov, cond = _kernels.bayes_recursive(
+                p.mu_q,
+                p.Sq,
+                p.J,
+                p.b,
+                p.S,
+                p.offsets,
+                float(self.max_condition or 0.0),
+                self._mode == 2,
+                True,
             )
+        except np.linalg.LinAlgError as exc:  # an eigenvalue routine that did not converge
+            raise SolverError(
+                f"bayesian: the recursion failed ({exc})",
+                problem=p,
+                status="inaccurate",
+                backend="recursive",
+            ) from exc
+        names = p.task_names
+        if status == _kernels.NOT_POSITIVE_DEFINITE:
+            # a factorisation failed at task n_used (never a cut-off: a matrix that is not
+            # positive definite has condition number inf, which the cut-off catches first)
+            n_used = len(names)
         info = {
             "form": "recursive",
             "condition_numbers": dict(zip(names, cond.tolist())),
             "tasks_used": names[:n_used],
             "tasks_skipped": names[n_used:],
         }
-        return Solution(qdd, cov if self._mode else None, "optimal", info)
+        # The recursion's answer is checked against the checked one-step answer on the tasks
+        # it used (the same quantity: the Bayesian mean does not depend on the order); when
+        # the recursion lost accuracy (near-exact tasks make its later Σ_i + J_i Σ J_iᵀ
+        # nearly singular), or could not factor, the checked answer is returned instead.
+        used = p if n_used == len(names) else Problem.trusted(p.prior, p.tasks[:n_used])
+        try:
+            ref = _one_step(used, self._mode)
+        except SolverError:
+            if status == _kernels.NON_FINITE:
+                raise _non_finite(p, "recursive") from None
+            raise
+        info["eta"] = ref.info["eta"]
+        if status == _kernels.OK:
+            err = float(np.max(np.abs(qdd - ref.qdd), initial=0.0))
+            scale = float(np.max(np.abs(ref.qdd), initial=0.0))
+            info["recursion_error"] = err / scale if scale > 0.0 else err
+            if err <= AGREEMENT_TOL * scale:
+                return Solution(qdd, cov if self._mode else None, "optimal", info)
+        info["form_used"] = ref.info["form_used"]
+        return Solution(ref.qdd, ref._cov_fn or ref._cov, "optimal", info)
+
+
+def _one_step(p: Problem, mode: int) -> Solution:
+    """The checked one-step answer: the covariance form when its optimality conditions hold
+    to :data:`ETA_TOL`, else the first square-root form (``_stacked``) that meets them."""
+    status, qdd, L, JS, eta = _kernels.bayes_one_step(p.mu_q, p.Sq, p.J, p.b, p.S)
+    if status == _kernels.OK and eta <= ETA_TOL:
+        if mode:
+            sampled = mode == 2
+
+            def cov():
+                return _kernels.posterior_cov(p.Sq, JS, L, p.S, sampled)
+        else:
+            cov = None
+        return Solution(
+            qdd, cov, "optimal", {"form": "one_step", "form_used": "covariance", "eta": eta}
+        )
+    tried = {"covariance": eta}
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        for res in _stacked.robust(p):
+            tried[res.form] = res.error_bound
+            if res.eta <= STACKED_ETA_TOL and res.error_bound <= ERROR_BOUND_TOL:
+                cov = None
+                if mode:
+                    sampled = mode == 2
+
+                    def cov(res=res, sampled=sampled):
+                        return res.cov(sampled)
+
+                info = {
+                    "form": "one_step",
+                    "form_used": res.form,
+                    "eta": res.eta,
+                    "error_bound": res.error_bound,
+                }
+                return Solution(res.qdd, cov, "optimal", info)
+    if status == _kernels.NON_FINITE and all(not np.isfinite(v) for v in tried.values()):
+        raise _non_finite(p, "one_step")
+    if status == _kernels.NOT_POSITIVE_DEFINITE and all(not np.isfinite(v) for v in tried.values()):
+        raise SolverError(
+            "bayesian: S + J Σ_q Jᵀ is not positive definite (the tasks and the prior "
+            "leave some task direction with no spread at all); make Σ_i or Σ_q "
+            "positive definite",
+            problem=p,
+            status="singular",
+            backend="one_step",
+        )
+    detail = ", ".join(f"{k} {v:.2g}" for k, v in tried.items())
+    raise SolverError(
+        "bayesian: no form answers to tolerance (covariance form: backward error of its "
+        f"optimality conditions, square-root forms: error bound; {detail}); the answer is "
+        "not determined by the float64 data to 1e-6 (near-exact tasks that conflict or are "
+        "rank-deficient)",
+        problem=p,
+        status="inaccurate",
+        backend="one_step",
+    )
 
 
 def _non_finite(problem: Problem, form: str) -> SolverError:

@@ -140,37 +140,81 @@ def _finite(v):
 
 @njit(cache=True)
 def _condition(A):
-    """Condition number (2-norm) of a symmetric positive definite matrix."""
+    """Condition number (2-norm) of a symmetric positive definite matrix (inf for a matrix
+    that is not finite or not positive definite: LAPACK is never handed a NaN)."""
+    for x in A.ravel():
+        if not np.isfinite(x):
+            return np.inf
     w = np.linalg.eigvalsh(A)
     if w[0] <= 0.0:
         return np.inf
     return w[-1] / w[0]
 
 
-@njit(types.Tuple((types.int64, _V, _M, _M))(_V, _M, _M, _V, _M), cache=True)
+@njit(cache=True)
+def _task_rows_eta(J, b, S, x, lam):
+    """Backward error of the task rows of the optimality conditions, ``J x + S λ = b``.
+
+    Each row's residual is measured against that row's own scale,
+    ``Σ_j |J_ij x_j| + Σ_k |S_ik λ_k| + |b_i|``: the largest ratio is returned (0 when every
+    row holds exactly; inf when a row with zero scale does not hold). O(M n + M²).
+    """
+    m, n = J.shape
+    eta = 0.0
+    for i in range(m):
+        r = b[i]
+        s = abs(r)
+        for j in range(n):
+            v = J[i, j] * x[j]
+            r -= v
+            s += abs(v)
+        for k in range(m):
+            v = S[i, k] * lam[k]
+            r -= v
+            s += abs(v)
+        e = abs(r)
+        if e > 0.0:
+            if s > 0.0:
+                if e > eta * s:
+                    eta = e / s
+            else:
+                return np.inf
+    return eta
+
+
+@njit(types.Tuple((types.int64, _V, _M, _M, types.float64))(_V, _M, _M, _V, _M), cache=True)
 def _bayes_one_step(mu_q, Sq, J, b, S):
-    """All tasks at once, covariance form: ``qdd = μ_q + Σ_q Jᵀ A⁻¹ (b − J μ_q)`` with
-    ``A = S + J Σ_q Jᵀ``. Returns (status, qdd (n,), L = chol(A) (M, M), J Σ_q (M, n)); the
-    last two let :func:`posterior_cov` build the covariance only when it is asked for."""
+    """All tasks at once, covariance form: ``qdd = μ_q + Σ_q Jᵀ λ`` with
+    ``λ = A⁻¹ (b − J μ_q)``, ``A = S + J Σ_q Jᵀ``.
+
+    Returns (status, qdd (n,), L = chol(A) (M, M), J Σ_q (M, n), eta); the middle two let
+    :func:`posterior_cov` build the covariance only when it is asked for. ``eta`` is the
+    backward error of the optimality conditions ``qdd = μ_q + Σ_q Jᵀ λ`` (exact by
+    construction) and ``J qdd + S λ = b`` (:func:`_task_rows_eta`): large when ``A`` is so
+    ill-conditioned that its Cholesky solve lost the answer (tiny covariances on more task
+    rows than joints, conflicting exact tasks).
+    """
     m, n = J.shape
     JS = _matmul(J, Sq)  # (M, n)
     A = _matmul_bt_sym(JS, J, S)  # (M, M)
     L = np.empty((m, m))
     if not _cholesky(A, L):
-        return NOT_POSITIVE_DEFINITE, mu_q, L, JS
+        return NOT_POSITIVE_DEFINITE, mu_q, L, JS, np.inf
     r = b.copy()
     for i in range(m):
         s = 0.0
         for j in range(n):
             s += J[i, j] * mu_q[j]
         r[i] -= s
-    _cho_solve_vec(L, r)
+    _cho_solve_vec(L, r)  # λ
     qdd = mu_q.copy()
     for i in range(m):
         ri = r[i]
         for j in range(n):
             qdd[j] += ri * JS[i, j]
-    return (OK if _finite(qdd) else NON_FINITE), qdd, L, JS
+    if not (_finite(qdd) and _finite(r)):
+        return NON_FINITE, qdd, L, JS, np.inf
+    return OK, qdd, L, JS, _task_rows_eta(J, b, S, qdd, r)
 
 
 @njit(_M(_M, _M, _M, _M, types.boolean), cache=True)
