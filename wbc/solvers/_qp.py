@@ -1,7 +1,29 @@
-"""``qp``: the Bayesian objective as a quadratic program with limits (paper Sec. IV, math.md §5)."""
+"""``qp``: the Bayesian objective as a quadratic program with limits (paper Sec. IV, math.md §5).
+
+The objective is handed to the backend in one of three equivalent forms, the first whose
+condition-number bound the backend can take (``KAPPA_MAX``):
+
+``information``
+    ``P = Σ_q⁻¹ + Jᵀ S⁻¹ J`` over ``qdd`` (the fast path). ``cond(P) ≤ ‖P‖_∞ ‖Σ_q‖_∞``, a
+    bound that costs nothing more; where it is too large, ``cond(P)`` from its eigenvalues.
+``whitened``
+    ``qdd = μ_q + L_q z`` (``Σ_q = L_q L_qᵀ``): ``P = I + WᵀW`` with ``W = L_S⁻¹ J L_q`` over
+    ``z``. ``cond(P) ≤ ‖P‖_∞`` (else its eigenvalues): well conditioned when near-exact tasks
+    fix every joint.
+``equality``
+    ``(z, e)`` with ``P = I`` and the tasks as equalities ``J L_q z − L_S e = b − J μ_q``
+    (``e`` the whitened task error): no inverse of a task covariance at all. Its condition is
+    that of ``C = [J L_q, −L_S]`` squared (``C Cᵀ = S + J Σ_q Jᵀ``), from a QR of ``Cᵀ``.
+
+Every answer is then checked: each limit row against its own scale, and the backend's
+primal and dual variables against the optimality (KKT) conditions of the form it solved.
+"""
 
 from __future__ import annotations
 
+import queue
+import threading
+import time
 import warnings
 
 import numpy as np
@@ -9,15 +31,24 @@ import qpsolvers
 import scipy.optimize
 import scipy.sparse
 
-from wbc.errors import InfeasibleError, NotPSDError, SolverError, UnknownNameError
-from wbc.solvers import _kernels
+from wbc._validation import as_positive
+from wbc.errors import (
+    InfeasibleError,
+    InvalidInputError,
+    NotPSDError,
+    SolverError,
+    SolverTimeoutError,
+    UnknownNameError,
+)
+from wbc.solvers import _kernels, _stacked
 from wbc.solvers._registry import Solver, register_solver
 from wbc.solvers._types import Problem, Solution
 
 #: Settings that make each backend converge to the accuracy the tests expect; the user's
-#: ``backend_options`` override them.
+#: ``backend_options`` override them. ``raise_error=False`` is OSQP's current default, made
+#: explicit so that OSQP does not warn that it will change.
 BACKEND_DEFAULTS: dict[str, dict] = {
-    "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 200_000},
+    "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 200_000, "raise_error": False},
     "scs": {"eps_abs": 1e-9, "eps_rel": 1e-9},
     "proxqp": {"eps_abs": 1e-10},
     "piqp": {
@@ -29,12 +60,44 @@ BACKEND_DEFAULTS: dict[str, dict] = {
     "clarabel": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
 }
 
+#: The backend's own name for a per-solve time limit [s], where it has one. The other
+#: backends (proxqp, piqp, quadprog, ...) run under a watchdog thread instead.
+TIME_LIMIT_OPTION: dict[str, str] = {
+    "daqp": "time_limit",
+    "osqp": "time_limit",
+    "clarabel": "time_limit",
+    "highs": "time_limit",
+    "scs": "time_limit_secs",
+}
+
+#: Largest condition-number bound of the Hessian (or, for the ``equality`` form, of the
+#: equality rows' Gram matrix) handed to each backend: the backend's relative accuracy times
+#: this bound stays below the 1e-6 the fuzz test demands (tests/test_solvers_fuzz.py).
+#: Active-set and direct backends solve to rounding; interior-point ones to ~1e-10;
+#: first-order ones (ADMM) to their ``eps`` of 1e-9, and slowly when ill conditioned.
+KAPPA_MAX: dict[str, float] = {
+    "daqp": 1e8,
+    "quadprog": 1e8,
+    "proxqp": 1e5,
+    "piqp": 1e6,
+    "clarabel": 1e6,
+    "highs": 1e5,
+    "osqp": 1e3,
+    "scs": 1e3,
+}
+KAPPA_MAX_DEFAULT = 1e3
+
 #: Backends that ``qpsolvers`` sends to its own inexact least-squares path when a problem has
 #: no constraints; they get one vacuous row ``0 · qdd <= 1`` so that the backend solves it.
 _NEEDS_A_ROW = ("clarabel", "scs", "qtqp", "mosek", "jaxopt_osqp")
 
-#: Largest limit violation accepted from a backend, relative to ``1 + |h|``.
+#: Largest violation of a limit row accepted, relative to that row's own scale
+#: ``‖G_i‖ ‖qdd‖ + |h_i|`` (for a bound ``‖qdd‖ + |bound_i|``).
 FEASIBILITY_TOL = 1e-6
+
+#: Largest relative residual of the KKT conditions (stationarity, dual feasibility,
+#: complementarity) of the solved form accepted from a backend.
+KKT_TOL = 1e-6
 
 
 def available_backends() -> list[str]:
@@ -61,7 +124,8 @@ class QPSolver(Solver):
 
     ``½ (qdd − μ_q)ᵀ Σ_q⁻¹ (qdd − μ_q) + ½ Σ_i (J_i qdd − b_i)ᵀ Σ_i⁻¹ (J_i qdd − b_i)``;
     without limits its minimiser is the ``bayesian`` mean. Covariances must be positive
-    definite (they are inverted).
+    definite (the objective has their inverses). The form handed to the backend is chosen per
+    problem (module docstring; ``info["form"]``), and every answer is checked.
 
     Parameters
     ----------
@@ -70,19 +134,36 @@ class QPSolver(Solver):
     backend_options : dict, optional
         Settings passed to the backend (they override :data:`BACKEND_DEFAULTS`). Options that
         ``get_solver`` does not know are collected here too.
+    time_limit : float or None
+        Longest a solve may take [s] (default 1.0); None for no limit. Passed as the
+        backend's own option where it has one (:data:`TIME_LIMIT_OPTION`); the other
+        backends run in a watchdog thread (about 12 µs per solve on this project's machine).
+        A watchdog cannot stop a backend that holds Python's GIL: such a solve raises when it
+        returns, and one that releases it is abandoned at the limit (it finishes in the
+        background). A solve past its limit raises :class:`~wbc.errors.SolverTimeoutError`.
 
     Raises
     ------
     InfeasibleError
         The limits cannot all be met (checked by a linear program when the backend fails).
+    SolverTimeoutError
+        The solve ran past ``time_limit`` (``.elapsed``, ``.time_limit`` [s]).
     SolverError
-        The backend failed otherwise, or returned a point that violates the limits.
+        The backend failed otherwise; or its point violates a limit row beyond
+        :data:`FEASIBILITY_TOL` of that row's scale, or the KKT conditions beyond
+        :data:`KKT_TOL`; or no form is conditioned well enough for the backend
+        (status ``"inaccurate"``).
     """
 
     name = "qp"
     supports_limits = True
 
-    def __init__(self, backend: str = "daqp", backend_options: dict | None = None):
+    def __init__(
+        self,
+        backend: str = "daqp",
+        backend_options: dict | None = None,
+        time_limit: float | None = 1.0,
+    ):
         if not isinstance(backend, str) or backend not in qpsolvers.available_solvers:
             raise UnknownNameError(
                 "backend",
@@ -90,51 +171,97 @@ class QPSolver(Solver):
                 qpsolvers.available_solvers,
                 hint="install the backend's PyPI package to add it (see qpsolvers)",
             )
+        if backend_options is not None and not isinstance(backend_options, dict):
+            raise InvalidInputError(
+                "backend_options", f"expected a dict, got {type(backend_options).__name__}"
+            )
         self.backend = backend
         self.backend_options = dict(backend_options or {})
+        self.time_limit = None if time_limit is None else as_positive("time_limit", time_limit)
         self._kwargs = {**BACKEND_DEFAULTS.get(backend, {}), **self.backend_options}
+        key = TIME_LIMIT_OPTION.get(backend)
+        self._watchdog = self.time_limit is not None and key is None
+        if self.time_limit is not None and key is not None:
+            self._kwargs.setdefault(key, self.time_limit)
         self._sparse = backend not in qpsolvers.dense_solvers
+        self._kappa_max = KAPPA_MAX.get(backend, KAPPA_MAX_DEFAULT)
+        self._worker: _Worker | None = None
 
     @classmethod
     def is_available(cls) -> bool:
         return bool(qpsolvers.available_solvers)
 
-    def _qp(self, problem: Problem) -> qpsolvers.Problem:
-        P, q = qp_objective(problem)
-        G = h = A = b = lb = ub = None
-        lim = problem.limits
-        if lim is not None:
-            G, h, A, b = lim.G, lim.h, lim.A, lim.b
-            rows, rhs = [], []
-            for bound, sign in ((lim.qdd_max, 1.0), (lim.qdd_min, -1.0)):
-                if bound is None:
-                    continue
-                fin = np.isfinite(bound)
-                if fin.all():
-                    if sign > 0:
-                        ub = bound
-                    else:
-                        lb = bound
-                elif fin.any():  # finite entries only, as rows (backends differ on inf)
-                    rows.append(sign * np.eye(problem.n)[fin])
-                    rhs.append(sign * bound[fin])
-            if rows:
-                G = np.concatenate(([G] if G is not None else []) + rows)
-                h = np.concatenate(([h] if h is not None else []) + rhs)
+    # --- the three forms ----------------------------------------------------------------------
+
+    def _form(self, problem: Problem) -> _Form:
+        """The first form whose condition bound is within the backend's ``KAPPA_MAX``."""
+        p = problem
+        P, q = qp_objective(p)
+        bounds = {}
+        kappa = float(np.max(np.abs(P).sum(axis=1))) * float(np.max(np.abs(p.Sq).sum(axis=1)))
+        rows = _limit_rows(p)
+        if kappa > self._kappa_max:  # the cheap bound is loose: the condition number itself
+            kappa = _cond_spd(P)
+        bounds["information"] = kappa
+        if kappa <= self._kappa_max:
+            return _Form("information", P, q, rows, None, None, p.n, kappa)
+        Lq = _stacked.cholesky_lower(p.Sq)
+        LS = _stacked.task_factor(p, definite=True)
+        if Lq is None or LS is None:  # positive definite by qp_objective, lost in rounding
+            raise _inaccurate(self, p, "a covariance factor failed", bounds)
+        m = p.J.shape[0]
+        with np.errstate(all="ignore"):
+            W = _stacked._solve_tri(LS, p.J @ Lq, lower=True, check_finite=False)
+            c = _stacked._solve_tri(LS, p.b - p.J @ p.mu_q, lower=True, check_finite=False)
+            Pz = np.eye(p.n) + W.T @ W
+            kappa = float(np.max(np.abs(Pz).sum(axis=1)))  # λ_min(Pz) >= 1
+            if kappa > self._kappa_max:
+                kappa = _cond_spd(Pz)
+        bounds["whitened"] = kappa
+        if kappa <= self._kappa_max:
+            return _Form("whitened", Pz, -(W.T @ c), rows, None, Lq, p.n, kappa)
+        C = np.concatenate([p.J @ Lq, -LS], axis=1)  # (M, n+M)
+        sv = np.linalg.svd(C, compute_uv=False)
+        kappa = float((sv[0] / sv[-1]) ** 2) if sv[-1] > 0 else np.inf
+        bounds["equality"] = kappa
+        if kappa <= self._kappa_max:
+            eq = (C, p.b - p.J @ p.mu_q)
+            return _Form("equality", np.eye(p.n + m), np.zeros(p.n + m), rows, eq, Lq, p.n, kappa)
+        raise _inaccurate(
+            self,
+            p,
+            f"every form is too ill-conditioned for backend {self.backend!r} "
+            f"(KAPPA_MAX {self._kappa_max:g})",
+            bounds,
+        )
+
+    def _qp(self, form: _Form, problem: Problem) -> qpsolvers.Problem:
+        """The qpsolvers problem of ``form`` (dense, or CSC for the sparse backends)."""
+        P, q = form.P, form.q
+        G, h, A, b, lb, ub = form.rows_in_form(problem)
         if G is None and A is None and lb is None and ub is None and self.backend in _NEEDS_A_ROW:
-            G, h = np.zeros((1, problem.n)), np.ones(1)
+            G, h = np.zeros((1, q.shape[0])), np.ones(1)
+        form.solved = (P, q, G, h, A, b, lb, ub)
         if self._sparse:
             P = scipy.sparse.csc_matrix(P)
             G = scipy.sparse.csc_matrix(G) if G is not None else None
             A = scipy.sparse.csc_matrix(A) if A is not None else None
         return qpsolvers.Problem(P, q, G, h, A, b, lb, ub)
 
-    def solve(self, problem: Problem) -> Solution:
-        qp = self._qp(problem)
+    # --- the solve ----------------------------------------------------------------------------
+
+    def _call(self, qp: qpsolvers.Problem, problem: Problem):
+        """Run the backend under the time limit; returns (result, clean status, elapsed [s])."""
+        t0 = time.perf_counter()
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             try:
-                res = qpsolvers.solve_problem(qp, solver=self.backend, **self._kwargs)
+                if self._watchdog:
+                    res = self._watched(qp, problem, t0)
+                else:
+                    res = qpsolvers.solve_problem(qp, solver=self.backend, **self._kwargs)
+            except SolverError:
+                raise
             except Exception as exc:  # backends raise their own types
                 raise SolverError(
                     f"qp[{self.backend}]: the backend raised {type(exc).__name__}: {exc}",
@@ -142,11 +269,52 @@ class QPSolver(Solver):
                     status="error",
                     backend=self.backend,
                 ) from exc
-        status = "; ".join(str(w.message) for w in caught) or (
-            "found" if res.found else "not found"
+        elapsed = time.perf_counter() - t0
+        # the backend's own messages (its exit status), not deprecation notices of a library
+        msgs = [
+            str(w.message)
+            for w in caught
+            if not issubclass(w.category, (DeprecationWarning, PendingDeprecationWarning))
+        ]
+        status = "; ".join(msgs) or ("found" if res.found else "not found")
+        if self.time_limit is not None and elapsed > self.time_limit:
+            raise SolverTimeoutError(
+                f"qp[{self.backend}]: the solve took {elapsed:.3g} s, past its time limit of "
+                f"{self.time_limit:g} s (backend: {status})",
+                problem=problem,
+                backend=self.backend,
+                elapsed=elapsed,
+                time_limit=self.time_limit,
+            )
+        return res, status, elapsed
+
+    def _watched(self, qp: qpsolvers.Problem, problem: Problem, t0: float):
+        if self._worker is None or self._worker.busy:
+            self._worker = _Worker()
+        ok, value = self._worker.run(
+            lambda: qpsolvers.solve_problem(qp, solver=self.backend, **self._kwargs),
+            self.time_limit,
         )
-        x = res.x
-        if not res.found or x is None or not np.all(np.isfinite(x)):
+        if not ok and value is _TIMED_OUT:
+            elapsed = time.perf_counter() - t0
+            self._worker = None  # abandoned: it finishes in the background
+            raise SolverTimeoutError(
+                f"qp[{self.backend}]: no answer after {elapsed:.3g} s, past its time limit of "
+                f"{self.time_limit:g} s (watchdog; the backend was abandoned)",
+                problem=problem,
+                backend=self.backend,
+                elapsed=elapsed,
+                time_limit=self.time_limit,
+            )
+        if not ok:
+            raise value
+        return value
+
+    def solve(self, problem: Problem) -> Solution:
+        form = self._form(problem)
+        res, status, elapsed = self._call(self._qp(form, problem), problem)
+        w = res.x
+        if not res.found or w is None or not np.all(np.isfinite(w)):
             if problem.limits is not None and not _limits_feasible(problem):
                 raise InfeasibleError(
                     f"qp[{self.backend}]: the limits are infeasible (backend: {status})",
@@ -157,28 +325,276 @@ class QPSolver(Solver):
             raise SolverError(
                 f"qp[{self.backend}]: no solution ({status})",
                 problem=problem,
-                status=status,
+                status="not found",
                 backend=self.backend,
             )
-        info = {"backend": self.backend}
+        w = np.asarray(w, dtype=float)
+        x = form.to_qdd(problem, w)
+        info = {
+            "backend": self.backend,
+            "form": form.name,
+            "condition_bound": form.kappa,
+            "solve_time": elapsed,
+        }
         if problem.limits is not None:
-            viol = problem.limits.violation(x)
-            scale = 1.0 + max(
-                float(np.max(np.abs(v), initial=0.0))
-                for v in (
-                    problem.limits.h if problem.limits.h is not None else [0.0],
-                    problem.limits.b if problem.limits.b is not None else [0.0],
-                )
-            )
+            viol = limit_violations(problem.limits, x)
             info["limit_violation"] = viol
-            if viol > FEASIBILITY_TOL * scale:
+            if viol > FEASIBILITY_TOL:
+                if not _limits_feasible(problem):
+                    raise InfeasibleError(
+                        f"qp[{self.backend}]: the limits are infeasible (the backend returned "
+                        f"a point outside them by {viol:.3g} of a row's scale)",
+                        problem=problem,
+                        status="infeasible",
+                        backend=self.backend,
+                    )
                 raise SolverError(
-                    f"qp[{self.backend}]: the returned point violates the limits by {viol:.3g}",
+                    f"qp[{self.backend}]: the returned point violates a limit row by {viol:.3g} "
+                    f"of that row's scale (tolerance {FEASIBILITY_TOL:g})",
                     problem=problem,
                     status="inaccurate",
                     backend=self.backend,
                 )
-        return Solution(np.asarray(x, dtype=float), None, "optimal", info)
+        kkt = kkt_residuals(form.solved, res, w)
+        info["kkt"] = kkt
+        worst = max(kkt.values())
+        if not worst <= KKT_TOL:
+            raise SolverError(
+                f"qp[{self.backend}]: the returned point fails the optimality conditions of its "
+                f"{form.name} form ({', '.join(f'{k} {v:.2g}' for k, v in kkt.items())}; "
+                f"tolerance {KKT_TOL:g})",
+                problem=problem,
+                status="inaccurate",
+                backend=self.backend,
+            )
+        return Solution(x, None, "optimal", info)
+
+
+class _Form:
+    """One form of the QP: Hessian ``P``, linear term ``q``, the limits (rows in ``qdd``),
+    extra equality rows (the ``equality`` form's tasks), ``L_q`` (None: variables are
+    ``qdd``) and the condition bound ``kappa``."""
+
+    __slots__ = ("L", "P", "eq", "kappa", "n", "name", "q", "rows", "solved")
+
+    def __init__(self, name, P, q, rows, eq, L, n, kappa):
+        self.name, self.P, self.q, self.rows, self.eq = name, P, q, rows, eq
+        self.L, self.n, self.kappa = L, n, kappa
+        self.solved = None
+
+    def rows_in_form(self, problem: Problem):
+        """(G, h, A, b, lb, ub) in the form's variables."""
+        G, h, A, b, lb, ub = self.rows
+        if self.L is None:
+            return G, h, A, b, lb, ub
+        mu, L = problem.mu_q, self.L
+        # bounds on qdd = μ + L z are general rows in z
+        extra_G, extra_h = [], []
+        for bound, sign in ((ub, 1.0), (lb, -1.0)):
+            if bound is not None:
+                extra_G.append(sign * L)
+                extra_h.append(sign * (bound - mu))
+        Gs = ([G @ L] if G is not None else []) + extra_G
+        hs = ([h - G @ mu] if G is not None else []) + extra_h
+        Gz = np.concatenate(Gs) if Gs else None
+        hz = np.concatenate(hs) if hs else None
+        Az = A @ L if A is not None else None
+        bz = b - A @ mu if A is not None else None
+        if self.eq is not None:  # (z, e): pad the rows with zeros for e, add the task rows
+            m = self.eq[0].shape[0]
+            if Gz is not None:
+                Gz = np.concatenate([Gz, np.zeros((Gz.shape[0], m))], axis=1)
+            Ce, re = self.eq
+            if Az is not None:
+                Az = np.concatenate([np.concatenate([Az, np.zeros((Az.shape[0], m))], 1), Ce])
+                bz = np.concatenate([bz, re])
+            else:
+                Az, bz = Ce, re
+        return Gz, hz, Az, bz, None, None
+
+    def to_qdd(self, problem: Problem, w: np.ndarray) -> np.ndarray:
+        if self.L is None:
+            return w
+        return problem.mu_q + self.L @ w[: self.n]
+
+
+def _limit_rows(problem: Problem):
+    """The limits as (G, h, A, b, lb, ub): bounds that are finite everywhere stay bounds,
+    partly finite ones become rows (backends differ on inf)."""
+    lim = problem.limits
+    if lim is None:
+        return None, None, None, None, None, None
+    G, h, A, b = lim.G, lim.h, lim.A, lim.b
+    lb = ub = None
+    rows, rhs = [], []
+    for bound, sign in ((lim.qdd_max, 1.0), (lim.qdd_min, -1.0)):
+        if bound is None:
+            continue
+        fin = np.isfinite(bound)
+        if fin.all():
+            if sign > 0:
+                ub = bound
+            else:
+                lb = bound
+        elif fin.any():
+            rows.append(sign * np.eye(problem.n)[fin])
+            rhs.append(sign * bound[fin])
+    if rows:
+        G = np.concatenate(([G] if G is not None else []) + rows)
+        h = np.concatenate(([h] if h is not None else []) + rhs)
+    return G, h, A, b, lb, ub
+
+
+def limit_violations(limits, qdd: np.ndarray) -> float:
+    """Largest violation of a limit row by ``qdd``, relative to that row's own scale.
+
+    A row ``G_i qdd <= h_i`` is measured against ``‖G_i‖ ‖qdd‖ + |h_i|``, an equality row the
+    same way, a bound ``qdd_j <= u_j`` against ``‖qdd‖ + |u_j|``: a violation is small or not
+    compared with the numbers that row is made of, not with the largest limit elsewhere.
+    Returns 0 when every row holds, inf for a violated row of zero scale.
+    """
+    x = np.asarray(qdd, dtype=float)
+    nx = float(np.linalg.norm(x))
+    worst = 0.0
+
+    def upd(viol, scale):
+        nonlocal worst
+        bad = viol > 0.0
+        if np.any(bad):
+            with np.errstate(divide="ignore"):
+                r = np.where(
+                    scale[bad] > 0.0, viol[bad] / np.where(scale[bad] > 0, scale[bad], 1), np.inf
+                )
+            worst = max(worst, float(np.max(r)))
+
+    with np.errstate(invalid="ignore"):
+        if limits.qdd_max is not None:
+            fin = np.isfinite(limits.qdd_max)
+            upd(x[fin] - limits.qdd_max[fin], nx + np.abs(limits.qdd_max[fin]))
+        if limits.qdd_min is not None:
+            fin = np.isfinite(limits.qdd_min)
+            upd(limits.qdd_min[fin] - x[fin], nx + np.abs(limits.qdd_min[fin]))
+        if limits.G is not None:
+            upd(limits.G @ x - limits.h, np.linalg.norm(limits.G, axis=1) * nx + np.abs(limits.h))
+        if limits.A is not None:
+            upd(
+                np.abs(limits.A @ x - limits.b),
+                np.linalg.norm(limits.A, axis=1) * nx + np.abs(limits.b),
+            )
+    return worst
+
+
+def kkt_residuals(solved, res, w: np.ndarray) -> dict[str, float]:
+    """Relative KKT residuals of the form solved, from the backend's primal and dual variables.
+
+    ``stationarity``: ``‖P w + q + Gᵀ z + Aᵀ y + z_box‖_∞`` over the largest of those terms;
+    ``primal``: the largest violation of a row of the form (``limit_violations``' scale);
+    ``dual``: the most negative inequality multiplier ``z_i ‖G_i‖`` over the stationarity
+    scale; ``complementarity``: per inequality row, its relative slack times its relative
+    multiplier (a row with a multiplier must be tight), the largest over the rows.
+    """
+    P, q, G, h, A, b, lb, ub = solved
+    nw = float(np.linalg.norm(w))
+    terms = [P @ w, q]
+    z = y = zb = None
+    if G is not None:
+        z = np.zeros(G.shape[0]) if res.z is None or len(res.z) != G.shape[0] else res.z
+        terms.append(G.T @ z)
+    if A is not None:
+        y = np.zeros(A.shape[0]) if res.y is None or len(res.y) != A.shape[0] else res.y
+        terms.append(A.T @ y)
+    if lb is not None or ub is not None:
+        zb = (
+            np.zeros(w.shape[0]) if res.z_box is None or len(res.z_box) != w.shape[0] else res.z_box
+        )
+        terms.append(zb)
+    stat = np.sum(terms, axis=0)
+    scale = max(float(np.max(np.abs(t), initial=0.0)) for t in terms)
+    out = {"stationarity": float(np.max(np.abs(stat), initial=0.0)) / scale if scale > 0 else 0.0}
+    primal = 0.0
+    dual = 0.0
+    comp = 0.0
+    if G is not None:
+        gn = np.linalg.norm(G, axis=1)
+        rs = gn * nw + np.abs(h)
+        rs = np.where(rs > 0, rs, 1e-300)
+        slack = (h - G @ w) / rs
+        primal = max(primal, float(np.max(-slack, initial=0.0)))
+        mult = z * gn / (scale if scale > 0 else 1.0)
+        dual = max(dual, float(np.max(-mult, initial=0.0)))
+        comp = max(comp, float(np.max(np.abs(slack * mult), initial=0.0)))
+    if A is not None:
+        rs = np.linalg.norm(A, axis=1) * nw + np.abs(b)
+        rs = np.where(rs > 0, rs, 1e-300)
+        primal = max(primal, float(np.max(np.abs(A @ w - b) / rs, initial=0.0)))
+    for bound, sign in ((ub, 1.0), (lb, -1.0)):
+        if bound is None:
+            continue
+        rs = nw + np.abs(bound)
+        rs = np.where(rs > 0, rs, 1e-300)
+        slack = sign * (bound - w) / rs
+        primal = max(primal, float(np.max(-slack, initial=0.0)))
+        mult = sign * zb / (scale if scale > 0 else 1.0)  # z_box > 0 at an upper bound
+        comp = max(comp, float(np.max(np.abs(slack) * np.maximum(mult, 0.0), initial=0.0)))
+    if lb is not None and ub is not None:
+        pass
+    elif zb is not None:  # a multiplier of the wrong sign for the only bound there is
+        sign = 1.0 if ub is not None else -1.0
+        dual = max(dual, float(np.max(-sign * zb, initial=0.0)) / (scale if scale > 0 else 1.0))
+    out["primal"] = primal
+    out["dual"] = dual
+    out["complementarity"] = comp
+    return out
+
+
+def _cond_spd(P: np.ndarray) -> float:
+    """2-norm condition number of a symmetric positive definite matrix (inf if it is not)."""
+    if not np.all(np.isfinite(P)):
+        return np.inf
+    w = np.linalg.eigvalsh(P)
+    return float(w[-1] / w[0]) if w[0] > 0 else np.inf
+
+
+def _inaccurate(solver: QPSolver, problem: Problem, why: str, bounds: dict) -> SolverError:
+    detail = ", ".join(f"{k} {v:.2g}" for k, v in bounds.items())
+    return SolverError(
+        f"qp[{solver.backend}]: {why} (condition bounds: {detail})",
+        problem=problem,
+        status="inaccurate",
+        backend=solver.backend,
+    )
+
+
+_TIMED_OUT = object()
+
+
+class _Worker:
+    """A daemon thread that runs one call at a time, for backends without a time limit."""
+
+    def __init__(self):
+        self._jobs: queue.SimpleQueue = queue.SimpleQueue()
+        self.busy = False
+        threading.Thread(target=self._loop, daemon=True, name="wbc-qp-watchdog").start()
+
+    def _loop(self):
+        while True:
+            fn, box, done = self._jobs.get()
+            try:
+                box.append((True, fn()))
+            except BaseException as exc:  # handed back to the caller
+                box.append((False, exc))
+            done.set()
+            fn = box = done = None  # hold nothing between calls
+
+    def run(self, fn, timeout: float):
+        box: list = []
+        done = threading.Event()
+        self.busy = True
+        self._jobs.put((fn, box, done))
+        if not done.wait(timeout):
+            return False, _TIMED_OUT
+        self.busy = False
+        return box[0]
 
 
 def _limits_feasible(problem: Problem) -> bool:
