@@ -76,7 +76,7 @@ def _ld_householder_lstsq(A: np.ndarray, y: np.ndarray) -> np.ndarray:
     """argmin |A z − y| for A (p, c) of full column rank, by Householder QR in long double."""
     A = np.array(A, dtype=_LD)
     y = np.array(y, dtype=_LD)
-    p, c = A.shape
+    _, c = A.shape
     for k in range(c):
         v = A[k:, k].copy()
         nv = np.sqrt(v @ v)
@@ -116,3 +116,73 @@ def whitened_reference(problem: Problem) -> np.ndarray:
     y = np.concatenate([c, np.zeros(n, dtype=_LD)])
     z = _ld_householder_lstsq(A, y)
     return (mu + Lq @ z).astype(float)
+
+
+def _ld_qr_r(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Householder QR of A (p, c), p >= c, in long double: the first c columns of Q and R."""
+    A = np.array(A, dtype=_LD)
+    p, c = A.shape
+    Q = np.eye(p, dtype=_LD)
+    for k in range(c):
+        v = A[k:, k].copy()
+        nv = np.sqrt(v @ v)
+        if nv == 0:
+            continue
+        v[0] += nv if v[0] >= 0 else -nv
+        v /= np.sqrt(v @ v)
+        A[k:, k:] -= 2 * np.outer(v, v @ A[k:, k:])
+        Q[:, k:] -= 2 * np.outer(Q[:, k:] @ v, v)
+    return Q[:, :c], A[:c, :c]
+
+
+def reference(problem: Problem) -> tuple[np.ndarray, float]:
+    """The Bayesian mean in long double by two square-root forms, and the one with the smaller
+    error bound: (qdd (n,), bound on its relative error).
+
+    - the stacked whitened least squares (:func:`whitened_reference`), accurate when the
+      near-exact tasks fix every joint; its bound ``u (κ + κ² |res| / (|A| |z|))``;
+    - the minimum-norm form ``min |z|² + |e|²`` s.t. ``J L_q z − L_S e = b − J μ_q`` (QR of
+      ``[J L_q, −L_S]ᵀ``), accurate when ``S + J Σ_q Jᵀ`` is not nearly singular; its bound
+      ``u κ |w| |L_q| / |qdd|``.
+
+    ``u`` is the long-double unit roundoff (times 10). The bounds use condition numbers of the
+    triangular factors (their singular values in float64).
+    """
+    p = problem
+    u = 10 * float(np.finfo(_LD).eps)
+    mu = np.asarray(p.mu_q, dtype=_LD)
+    Lq = _ld_cholesky(p.Sq)
+    if p.J.shape[0] == 0:
+        return mu.astype(float), 0.0
+    LS = _ld_cholesky(p.S)
+    J = np.asarray(p.J, dtype=_LD)
+    nLq = float(np.linalg.norm(Lq.astype(float), 2))
+    # stacked
+    W = _ld_forward(LS, J @ Lq)
+    c = _ld_forward(LS, np.asarray(p.b, dtype=_LD) - J @ mu)
+    n, m = p.n, p.J.shape[0]
+    A = np.concatenate([W, np.eye(n, dtype=_LD)], axis=0)
+    y = np.concatenate([c, np.zeros(n, dtype=_LD)])
+    Q, R = _ld_qr_r(A)
+    t = Q.T @ y
+    z = np.zeros(n, dtype=_LD)
+    for i in range(n - 1, -1, -1):
+        z[i] = (t[i] - R[i, i + 1 :] @ z[i + 1 :]) / R[i, i]
+    x1 = mu + Lq @ z
+    sv = np.linalg.svd(R.astype(float), compute_uv=False)
+    kap = sv[0] / sv[-1]
+    res = float(np.linalg.norm((A @ z - y).astype(float)))
+    nz = float(np.linalg.norm(z.astype(float)))
+    b1 = u * (kap * nz + kap**2 * res / sv[0]) * nLq / float(np.linalg.norm(x1.astype(float)))
+    # minimum norm
+    C = np.concatenate([J @ Lq, -LS], axis=1)
+    r = np.asarray(p.b, dtype=_LD) - J @ mu
+    Q2, R2 = _ld_qr_r(C.T)
+    w = Q2 @ _ld_forward(R2.T, r)
+    x2 = mu + Lq @ w[:n]
+    sv2 = np.linalg.svd(R2.astype(float), compute_uv=False)
+    kap2 = sv2[0] / sv2[-1] if sv2[-1] > 0 else np.inf
+    nw = float(np.linalg.norm(w.astype(float)))
+    b2 = u * kap2 * nw * nLq / float(np.linalg.norm(x2.astype(float)))
+    del m
+    return (x1.astype(float), b1) if b1 <= b2 else (x2.astype(float), b2)

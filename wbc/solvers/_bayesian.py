@@ -18,12 +18,13 @@ _FORMS = ("one_step", "recursive")
 ETA_TOL = 1e-12
 
 #: For the square-root forms (``_stacked``), which are backward stable whatever the problem:
-#: the largest backward error of their own optimality conditions, and the largest first-order
-#: bound on the relative error of the command (their perturbation theory, with the condition
-#: number of their triangular factor) that is accepted; above it the problem is refused as
-#: "inaccurate" (its answer is not determined to that accuracy by float64 data).
+#: the largest backward error of their own optimality conditions, and the largest estimate of
+#: the relative error of the command that is accepted: the larger of a first-order bound (their
+#: perturbation theory, with the condition number of their triangular factor) and how far the
+#: answer moves when the data are perturbed by a few roundings. Above it the problem is
+#: refused as "inaccurate" (its answer is not determined to that accuracy by float64 data).
 STACKED_ETA_TOL = 1e-10
-ERROR_BOUND_TOL = 1e-6
+ERROR_BOUND_TOL = 1e-7
 
 #: Largest relative difference between the recursion's mean and the checked one-step mean for
 #: which the recursion's own answer is returned.
@@ -163,6 +164,11 @@ def _one_step(p: Problem, mode: int) -> Solution:
         for res in _stacked.robust(p):
             tried[res.form] = res.error_bound
             if res.eta <= STACKED_ETA_TOL and res.error_bound <= ERROR_BOUND_TOL:
+                # the bounds are first order: the answer must also stay put when the data
+                # move by a few roundings
+                res.error_bound = max(res.error_bound, _stacked.sensitivity(p, res))
+                tried[res.form] = res.error_bound
+            if res.eta <= STACKED_ETA_TOL and res.error_bound <= ERROR_BOUND_TOL:
                 cov = None
                 if mode:
                     sampled = mode == 2
@@ -192,7 +198,7 @@ def _one_step(p: Problem, mode: int) -> Solution:
     raise SolverError(
         "bayesian: no form answers to tolerance (covariance form: backward error of its "
         f"optimality conditions, square-root forms: error bound; {detail}); the answer is "
-        "not determined by the float64 data to 1e-6 (near-exact tasks that conflict or are "
+        "not determined by the float64 data to 1e-7 (near-exact tasks that conflict or are "
         "rank-deficient)",
         problem=p,
         status="inaccurate",

@@ -78,10 +78,10 @@ TIME_LIMIT_OPTION: dict[str, str] = {
 KAPPA_MAX: dict[str, float] = {
     "daqp": 1e8,
     "quadprog": 1e8,
-    "proxqp": 1e5,
-    "piqp": 1e6,
-    "clarabel": 1e6,
-    "highs": 1e5,
+    "proxqp": 1e4,
+    "piqp": 1e4,
+    "clarabel": 1e4,
+    "highs": 1e4,
     "osqp": 1e3,
     "scs": 1e3,
 }

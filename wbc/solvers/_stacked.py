@@ -179,6 +179,54 @@ def min_norm(problem: Problem, Lq: np.ndarray, LS: np.ndarray) -> Stacked:
     return Stacked("min_norm", qdd, eta, bound, cov)
 
 
+def _perturbed(problem: Problem, rel: float) -> Problem:
+    """``problem`` with every entry of ``J``, ``b``, ``S``, ``Σ_q`` and ``μ_q`` multiplied by
+    ``1 + rel · N(0, 1)`` (covariances kept symmetric), by a fixed seed (reproducible)."""
+    rng = np.random.default_rng(0x5EED)
+    p = object.__new__(Problem)
+
+    def f(a):
+        return a * (1.0 + rel * rng.standard_normal(a.shape))
+
+    def fs(a):
+        d = rel * rng.standard_normal(a.shape)
+        return a * (1.0 + 0.5 * (d + d.T))
+
+    p.prior, p.tasks, p.limits, p.offsets = problem.prior, problem.tasks, None, problem.offsets
+    p.J, p.b, p.S = f(problem.J), f(problem.b), fs(problem.S)
+    p.mu_q, p.Sq = f(problem.mu_q), fs(problem.Sq)
+    return p
+
+
+#: Relative size of the perturbation of the data by which the sensitivity of an answer is
+#: estimated (a few units of rounding of float64).
+PERTURBATION = 1e-15
+
+
+def sensitivity(problem: Problem, res: Stacked) -> float:
+    """How far the answer of ``res``'s form moves, relative to its size, when the data are
+    perturbed by :data:`PERTURBATION` (a few roundings): an empirical estimate of the error
+    that float64 data and arithmetic leave in it, which catches what the first-order bounds
+    miss (the square-root forms are backward stable, so their residuals cannot tell)."""
+    q = _perturbed(problem, PERTURBATION)
+    Lq = cholesky_lower(q.Sq) if res.form == "stacked" else None
+    if res.form == "stacked":
+        LS = task_factor(q, definite=True)
+        if Lq is None or LS is None:
+            return np.inf
+        other = stacked(q, Lq, LS)
+    else:
+        Lq = cholesky_lower(q.Sq)
+        LS = task_factor(q, definite=True) if Lq is not None else None
+        other = min_norm(
+            q,
+            Lq if Lq is not None else psd_sqrt(q.Sq),
+            LS if LS is not None else task_factor(q, definite=False),
+        )
+    d = np.linalg.norm(other.qdd - res.qdd)
+    return float(d / np.linalg.norm(res.qdd)) if np.all(np.isfinite(other.qdd)) else np.inf
+
+
 def robust(problem: Problem) -> list[Stacked]:
     """The square-root forms that apply to ``problem``, in order of preference."""
     p = problem
