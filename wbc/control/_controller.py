@@ -81,7 +81,10 @@ class RobotLimits:
         if self.torque:
             tmax = model.tau_max if self.tau_max is None else self.tau_max
             tmax = np.broadcast_to(np.asarray(tmax, dtype=float), (model.nv,))
-            lim = lim & torque_limits(model.mass_matrix(), model.nonlinear_effects(), -tmax, tmax)
+            if np.isfinite(tmax).any():  # a model without torque limits has none to add
+                lim = lim & torque_limits(
+                    model.mass_matrix(), model.nonlinear_effects(), -tmax, tmax
+                )
         return lim
 
 

@@ -20,7 +20,8 @@ class DampedSolver(Solver):
     Parameters
     ----------
     lam : float
-        Damping λ > 0 [(task units / s²)² per (rad / s²)²]; default 1e-2.
+        Damping λ > 0 [(task units / s²)² per (rad / s²)²]; default 1e-2. A real number:
+        booleans and strings (``True``, ``"0.1"``) are refused, not converted.
     """
 
     name = "damped"

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wbc._validation import as_positive
+from wbc._validation import as_fraction
 from wbc.errors import InvalidInputError, SolverError
 from wbc.solvers._registry import Solver, check_no_limits, register_solver
 from wbc.solvers._types import Problem, Solution
@@ -32,9 +32,10 @@ class NullspaceSolver(Solver):
     weighting : "prior" | "identity"
         ``prior`` (default) uses ``Σ_q`` of the problem's prior as ``W⁻¹``; ``identity``
         uses ``I`` whatever the prior covariance.
-    rcond : float
+    rcond : float in (0, 1)
         Eigenvalues of ``J̄_i W⁻¹ J̄_iᵀ`` below ``rcond × trace(J_i W⁻¹ J_iᵀ)`` are treated as
-        zero (rank used up by the levels above, or lost at a singularity).
+        zero (rank used up by the levels above, or lost at a singularity). A value of 1 or
+        more would drop every task, so it is refused.
     """
 
     name = "nullspace"
@@ -45,7 +46,7 @@ class NullspaceSolver(Solver):
                 "weighting", f"expected one of {list(_WEIGHTINGS)}, got {weighting!r}"
             )
         self.weighting = weighting
-        self.rcond = as_positive("rcond", rcond)
+        self.rcond = as_fraction("rcond", rcond)
 
     def solve(self, problem: Problem) -> Solution:
         check_no_limits(self, problem)

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from wbc._validation import as_covariance, as_matrix, as_positive, as_vector
+from wbc._validation import as_covariance, as_matrix, as_positive, as_real_array, as_vector
 from wbc.errors import InfeasibleError, InvalidInputError, NonFiniteError, ShapeError
 
 
@@ -130,12 +130,7 @@ class Limits:
         def vec(name, v):
             if v is None:
                 return None
-            try:
-                a = np.asarray(v, dtype=float)
-            except (TypeError, ValueError) as exc:
-                raise InvalidInputError(
-                    f"limits.{name}", f"expected numbers, got {type(v).__name__}"
-                ) from exc
+            a = as_real_array(f"limits.{name}", v)
             if a.ndim != 1:
                 raise ShapeError(f"limits.{name}", f"expected a 1-D array, got shape {a.shape}")
             if np.any(np.isnan(a)):
@@ -223,10 +218,7 @@ class Limits:
 
 def _bounds(name: str, v, n: int, *, nonnegative: bool = False) -> np.ndarray:
     """``v`` as (n,) bounds (a scalar is broadcast); NaN is an error, ±inf means none."""
-    try:
-        a = np.asarray(v, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(name, f"expected numbers, got {type(v).__name__}") from exc
+    a = as_real_array(name, v)
     if a.ndim > 1 or (a.ndim == 1 and a.shape[0] != n):
         raise ShapeError(name, f"expected a scalar or shape ({n},), got {a.shape}")
     a = np.broadcast_to(a, (n,))
@@ -302,8 +294,17 @@ def torque_limits(M, h, tau_min, tau_max) -> Limits:
     Parameters
     ----------
     M : (n, n) mass matrix [kg m²]; h : (n,) nonlinear effects [N m];
-    tau_min, tau_max : (n,) or scalars, torque bounds [N m] (±inf entries mean no bound;
-        NaN is an error; ``tau_min <= tau_max``).
+    tau_min, tau_max : (n,) or scalars, torque bounds [N m]. An infinite entry (``-inf`` in
+        ``tau_min``, ``+inf`` in ``tau_max``) means that joint has no bound on that side; at
+        least one entry must be finite (limits that bound nothing are an error, not an
+        empty set: pass no torque limits instead). ``+inf`` in ``tau_min`` or ``-inf`` in
+        ``tau_max`` (a bound no torque meets) and NaN are errors; ``tau_min <= tau_max``.
+
+    Raises
+    ------
+    InvalidInputError
+        A bound is NaN (:class:`~wbc.errors.NonFiniteError`), of the wrong sign of infinity,
+        ``tau_min > tau_max``, or no bound at all is finite.
     """
     M = as_matrix("M", M)
     n = M.shape[0]
@@ -312,15 +313,27 @@ def torque_limits(M, h, tau_min, tau_max) -> Limits:
     h = as_vector("h", h, n)
     lo = _bounds("tau_min", tau_min, n)
     hi = _bounds("tau_max", tau_max, n)
+    if np.any(lo == np.inf):
+        raise InvalidInputError(
+            "tau_min", f"+inf at {np.flatnonzero(lo == np.inf).tolist()} (no torque meets it)"
+        )
+    if np.any(hi == -np.inf):
+        raise InvalidInputError(
+            "tau_max", f"-inf at {np.flatnonzero(hi == -np.inf).tolist()} (no torque meets it)"
+        )
     if np.any(lo > hi):
         raise InvalidInputError(
             "tau_min", f"tau_min > tau_max at {np.flatnonzero(lo > hi).tolist()}"
         )
     up, dn = np.isfinite(hi), np.isfinite(lo)
+    if not (up.any() or dn.any()):
+        raise InvalidInputError(
+            "tau_max",
+            "every torque bound is infinite, so these limits bound nothing; pass no torque "
+            "limits instead",
+        )
     G = np.concatenate([M[up], -M[dn]], axis=0)
     rhs = np.concatenate([hi[up] - h[up], h[dn] - lo[dn]])
-    if G.shape[0] == 0:
-        return Limits()
     return Limits(G=G, h=rhs)
 
 
