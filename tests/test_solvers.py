@@ -9,6 +9,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from problems import random_cov, random_problem, whitened_reference, with_covariances
 
+from wbc.errors import SolverError
 from wbc.solvers import (
     Gaussian,
     Limits,
@@ -20,7 +21,6 @@ from wbc.solvers import (
     joint_limits,
     torque_limits,
 )
-from wbc.errors import SolverError
 from wbc.solvers._bayesian import bayesian_reference
 
 seeds = st.integers(0, 2**32 - 1)

@@ -21,9 +21,12 @@ Everything is validated when it is built (``Gaussian``, ``TaskTerm``, ``Problem`
 ``solve``; ``Gaussian.trusted``, ``TaskTerm.trusted`` and ``Problem.trusted`` skip the checks
 for the library's own control loop, which produces float64 arrays of matching shapes.
 
-Failures raise :class:`wbc.errors.SolverError` (or :class:`~wbc.errors.InfeasibleError`);
-a solver never returns an unchecked vector. To add a solver, subclass :class:`Solver`, set
-``name``, implement ``solve`` and decorate the class with :func:`register_solver`.
+Failures raise :class:`wbc.errors.SolverError` (or :class:`~wbc.errors.InfeasibleError`,
+:class:`~wbc.errors.SolverTimeoutError`); a solver never returns an unchecked vector:
+``bayesian`` and ``qp`` check every answer against its own optimality conditions and raise
+with status ``"inaccurate"`` what they cannot answer to tolerance (docs/solvers.md).
+To add a solver, subclass :class:`Solver`, set ``name``, implement ``solve`` and decorate
+the class with :func:`register_solver`.
 """
 
 # Importing the solver modules registers them.

@@ -297,18 +297,33 @@ def _damped_least_squares(mu_q, J, b, lam):
     return (OK if _finite(qdd) else NON_FINITE), qdd
 
 
-@njit(types.Tuple((types.int64, _M, _V))(_V, _M, _M, _V, _M, _I), cache=True)
+@njit(cache=True)
+def _norm_inf(A):
+    """‖A‖_∞, the largest absolute row sum."""
+    best = 0.0
+    for i in range(A.shape[0]):
+        s = 0.0
+        for j in range(A.shape[1]):
+            s += abs(A[i, j])
+        if s > best:
+            best = s
+    return best
+
+
+@njit(types.Tuple((types.int64, _M, _V, types.float64))(_V, _M, _M, _V, _M, _I), cache=True)
 def _information_form(mu_q, Sq, J, b, S, offsets):
     """QP objective ``P = Σ_q⁻¹ + Σ J_iᵀ Σ_i⁻¹ J_i``, ``q = −(Σ_q⁻¹ μ_q + Σ J_iᵀ Σ_i⁻¹ b_i)``.
 
-    Returns (bad, P (n, n), q (n,)); ``bad`` is −1 on success, −2 when Σ_q is not positive
-    definite, i when the covariance of task i is not.
+    Returns (bad, P (n, n), q (n,), kappa); ``bad`` is −1 on success, −2 when Σ_q is not
+    positive definite, i when the covariance of task i is not. ``kappa = ‖P‖_∞ ‖Σ_q‖_∞`` bounds
+    the condition number of ``P`` (``‖P‖₂ ≤ ‖P‖_∞`` for a symmetric matrix, and
+    ``λ_min(P) ≥ λ_min(Σ_q⁻¹) ≥ 1 / ‖Σ_q‖_∞``).
     """
     n = mu_q.shape[0]
     L = np.empty((n, n))
     P = np.eye(n)
     if not _cholesky(Sq, L):
-        return -2, P, mu_q
+        return -2, P, mu_q, np.inf
     _cho_solve_rows(L, P)  # Σ_q⁻¹
     q = -(P @ mu_q)
     for t in range(offsets.shape[0] - 1):
@@ -318,15 +333,139 @@ def _information_form(mu_q, Sq, J, b, S, offsets):
         Ji = np.ascontiguousarray(J[o0:o1])
         Li = np.empty((m, m))
         if not _cholesky(np.ascontiguousarray(S[o0:o1, o0:o1]), Li):
-            return t, P, q
+            return t, P, q, np.inf
         X = Ji.copy()
         _cho_solve_rows(Li, X)  # Σ_i⁻¹ J_i
         P += np.ascontiguousarray(Ji.T) @ X
         q -= b[o0:o1] @ X
-    return -1, 0.5 * (P + P.T), q
+    P = 0.5 * (P + P.T)
+    return -1, P, q, _norm_inf(P) * _norm_inf(Sq)
+
+
+@njit(cache=True)
+def _row_violation(G, h, x, nx, equality, worst):
+    """Largest ``(G_i x − h_i) / (‖G_i‖ nx + |h_i|)`` (absolute value for equalities) over
+    the rows, and ``worst``; inf for a violated row of zero scale."""
+    for i in range(G.shape[0]):
+        r = -h[i]
+        g2 = 0.0
+        for j in range(G.shape[1]):
+            r += G[i, j] * x[j]
+            g2 += G[i, j] * G[i, j]
+        if equality:
+            r = abs(r)
+        if r > 0.0:
+            sc = np.sqrt(g2) * nx + abs(h[i])
+            if not sc > 0.0:
+                return np.inf
+            if r > worst * sc:
+                worst = r / sc
+    return worst
+
+
+@njit(types.float64(_V, _V, _M, _V, _M, _V, _V), cache=True)
+def _limit_violation(lo, hi, G, h, A, b, x):
+    """Largest violation of a limit row by ``x``, each row against its own scale: bounds
+    ``lo <= x <= hi`` (non-finite entries are no bound) against ``‖x‖ + |bound|``, rows
+    ``G x <= h`` and ``A x = b`` against ``‖G_i‖ ‖x‖ + |h_i|``. 0 when all hold."""
+    nx = 0.0
+    for v in x:
+        nx += v * v
+    nx = np.sqrt(nx)
+    worst = 0.0
+    for j in range(lo.shape[0]):
+        if np.isfinite(lo[j]) and lo[j] - x[j] > 0.0:
+            worst = max(worst, (lo[j] - x[j]) / (nx + abs(lo[j])))
+    for j in range(hi.shape[0]):
+        if np.isfinite(hi[j]) and x[j] - hi[j] > 0.0:
+            worst = max(worst, (x[j] - hi[j]) / (nx + abs(hi[j])))
+    worst = _row_violation(G, h, x, nx, False, worst)
+    return _row_violation(A, b, x, nx, True, worst)
+
+
+@njit(types.UniTuple(types.float64, 4)(_M, _V, _M, _V, _M, _V, _V, _V, _V, _V, _V, _V), cache=True)
+def _kkt(P, q, G, h, A, b, lb, ub, w, z, y, zb):
+    """Relative KKT residuals (stationarity, primal, dual, complementarity) of
+    ``min ½ wᵀPw + qᵀw`` s.t. ``G w <= h``, ``A w = b``, ``lb <= w <= ub`` at the primal
+    ``w`` and duals ``z``, ``y``, ``zb`` (qpsolvers' signs: ``zb > 0`` at an upper bound).
+    Empty arrays stand for absent parts (``lb``/``ub`` with ±inf entries: no bound there).
+    See ``_qp.kkt_residuals``."""
+    n = w.shape[0]
+    stat = np.empty(n)
+    scale = 0.0
+    for i in range(n):
+        s = q[i]
+        a = 0.0
+        for j in range(n):
+            a += P[i, j] * w[j]
+        stat[i] = s + a
+        scale = max(scale, abs(a), abs(s))
+    gt = np.zeros(n)
+    for k in range(G.shape[0]):
+        for i in range(n):
+            gt[i] += G[k, i] * z[k]
+    at = np.zeros(n)
+    for k in range(A.shape[0]):
+        for i in range(n):
+            at[i] += A[k, i] * y[k]
+    for i in range(n):
+        stat[i] += gt[i] + at[i]
+        scale = max(scale, abs(gt[i]), abs(at[i]))
+        if zb.shape[0]:
+            stat[i] += zb[i]
+            scale = max(scale, abs(zb[i]))
+    st = 0.0
+    for i in range(n):
+        st = max(st, abs(stat[i]))
+    inv = 1.0 / scale if scale > 0.0 else 1.0
+    st = st * inv if scale > 0.0 else st
+    nw = 0.0
+    for v in w:
+        nw += v * v
+    nw = np.sqrt(nw)
+    primal = _row_violation(G, h, w, nw, False, 0.0)
+    primal = _row_violation(A, b, w, nw, True, primal)
+    dual = 0.0
+    comp = 0.0
+    for k in range(G.shape[0]):
+        r = h[k]
+        g2 = 0.0
+        for j in range(n):
+            r -= G[k, j] * w[j]
+            g2 += G[k, j] * G[k, j]
+        gn = np.sqrt(g2)
+        rs = gn * nw + abs(h[k])
+        slack = r / rs if rs > 0.0 else 0.0
+        mult = z[k] * gn * inv
+        dual = max(dual, -mult)
+        comp = max(comp, abs(slack * mult))
+    if zb.shape[0]:
+        for j in range(n):
+            m = zb[j] * inv
+            if m > 0.0:  # an upper-bound multiplier
+                if j < ub.shape[0] and np.isfinite(ub[j]):
+                    rs = nw + abs(ub[j])
+                    comp = max(comp, abs(ub[j] - w[j]) / rs * m if rs > 0.0 else 0.0)
+                else:
+                    dual = max(dual, m)
+            elif m < 0.0:
+                if j < lb.shape[0] and np.isfinite(lb[j]):
+                    rs = nw + abs(lb[j])
+                    comp = max(comp, abs(w[j] - lb[j]) / rs * -m if rs > 0.0 else 0.0)
+                else:
+                    dual = max(dual, -m)
+        for j in range(ub.shape[0]):
+            if np.isfinite(ub[j]) and w[j] - ub[j] > 0.0:
+                primal = max(primal, (w[j] - ub[j]) / (nw + abs(ub[j])))
+        for j in range(lb.shape[0]):
+            if np.isfinite(lb[j]) and lb[j] - w[j] > 0.0:
+                primal = max(primal, (lb[j] - w[j]) / (nw + abs(lb[j])))
+    return st, primal, dual, comp
 
 
 bayes_one_step = _entry(_bayes_one_step)
+limit_violation = _entry(_limit_violation)
+kkt = _entry(_kkt)
 information_form = _entry(_information_form)
 posterior_cov = _entry(_posterior_cov)
 bayes_recursive = _entry(_bayes_recursive)

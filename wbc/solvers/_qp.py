@@ -110,12 +110,18 @@ def qp_objective(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
 
     Raises NotPSDError when a covariance is not positive definite (it is inverted).
     """
+    P, q, _ = _information(problem)
+    return P, q
+
+
+def _information(problem: Problem) -> tuple[np.ndarray, np.ndarray, float]:
+    """``P``, ``q`` and the bound ``‖P‖_∞ ‖Σ_q‖_∞`` on the condition number of ``P``."""
     p = problem
-    bad, P, q = _kernels.information_form(p.mu_q, p.Sq, p.J, p.b, p.S, p.offsets)
+    bad, P, q, kappa = _kernels.information_form(p.mu_q, p.Sq, p.J, p.b, p.S, p.offsets)
     if bad != -1:
         name = "problem.prior.cov" if bad == -2 else f"problem.tasks[{bad}].target.cov"
         raise NotPSDError(name, "must be positive definite for solver 'qp'")
-    return P, q
+    return P, q, kappa
 
 
 @register_solver
@@ -196,9 +202,8 @@ class QPSolver(Solver):
     def _form(self, problem: Problem) -> _Form:
         """The first form whose condition bound is within the backend's ``KAPPA_MAX``."""
         p = problem
-        P, q = qp_objective(p)
+        P, q, kappa = _information(p)
         bounds = {}
-        kappa = float(np.max(np.abs(P).sum(axis=1))) * float(np.max(np.abs(p.Sq).sum(axis=1)))
         rows = _limit_rows(p)
         if kappa > self._kappa_max:  # the cheap bound is loose: the condition number itself
             kappa = _cond_spd(P)
@@ -453,35 +458,22 @@ def limit_violations(limits, qdd: np.ndarray) -> float:
     compared with the numbers that row is made of, not with the largest limit elsewhere.
     Returns 0 when every row holds, inf for a violated row of zero scale.
     """
-    x = np.asarray(qdd, dtype=float)
-    nx = float(np.linalg.norm(x))
-    worst = 0.0
+    x = np.ascontiguousarray(qdd, dtype=float)
+    n = x.shape[0]
+    lo = _EMPTY_V if limits.qdd_min is None else np.ascontiguousarray(limits.qdd_min)
+    hi = _EMPTY_V if limits.qdd_max is None else np.ascontiguousarray(limits.qdd_max)
+    G, h = _rows_or_empty(limits.G, limits.h, n)
+    A, b = _rows_or_empty(limits.A, limits.b, n)
+    return float(_kernels.limit_violation(lo, hi, G, h, A, b, x))
 
-    def upd(viol, scale):
-        nonlocal worst
-        bad = viol > 0.0
-        if np.any(bad):
-            with np.errstate(divide="ignore"):
-                r = np.where(
-                    scale[bad] > 0.0, viol[bad] / np.where(scale[bad] > 0, scale[bad], 1), np.inf
-                )
-            worst = max(worst, float(np.max(r)))
 
-    with np.errstate(invalid="ignore"):
-        if limits.qdd_max is not None:
-            fin = np.isfinite(limits.qdd_max)
-            upd(x[fin] - limits.qdd_max[fin], nx + np.abs(limits.qdd_max[fin]))
-        if limits.qdd_min is not None:
-            fin = np.isfinite(limits.qdd_min)
-            upd(limits.qdd_min[fin] - x[fin], nx + np.abs(limits.qdd_min[fin]))
-        if limits.G is not None:
-            upd(limits.G @ x - limits.h, np.linalg.norm(limits.G, axis=1) * nx + np.abs(limits.h))
-        if limits.A is not None:
-            upd(
-                np.abs(limits.A @ x - limits.b),
-                np.linalg.norm(limits.A, axis=1) * nx + np.abs(limits.b),
-            )
-    return worst
+_EMPTY_V = np.zeros(0)
+
+
+def _rows_or_empty(M, v, n):
+    if M is None:
+        return np.zeros((0, n)), _EMPTY_V
+    return np.ascontiguousarray(M, dtype=float), np.ascontiguousarray(v, dtype=float)
 
 
 def kkt_residuals(solved, res, w: np.ndarray) -> dict[str, float]:
@@ -489,62 +481,32 @@ def kkt_residuals(solved, res, w: np.ndarray) -> dict[str, float]:
 
     ``stationarity``: ``‖P w + q + Gᵀ z + Aᵀ y + z_box‖_∞`` over the largest of those terms;
     ``primal``: the largest violation of a row of the form (``limit_violations``' scale);
-    ``dual``: the most negative inequality multiplier ``z_i ‖G_i‖`` over the stationarity
-    scale; ``complementarity``: per inequality row, its relative slack times its relative
-    multiplier (a row with a multiplier must be tight), the largest over the rows.
+    ``dual``: the most negative inequality multiplier ``z_i ‖G_i‖`` (or a bound multiplier of
+    the wrong sign) over the stationarity scale; ``complementarity``: per inequality row, its
+    relative slack times its relative multiplier (a row with a multiplier must be tight), the
+    largest over the rows. A dual the backend did not return counts as zero (the
+    stationarity residual then shows what it would have had to balance).
     """
     P, q, G, h, A, b, lb, ub = solved
-    nw = float(np.linalg.norm(w))
-    terms = [P @ w, q]
-    z = y = zb = None
-    if G is not None:
-        z = np.zeros(G.shape[0]) if res.z is None or len(res.z) != G.shape[0] else res.z
-        terms.append(G.T @ z)
-    if A is not None:
-        y = np.zeros(A.shape[0]) if res.y is None or len(res.y) != A.shape[0] else res.y
-        terms.append(A.T @ y)
-    if lb is not None or ub is not None:
-        zb = (
-            np.zeros(w.shape[0]) if res.z_box is None or len(res.z_box) != w.shape[0] else res.z_box
-        )
-        terms.append(zb)
-    stat = np.sum(terms, axis=0)
-    scale = max(float(np.max(np.abs(t), initial=0.0)) for t in terms)
-    out = {"stationarity": float(np.max(np.abs(stat), initial=0.0)) / scale if scale > 0 else 0.0}
-    primal = 0.0
-    dual = 0.0
-    comp = 0.0
-    if G is not None:
-        gn = np.linalg.norm(G, axis=1)
-        rs = gn * nw + np.abs(h)
-        rs = np.where(rs > 0, rs, 1e-300)
-        slack = (h - G @ w) / rs
-        primal = max(primal, float(np.max(-slack, initial=0.0)))
-        mult = z * gn / (scale if scale > 0 else 1.0)
-        dual = max(dual, float(np.max(-mult, initial=0.0)))
-        comp = max(comp, float(np.max(np.abs(slack * mult), initial=0.0)))
-    if A is not None:
-        rs = np.linalg.norm(A, axis=1) * nw + np.abs(b)
-        rs = np.where(rs > 0, rs, 1e-300)
-        primal = max(primal, float(np.max(np.abs(A @ w - b) / rs, initial=0.0)))
-    for bound, sign in ((ub, 1.0), (lb, -1.0)):
-        if bound is None:
-            continue
-        rs = nw + np.abs(bound)
-        rs = np.where(rs > 0, rs, 1e-300)
-        slack = sign * (bound - w) / rs
-        primal = max(primal, float(np.max(-slack, initial=0.0)))
-        mult = sign * zb / (scale if scale > 0 else 1.0)  # z_box > 0 at an upper bound
-        comp = max(comp, float(np.max(np.abs(slack) * np.maximum(mult, 0.0), initial=0.0)))
-    if lb is not None and ub is not None:
-        pass
-    elif zb is not None:  # a multiplier of the wrong sign for the only bound there is
-        sign = 1.0 if ub is not None else -1.0
-        dual = max(dual, float(np.max(-sign * zb, initial=0.0)) / (scale if scale > 0 else 1.0))
-    out["primal"] = primal
-    out["dual"] = dual
-    out["complementarity"] = comp
-    return out
+    n = w.shape[0]
+    G, h = _rows_or_empty(G, h, n)
+    A, b = _rows_or_empty(A, b, n)
+
+    def dual(v, k):
+        if k == 0 or v is None or len(v) != k:
+            return np.zeros(k)
+        return np.ascontiguousarray(v, dtype=float)
+
+    z = dual(res.z, G.shape[0])
+    y = dual(res.y, A.shape[0])
+    boxed = lb is not None or ub is not None
+    zb = dual(res.z_box, n if boxed else 0)
+    lo = _EMPTY_V if lb is None else np.ascontiguousarray(lb, dtype=float)
+    hi = _EMPTY_V if ub is None else np.ascontiguousarray(ub, dtype=float)
+    st, primal, du, comp = _kernels.kkt(
+        np.ascontiguousarray(P), np.ascontiguousarray(q), G, h, A, b, lo, hi, w, z, y, zb
+    )
+    return {"stationarity": st, "primal": primal, "dual": du, "complementarity": comp}
 
 
 def _cond_spd(P: np.ndarray) -> float:
