@@ -135,10 +135,9 @@ class BayesianSolver(Solver):
             raise
         info["eta"] = ref.info["eta"]
         if status == _kernels.OK:
-            err = float(np.max(np.abs(qdd - ref.qdd), initial=0.0))
-            scale = float(np.max(np.abs(ref.qdd), initial=0.0))
-            info["recursion_error"] = err / scale if scale > 0.0 else err
-            if err <= AGREEMENT_TOL * scale:
+            err = _kernels.rel_diff(qdd, ref.qdd)
+            info["recursion_error"] = err
+            if err <= AGREEMENT_TOL:
                 return Solution(qdd, cov if self._mode else None, "optimal", info)
         info["form_used"] = ref.info["form_used"]
         return Solution(ref.qdd, ref._cov_fn or ref._cov, "optimal", info)

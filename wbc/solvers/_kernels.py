@@ -463,7 +463,22 @@ def _kkt(P, q, G, h, A, b, lb, ub, w, z, y, zb):
     return st, primal, dual, comp
 
 
+@njit(types.float64(_V, _V), cache=True)
+def _rel_diff(a, b):
+    """``max|a − b| / max|b|`` (``max|a − b|`` when ``b`` is 0; inf if either is not finite)."""
+    d = 0.0
+    s = 0.0
+    for i in range(a.shape[0]):
+        e = abs(a[i] - b[i])
+        if not np.isfinite(e):
+            return np.inf
+        d = max(d, e)
+        s = max(s, abs(b[i]))
+    return d / s if s > 0.0 else d
+
+
 bayes_one_step = _entry(_bayes_one_step)
+rel_diff = _entry(_rel_diff)
 limit_violation = _entry(_limit_violation)
 kkt = _entry(_kkt)
 information_form = _entry(_information_form)
