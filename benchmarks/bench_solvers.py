@@ -1,7 +1,10 @@
 """Time one ``solve`` of each solver, and of ``qp`` on each backend, against daqp.
 
 Run: ``make bench`` (or ``.venv/bin/python benchmarks/bench_solvers.py``). Two sizes:
-n = 7 with two tasks of m = 3, and n = 29 with four tasks (m = 6, 6, 3, 3). Each time is
+n = 7 with two tasks of m = 3, and n = 29 with four tasks (m = 6, 6, 3, 3); and a third,
+near-exact problem (n = 10, three 6-D tasks of covariance 1e-14 I: more task rows than
+joints, the case where the covariance form loses the answer and ``bayesian`` takes its
+square-root fallback, issue 10). Each time is
 printed with its ratio to ``qpsolvers.solve_qp(P, q, solver="daqp")`` on the same problem,
 measured in the same run (P, q built beforehand, so the baseline is the bare QP solve).
 The target of the project is ``bayesian`` at most 0.3x daqp at both sizes.
@@ -19,12 +22,17 @@ import numpy as np
 import qpsolvers
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from problems import random_problem
+from problems import random_problem, with_covariances
 
+from wbc.errors import SolverError
 from wbc.solvers import available_backends, get_solver
 from wbc.solvers._qp import qp_objective
 
-SIZES = {"n=7, m=3+3": (7, [3, 3]), "n=29, m=6+6+3+3": (29, [6, 6, 3, 3])}
+SIZES = {
+    "n=7, m=3+3": (7, [3, 3], None),
+    "n=29, m=6+6+3+3": (29, [6, 6, 3, 3], None),
+    "near-exact: n=10, m=6+6+6, S_i=1e-14 I": (10, [6, 6, 6], 1e-14),
+}
 
 
 def best_time(fn, min_time: float) -> float:
@@ -54,14 +62,21 @@ def main(argv=None) -> None:
         ("nullspace", {}),
         *[("qp", {"backend": b}) for b in available_backends()],
     ]
-    for label, (n, dims) in SIZES.items():
+    for label, (n, dims, cov) in SIZES.items():
         p = random_problem(np.random.default_rng(0), n=n, dims=dims)
+        if cov is not None:
+            p = with_covariances(p, p.prior.cov, [cov * np.eye(m) for m in dims])
         P, q = qp_objective(p)
         base = best_time(lambda P=P, q=q: qpsolvers.solve_qp(P, q, solver="daqp"), args.min_time)
         print(f"\n## {label}: baseline qpsolvers.solve_qp(daqp) {base * 1e6:8.1f} us")
         print(f"{'solver':40s} {'time [us]':>10s} {'ratio':>7s}")
         for name, opts in configs:
             solver = get_solver(name, **opts)
+            try:
+                solver.solve(p)
+            except SolverError as err:  # a refusal is reported, not timed
+                print(f"{name + str(opts):40s} refused: {err.status}")
+                continue
             t = best_time(lambda s=solver, p=p: s.solve(p), args.min_time)
             desc = name + (
                 "" if not opts else "(" + ", ".join(f"{k}={v!r}" for k, v in opts.items()) + ")"

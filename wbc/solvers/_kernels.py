@@ -477,7 +477,30 @@ def _rel_diff(a, b):
     return d / s if s > 0.0 else d
 
 
+@njit(_M(_M, _M, types.boolean, types.boolean), cache=True)
+def _tri_solve(T, B, lower, trans):
+    """``op(T)⁻¹ B`` for a triangular ``T`` (k, k) and ``B`` (k, c), ``op`` the transpose if
+    ``trans``: plain substitution loops (for the small matrices of the square-root forms a
+    BLAS ``trsm`` costs more, and a threaded one can wait milliseconds for its threads)."""
+    k, c = B.shape
+    X = B.copy()
+    up = lower == trans  # the effective matrix op(T) is upper triangular
+    for step in range(k):
+        i = k - 1 - step if up else step
+        for j in range(k):
+            if (up and j > i) or (not up and j < i):
+                a = T[j, i] if trans else T[i, j]
+                if a != 0.0:
+                    for col in range(c):
+                        X[i, col] -= a * X[j, col]
+        d = 1.0 / T[i, i]
+        for col in range(c):
+            X[i, col] *= d
+    return X
+
+
 bayes_one_step = _entry(_bayes_one_step)
+tri_solve = _entry(_tri_solve)
 rel_diff = _entry(_rel_diff)
 limit_violation = _entry(_limit_violation)
 kkt = _entry(_kkt)

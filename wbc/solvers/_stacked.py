@@ -24,14 +24,30 @@ robust path, taken only when the fast path's check fails.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import numpy as np
 import scipy.linalg
 
+from wbc.solvers import _kernels
 from wbc.solvers._types import Problem
 
-_solve_tri = scipy.linalg.solve_triangular
+
+def _solve_tri(
+    T: np.ndarray, B: np.ndarray, lower: bool = False, trans: str = "N", check_finite=False
+) -> np.ndarray:
+    """``T⁻¹ B`` (``trans="T"``: ``T⁻ᵀ B``) for a triangular ``T``, ``B`` (k,) or (k, c), by
+    the compiled substitution of ``_kernels`` (``scipy.linalg.solve_triangular`` estimates
+    the condition number first, and LAPACK's threaded ``trsm`` can wait milliseconds for
+    its threads on a busy machine). A zero on the diagonal gives inf/NaN entries, which the
+    callers' checks refuse."""
+    del check_finite
+    vec = B.ndim == 1
+    Bm = np.ascontiguousarray(B.reshape(-1, 1) if vec else B, dtype=float)
+    with np.errstate(all="ignore"):
+        X = _kernels.tri_solve(np.ascontiguousarray(T, dtype=float), Bm, bool(lower), trans == "T")
+    return X[:, 0] if vec else X
+
 
 #: Unit roundoff of float64, times a safety factor of 10 for the constants of the bounds.
 _U = 10.0 * np.finfo(float).eps
@@ -227,19 +243,16 @@ def sensitivity(problem: Problem, res: Stacked) -> float:
     return float(d / np.linalg.norm(res.qdd)) if np.all(np.isfinite(other.qdd)) else np.inf
 
 
-def robust(problem: Problem) -> list[Stacked]:
-    """The square-root forms that apply to ``problem``, in order of preference."""
+def robust(problem: Problem) -> Iterator[Stacked]:
+    """The square-root forms that apply to ``problem``, in order of preference, each computed
+    only when the caller asks for the next (the first one accepted ends the search)."""
     p = problem
     Lq = cholesky_lower(p.Sq)
     LS = task_factor(p, definite=True) if Lq is not None else None
-    out = []
     if Lq is not None and LS is not None:
-        out.append(stacked(p, Lq, LS))
-    out.append(
-        min_norm(
-            p,
-            Lq if Lq is not None else psd_sqrt(p.Sq),
-            LS if LS is not None else task_factor(p, definite=False),
-        )
+        yield stacked(p, Lq, LS)
+    yield min_norm(
+        p,
+        Lq if Lq is not None else psd_sqrt(p.Sq),
+        LS if LS is not None else task_factor(p, definite=False),
     )
-    return out
