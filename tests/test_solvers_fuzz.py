@@ -33,8 +33,9 @@ from wbc.solvers._qp import FEASIBILITY_TOL, limit_violations
 #: The accuracy every returned answer must have, relative to the reference.
 REL_TOL = 1e-6
 
-#: Problems drawn (about 25 s of CPU): all go to ``bayesian`` (both forms), every 2nd to qp on daqp and osqp,
-#: every 4th with limits to those two, every 40th (80th with limits) to the other backends.
+#: Problems drawn (about 25 s of CPU): all go to ``bayesian`` (both forms), every 2nd to qp
+#: on daqp and osqp, every 4th with limits to those two, every 40th (80th with limits) to the
+#: other backends.
 N_PROBLEMS = 3000
 
 _LD = np.longdouble
