@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from problems import random_problem, with_covariances
 
 from wbc.errors import SolverError
-from wbc.solvers import available_backends, get_solver
+from wbc.solvers import Limits, Problem, available_backends, get_solver
 from wbc.solvers._qp import qp_objective
 
 SIZES = {
@@ -45,10 +45,36 @@ def best_time(fn, min_time: float) -> float:
     return float(np.median(runs)) / number
 
 
+def checks_cost() -> None:
+    """``--checks``: the solves whose cost the accuracy checks change (docs/performance.md),
+    each the best of 7 repeats of 1000 solves [µs], on the problems of the two sizes, without
+    limits and with the box limits ``|qdd| <= 1``; one line, to interleave runs of two
+    versions of the library."""
+    out = []
+    for label, (n, dims, _) in list(SIZES.items())[:2]:
+        p = random_problem(np.random.default_rng(0), n=n, dims=dims)
+        box = Problem(p.prior, p.tasks, Limits(qdd_min=-np.ones(n), qdd_max=np.ones(n)))
+        for name, opts, prob, tag in (
+            ("bayesian", {}, p, ""),
+            ("bayesian", {"form": "recursive"}, p, ""),
+            ("qp", {}, p, ""),
+            ("qp", {}, box, " box"),
+        ):
+            s = get_solver(name, **opts)
+            s.solve(prob)
+            t = min(timeit.repeat(lambda s=s, q=prob: s.solve(q), number=1000, repeat=7))
+            out.append(f"{label.split(',')[0]} {name}{opts or ''}{tag} {t * 1e3:.1f}")
+    print("; ".join(out))
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--min-time", type=float, default=1.0, help="seconds per measurement")
+    ap.add_argument("--checks", action="store_true", help="only the cost of the checks")
     args = ap.parse_args(argv)
+    if args.checks:
+        checks_cost()
+        return
     print(
         f"# {platform.processor() or platform.machine()}, {platform.python_version()}, "
         f"numpy {np.__version__}, qpsolvers {qpsolvers.__version__}"
