@@ -368,3 +368,53 @@ def test_bayesian_singular_raises():
 def test_available_solvers():
     assert {"bayesian", "qp", "nullspace", "damped"} <= set(available_solvers())
     assert {"daqp", "proxqp", "osqp", "piqp", "clarabel", "quadprog"} <= set(available_backends())
+
+
+# --- issue 10: near-exact tasks, the cases that used to return wrong vectors as "optimal" -----
+
+
+def _answer_or_refusal(solver, p, ref, tol=1e-6):
+    """The solver's answer is within ``tol`` of the long-double reference, or it refuses with
+    a typed 'inaccurate'; returns whether it answered."""
+    try:
+        qdd = solver.solve(p).qdd
+    except SolverError as err:
+        assert err.status == "inaccurate", err
+        return False
+    assert np.linalg.norm(qdd - ref) <= tol * np.linalg.norm(ref), solver
+    return True
+
+
+def test_more_near_exact_task_rows_than_joints():
+    """Three 6-D tasks with S = 1e-14 I on n = 10: the covariance form was 13 % off (one-step)
+    and 6.5 % (recursive); now both answer to 1e-6 through the stacked square-root form."""
+    rng = np.random.default_rng(1)
+    base = random_problem(rng, n=10, dims=[6, 6, 6])
+    p = with_covariances(base, base.prior.cov, [1e-14 * np.eye(6)] * 3)
+    ref = whitened_reference(p)
+    for form in ("one_step", "recursive"):
+        sol = get_solver("bayesian", form=form).solve(p)
+        np.testing.assert_allclose(sol.qdd, ref, atol=1e-9 * np.linalg.norm(ref))
+    assert get_solver("bayesian").solve(p).info["form_used"] == "stacked"
+    # the posterior covariance of the square-root form: (Σ_q⁻¹ + Jᵀ S⁻¹ J)⁻¹, which here is
+    # ≈ (Jᵀ S⁻¹ J)⁻¹ (the tasks fix every joint); compare with the information form in numpy
+    info = np.linalg.inv(p.prior.cov) + p.J.T @ np.linalg.solve(p.S, p.J)
+    np.testing.assert_allclose(get_solver("bayesian").solve(p).cov, np.linalg.inv(info), rtol=1e-6)
+    for backend in ("daqp", "osqp", "clarabel"):
+        _answer_or_refusal(get_solver("qp", backend=backend), p, ref)
+
+
+@pytest.mark.parametrize("cov", [1e-8, 1e-12])
+def test_qp_with_a_near_exact_task_is_right_or_refuses(cov):
+    """n = 8, one 2-D task with S = cov I: the information form P = Σ_q⁻¹ + Jᵀ S⁻¹ J made daqp
+    95 % and osqp 98 % wrong at 1e-12 (osqp 5 % at 1e-8), all 'optimal'."""
+    rng = np.random.default_rng(1)
+    random_problem(rng, n=10, dims=[6, 6, 6])  # the issue's draw order
+    base = random_problem(rng, n=8, dims=[2])
+    p = with_covariances(base, base.prior.cov, [cov * np.eye(2)])
+    ref = whitened_reference(p)
+    np.testing.assert_allclose(get_solver("bayesian").solve(p).qdd, ref, rtol=1e-9)
+    answered = [
+        _answer_or_refusal(get_solver("qp", backend=b), p, ref) for b in available_backends()
+    ]
+    assert answered[available_backends().index("daqp")]  # the default backend answers it
