@@ -316,18 +316,31 @@ def test_a_point_that_is_not_optimal_is_an_error(monkeypatch):
 
 
 def test_a_hanging_backend_without_a_time_option_ends_in_the_typed_timeout(monkeypatch):
-    """proxqp has no time-limit option: the watchdog gives up at the limit, with the time."""
+    """quadprog has no time-limit option: the watchdog gives up at the limit, with the time."""
     from wbc.errors import SolverTimeoutError
 
     p = _qp_problem()
     _fake_backend(monkeypatch, np.zeros(4), delay=2.0)
-    solver = get_solver("qp", backend="proxqp", time_limit=0.05)
+    solver = get_solver("qp", backend="quadprog", time_limit=0.05)
     with pytest.raises(SolverTimeoutError) as e:
         solver.solve(p)
-    assert e.value.status == "timeout" and e.value.backend == "proxqp"
+    assert e.value.status == "timeout" and e.value.backend == "quadprog"
     assert e.value.time_limit == 0.05
     assert 0.05 <= e.value.elapsed < 1.0  # it did not wait for the hang to end
     assert "0.05" in str(e.value)
+    # the next solve gets a fresh worker (the hung one is abandoned) and succeeds
+    _fake_backend(monkeypatch, get_solver("bayesian").solve(p).qdd)
+    assert solver.solve(p).status == "optimal"
+
+
+def test_a_slow_backend_that_holds_the_gil_raises_the_timeout_when_it_returns(monkeypatch):
+    from wbc.errors import SolverTimeoutError
+
+    p = _qp_problem()
+    _fake_backend(monkeypatch, np.zeros(4), delay=0.2)
+    with pytest.raises(SolverTimeoutError) as e:
+        get_solver("qp", backend="proxqp", time_limit=0.05).solve(p)
+    assert e.value.elapsed >= 0.2 and e.value.backend == "proxqp"
 
 
 def test_a_backend_time_option_is_passed_and_an_overrun_is_the_typed_timeout(monkeypatch):

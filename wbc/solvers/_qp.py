@@ -61,7 +61,7 @@ BACKEND_DEFAULTS: dict[str, dict] = {
 }
 
 #: The backend's own name for a per-solve time limit [s], where it has one. The other
-#: backends (proxqp, piqp, quadprog, ...) run under a watchdog thread instead.
+#: backends run under a watchdog thread, except those in :data:`HOLDS_GIL`.
 TIME_LIMIT_OPTION: dict[str, str] = {
     "daqp": "time_limit",
     "osqp": "time_limit",
@@ -69,6 +69,12 @@ TIME_LIMIT_OPTION: dict[str, str] = {
     "highs": "time_limit",
     "scs": "time_limit_secs",
 }
+
+#: Backends without a time-limit option that hold Python's GIL while they solve (measured: a
+#: second Python thread got 0 % (proxqp) and 7 % (piqp) of its time slices during their
+#: solves; quadprog releases it). A watchdog thread could not stop them, so they run in the
+#: caller's thread, and a solve past the limit raises when it returns.
+HOLDS_GIL = ("proxqp", "piqp")
 
 #: Largest condition-number bound of the Hessian (or, for the ``equality`` form, of the
 #: equality rows' Gram matrix) handed to each backend: the backend's relative accuracy times
@@ -142,11 +148,12 @@ class QPSolver(Solver):
         ``get_solver`` does not know are collected here too.
     time_limit : float or None
         Longest a solve may take [s] (default 1.0); None for no limit. Passed as the
-        backend's own option where it has one (:data:`TIME_LIMIT_OPTION`); the other
-        backends run in a watchdog thread (about 12 µs per solve on this project's machine).
-        A watchdog cannot stop a backend that holds Python's GIL: such a solve raises when it
-        returns, and one that releases it is abandoned at the limit (it finishes in the
-        background). A solve past its limit raises :class:`~wbc.errors.SolverTimeoutError`.
+        backend's own option where it has one (:data:`TIME_LIMIT_OPTION`); the backends that
+        hold Python's GIL while they solve (:data:`HOLDS_GIL`: proxqp, piqp) are timed and
+        raise when they return; the others (quadprog, ...) run in a watchdog thread (about
+        12 µs per solve on this project's machine) that gives up at the limit (the backend
+        finishes in the background). A solve past its limit raises
+        :class:`~wbc.errors.SolverTimeoutError`.
 
     Raises
     ------
@@ -186,7 +193,7 @@ class QPSolver(Solver):
         self.time_limit = None if time_limit is None else as_positive("time_limit", time_limit)
         self._kwargs = {**BACKEND_DEFAULTS.get(backend, {}), **self.backend_options}
         key = TIME_LIMIT_OPTION.get(backend)
-        self._watchdog = self.time_limit is not None and key is None
+        self._watchdog = self.time_limit is not None and key is None and backend not in HOLDS_GIL
         if self.time_limit is not None and key is not None:
             self._kwargs.setdefault(key, self.time_limit)
         self._sparse = backend not in qpsolvers.dense_solvers
