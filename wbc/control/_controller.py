@@ -117,6 +117,7 @@ def _with_context(exc: SolverError, where: str) -> SolverError:
         new = type(exc)(msg, problem=exc.problem, status=exc.status, backend=exc.backend)
     except TypeError:  # a subclass with another signature
         new = SolverError(msg, problem=exc.problem, status=exc.status, backend=exc.backend)
+    new.__dict__.update(vars(exc))  # every field, e.g. SolverTimeoutError's elapsed [s]
     return new
 
 
