@@ -112,11 +112,39 @@ def test_unknown_robot_lists_known():
         ("panda", {"n_links": 3}),
         ("planar", {"n_links": 0}),
         ("planar", {"n_links": 2.5}),
+        ("planar", {"n_links": 3.0}),
+        ("planar", {"n_links": True}),  # a bool is not an int: not a 1-link arm
+        ("planar", {"n_links": False}),
+        ("planar", {"n_links": "3"}),
+        ("planar", {"n_links": None}),
     ],
 )
 def test_bad_robot_options(name, options):
-    with pytest.raises(InvalidInputError):
+    with pytest.raises(InvalidInputError) as err:
         get_robot(name, **options)
+    assert err.value.param in ("n_link", "n_links")
+
+
+def test_integer_and_step_arguments_are_not_booleans_or_strings():
+    assert get_robot("planar", n_links=np.int64(2)).model.nv == 2  # numpy ints are ints
+    robot = get_robot("planar", n_links=2)
+    for kwargs in ({"dt": True}, {"dt": "0.01"}, {"timestep": True}, {"timestep": "0.002"}):
+        with pytest.raises(InvalidInputError) as err:
+            robot.plant(**kwargs)
+        assert err.value.param == next(iter(kwargs))
+    with pytest.raises(InvalidInputError):
+        robot.mj_model(timestep=True)
+    with pytest.raises(InvalidInputError):
+        Plant(robot.mj_model(), robot.joint_names, dt=True)
+    plant = robot.plant()
+    for tau in ([1.0 + 1.0j, 0.0], ["1", "0"], [True, False]):  # not converted silently
+        with pytest.raises(InvalidInputError) as err:
+            plant.step(np.array(tau))
+        assert err.value.param == "tau"
+    for kwargs in ({"width": True}, {"height": 48.0}, {"camera": True}, {"camera": 0.0}):
+        with pytest.raises(InvalidInputError) as err:
+            plant.render(**{"width": 64, "height": 48, **kwargs})
+        assert err.value.param == next(iter(kwargs))
 
 
 # ---------------------------------------------------------------------------- structure
@@ -420,6 +448,41 @@ def test_plant_checks_its_model():
         spec.delete(act)
     with pytest.raises(InvalidInputError):
         Plant(spec.compile(), robot.joint_names)
+
+
+def test_plant_applies_the_clipped_torque():
+    """Each kind of MuJoCo torque bound (ctrlrange, forcerange, the joint's actuatorfrcrange)
+    is in tau_max, and tau_applied is the command clipped to it (numpy's clip, independent)."""
+    robot = get_robot("planar", n_links=3)
+    spec = robot.mj_spec()
+    acts = {a.name: a for a in spec.actuators}
+    acts["joint1"].ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    acts["joint1"].ctrlrange = [-30.0, 50.0]  # the smaller side bounds both ways
+    acts["joint2"].forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    acts["joint2"].forcerange = [-20.0, 20.0]
+    spec.joint("joint3").actfrclimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    spec.joint("joint3").actfrcrange = [-5.0, 5.0]
+    plant = Plant(spec.compile(), robot.joint_names, dt=0.01)
+    np.testing.assert_array_equal(plant.tau_max, [30.0, 20.0, 5.0])
+    plant.reset(robot.q_home)
+    np.testing.assert_array_equal(plant.tau_applied, np.zeros(3))  # nothing applied yet
+    for tau in ([10.0, -3.0, 1.0], [-45.0, 25.0, -9.0], [45.0, -25.0, 9.0]):
+        plant.step(tau)
+        expect = np.clip(tau, [-30.0, -20.0, -5.0], [50.0, 20.0, 5.0])
+        np.testing.assert_array_equal(plant.tau_applied, expect)
+    free = robot.plant(dt=0.01)
+    assert np.all(np.isinf(free.tau_max))
+    free.step([1e3, -1e3, 5e2])
+    np.testing.assert_array_equal(free.tau_applied, [1e3, -1e3, 5e2])
+
+
+def test_plant_refuses_gravity_compensation():
+    robot = get_robot("planar", n_links=2)
+    spec = robot.mj_spec()
+    spec.joint("joint2").actgravcomp = True
+    with pytest.raises(InvalidInputError, match="gravity compensation") as err:
+        Plant(spec.compile(), robot.joint_names)
+    assert err.value.param == "model"
 
 
 def test_render():
