@@ -87,7 +87,10 @@ class RobotLimits:
         if self.torque:
             tmax = model.tau_max if self.tau_max is None else self.tau_max
             tmax = np.broadcast_to(np.asarray(tmax, dtype=float), (model.nv,))
-            lim = lim & torque_limits(model.mass_matrix(), model.nonlinear_effects(), -tmax, tmax)
+            if np.isfinite(tmax).any():  # a model without torque limits has none to add
+                lim = lim & torque_limits(
+                    model.mass_matrix(), model.nonlinear_effects(), -tmax, tmax
+                )
         return lim
 
 
@@ -120,6 +123,7 @@ def _with_context(exc: SolverError, where: str) -> SolverError:
         new = type(exc)(msg, problem=exc.problem, status=exc.status, backend=exc.backend)
     except TypeError:  # a subclass with another signature
         new = SolverError(msg, problem=exc.problem, status=exc.status, backend=exc.backend)
+    new.__dict__.update(vars(exc))  # every field, e.g. SolverTimeoutError's elapsed [s]
     return new
 
 

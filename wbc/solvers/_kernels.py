@@ -140,37 +140,81 @@ def _finite(v):
 
 @njit(cache=True)
 def _condition(A):
-    """Condition number (2-norm) of a symmetric positive definite matrix."""
+    """Condition number (2-norm) of a symmetric positive definite matrix (inf for a matrix
+    that is not finite or not positive definite: LAPACK is never handed a NaN)."""
+    for x in A.ravel():
+        if not np.isfinite(x):
+            return np.inf
     w = np.linalg.eigvalsh(A)
     if w[0] <= 0.0:
         return np.inf
     return w[-1] / w[0]
 
 
-@njit(types.Tuple((types.int64, _V, _M, _M))(_V, _M, _M, _V, _M), cache=True)
+@njit(cache=True)
+def _task_rows_eta(J, b, S, x, lam):
+    """Backward error of the task rows of the optimality conditions, ``J x + S λ = b``.
+
+    Each row's residual is measured against that row's own scale,
+    ``Σ_j |J_ij x_j| + Σ_k |S_ik λ_k| + |b_i|``: the largest ratio is returned (0 when every
+    row holds exactly; inf when a row with zero scale does not hold). O(M n + M²).
+    """
+    m, n = J.shape
+    eta = 0.0
+    for i in range(m):
+        r = b[i]
+        s = abs(r)
+        for j in range(n):
+            v = J[i, j] * x[j]
+            r -= v
+            s += abs(v)
+        for k in range(m):
+            v = S[i, k] * lam[k]
+            r -= v
+            s += abs(v)
+        e = abs(r)
+        if e > 0.0:
+            if s > 0.0:
+                if e > eta * s:
+                    eta = e / s
+            else:
+                return np.inf
+    return eta
+
+
+@njit(types.Tuple((types.int64, _V, _M, _M, types.float64))(_V, _M, _M, _V, _M), cache=True)
 def _bayes_one_step(mu_q, Sq, J, b, S):
-    """All tasks at once, covariance form: ``qdd = μ_q + Σ_q Jᵀ A⁻¹ (b − J μ_q)`` with
-    ``A = S + J Σ_q Jᵀ``. Returns (status, qdd (n,), L = chol(A) (M, M), J Σ_q (M, n)); the
-    last two let :func:`posterior_cov` build the covariance only when it is asked for."""
+    """All tasks at once, covariance form: ``qdd = μ_q + Σ_q Jᵀ λ`` with
+    ``λ = A⁻¹ (b − J μ_q)``, ``A = S + J Σ_q Jᵀ``.
+
+    Returns (status, qdd (n,), L = chol(A) (M, M), J Σ_q (M, n), eta); the middle two let
+    :func:`posterior_cov` build the covariance only when it is asked for. ``eta`` is the
+    backward error of the optimality conditions ``qdd = μ_q + Σ_q Jᵀ λ`` (exact by
+    construction) and ``J qdd + S λ = b`` (:func:`_task_rows_eta`): large when ``A`` is so
+    ill-conditioned that its Cholesky solve lost the answer (tiny covariances on more task
+    rows than joints, conflicting exact tasks).
+    """
     m, n = J.shape
     JS = _matmul(J, Sq)  # (M, n)
     A = _matmul_bt_sym(JS, J, S)  # (M, M)
     L = np.empty((m, m))
     if not _cholesky(A, L):
-        return NOT_POSITIVE_DEFINITE, mu_q, L, JS
+        return NOT_POSITIVE_DEFINITE, mu_q, L, JS, np.inf
     r = b.copy()
     for i in range(m):
         s = 0.0
         for j in range(n):
             s += J[i, j] * mu_q[j]
         r[i] -= s
-    _cho_solve_vec(L, r)
+    _cho_solve_vec(L, r)  # λ
     qdd = mu_q.copy()
     for i in range(m):
         ri = r[i]
         for j in range(n):
             qdd[j] += ri * JS[i, j]
-    return (OK if _finite(qdd) else NON_FINITE), qdd, L, JS
+    if not (_finite(qdd) and _finite(r)):
+        return NON_FINITE, qdd, L, JS, np.inf
+    return OK, qdd, L, JS, _task_rows_eta(J, b, S, qdd, r)
 
 
 @njit(_M(_M, _M, _M, _M, types.boolean), cache=True)
@@ -253,18 +297,33 @@ def _damped_least_squares(mu_q, J, b, lam):
     return (OK if _finite(qdd) else NON_FINITE), qdd
 
 
-@njit(types.Tuple((types.int64, _M, _V))(_V, _M, _M, _V, _M, _I), cache=True)
+@njit(cache=True)
+def _norm_inf(A):
+    """‖A‖_∞, the largest absolute row sum."""
+    best = 0.0
+    for i in range(A.shape[0]):
+        s = 0.0
+        for j in range(A.shape[1]):
+            s += abs(A[i, j])
+        if s > best:
+            best = s
+    return best
+
+
+@njit(types.Tuple((types.int64, _M, _V, types.float64))(_V, _M, _M, _V, _M, _I), cache=True)
 def _information_form(mu_q, Sq, J, b, S, offsets):
     """QP objective ``P = Σ_q⁻¹ + Σ J_iᵀ Σ_i⁻¹ J_i``, ``q = −(Σ_q⁻¹ μ_q + Σ J_iᵀ Σ_i⁻¹ b_i)``.
 
-    Returns (bad, P (n, n), q (n,)); ``bad`` is −1 on success, −2 when Σ_q is not positive
-    definite, i when the covariance of task i is not.
+    Returns (bad, P (n, n), q (n,), kappa); ``bad`` is −1 on success, −2 when Σ_q is not
+    positive definite, i when the covariance of task i is not. ``kappa = ‖P‖_∞ ‖Σ_q‖_∞`` bounds
+    the condition number of ``P`` (``‖P‖₂ ≤ ‖P‖_∞`` for a symmetric matrix, and
+    ``λ_min(P) ≥ λ_min(Σ_q⁻¹) ≥ 1 / ‖Σ_q‖_∞``).
     """
     n = mu_q.shape[0]
     L = np.empty((n, n))
     P = np.eye(n)
     if not _cholesky(Sq, L):
-        return -2, P, mu_q
+        return -2, P, mu_q, np.inf
     _cho_solve_rows(L, P)  # Σ_q⁻¹
     q = -(P @ mu_q)
     for t in range(offsets.shape[0] - 1):
@@ -274,15 +333,177 @@ def _information_form(mu_q, Sq, J, b, S, offsets):
         Ji = np.ascontiguousarray(J[o0:o1])
         Li = np.empty((m, m))
         if not _cholesky(np.ascontiguousarray(S[o0:o1, o0:o1]), Li):
-            return t, P, q
+            return t, P, q, np.inf
         X = Ji.copy()
         _cho_solve_rows(Li, X)  # Σ_i⁻¹ J_i
         P += np.ascontiguousarray(Ji.T) @ X
         q -= b[o0:o1] @ X
-    return -1, 0.5 * (P + P.T), q
+    P = 0.5 * (P + P.T)
+    return -1, P, q, _norm_inf(P) * _norm_inf(Sq)
+
+
+@njit(cache=True)
+def _row_violation(G, h, x, nx, equality, worst):
+    """Largest ``(G_i x − h_i) / (‖G_i‖ nx + |h_i|)`` (absolute value for equalities) over
+    the rows, and ``worst``; inf for a violated row of zero scale."""
+    for i in range(G.shape[0]):
+        r = -h[i]
+        g2 = 0.0
+        for j in range(G.shape[1]):
+            r += G[i, j] * x[j]
+            g2 += G[i, j] * G[i, j]
+        if equality:
+            r = abs(r)
+        if r > 0.0:
+            sc = np.sqrt(g2) * nx + abs(h[i])
+            if not sc > 0.0:
+                return np.inf
+            if r > worst * sc:
+                worst = r / sc
+    return worst
+
+
+@njit(types.float64(_V, _V, _M, _V, _M, _V, _V), cache=True)
+def _limit_violation(lo, hi, G, h, A, b, x):
+    """Largest violation of a limit row by ``x``, each row against its own scale: bounds
+    ``lo <= x <= hi`` (non-finite entries are no bound) against ``‖x‖ + |bound|``, rows
+    ``G x <= h`` and ``A x = b`` against ``‖G_i‖ ‖x‖ + |h_i|``. 0 when all hold."""
+    nx = 0.0
+    for v in x:
+        nx += v * v
+    nx = np.sqrt(nx)
+    worst = 0.0
+    for j in range(lo.shape[0]):
+        if np.isfinite(lo[j]) and lo[j] - x[j] > 0.0:
+            worst = max(worst, (lo[j] - x[j]) / (nx + abs(lo[j])))
+    for j in range(hi.shape[0]):
+        if np.isfinite(hi[j]) and x[j] - hi[j] > 0.0:
+            worst = max(worst, (x[j] - hi[j]) / (nx + abs(hi[j])))
+    worst = _row_violation(G, h, x, nx, False, worst)
+    return _row_violation(A, b, x, nx, True, worst)
+
+
+@njit(types.UniTuple(types.float64, 4)(_M, _V, _M, _V, _M, _V, _V, _V, _V, _V, _V, _V), cache=True)
+def _kkt(P, q, G, h, A, b, lb, ub, w, z, y, zb):
+    """Relative KKT residuals (stationarity, primal, dual, complementarity) of
+    ``min ½ wᵀPw + qᵀw`` s.t. ``G w <= h``, ``A w = b``, ``lb <= w <= ub`` at the primal
+    ``w`` and duals ``z``, ``y``, ``zb`` (qpsolvers' signs: ``zb > 0`` at an upper bound).
+    Empty arrays stand for absent parts (``lb``/``ub`` with ±inf entries: no bound there).
+    See ``_qp.kkt_residuals``."""
+    n = w.shape[0]
+    stat = np.empty(n)
+    scale = 0.0
+    for i in range(n):
+        s = q[i]
+        a = 0.0
+        for j in range(n):
+            a += P[i, j] * w[j]
+        stat[i] = s + a
+        scale = max(scale, abs(a), abs(s))
+    gt = np.zeros(n)
+    for k in range(G.shape[0]):
+        for i in range(n):
+            gt[i] += G[k, i] * z[k]
+    at = np.zeros(n)
+    for k in range(A.shape[0]):
+        for i in range(n):
+            at[i] += A[k, i] * y[k]
+    for i in range(n):
+        stat[i] += gt[i] + at[i]
+        scale = max(scale, abs(gt[i]), abs(at[i]))
+        if zb.shape[0]:
+            stat[i] += zb[i]
+            scale = max(scale, abs(zb[i]))
+    st = 0.0
+    for i in range(n):
+        st = max(st, abs(stat[i]))
+    inv = 1.0 / scale if scale > 0.0 else 1.0
+    st = st * inv if scale > 0.0 else st
+    nw = 0.0
+    for v in w:
+        nw += v * v
+    nw = np.sqrt(nw)
+    primal = _row_violation(G, h, w, nw, False, 0.0)
+    primal = _row_violation(A, b, w, nw, True, primal)
+    dual = 0.0
+    comp = 0.0
+    for k in range(G.shape[0]):
+        r = h[k]
+        g2 = 0.0
+        for j in range(n):
+            r -= G[k, j] * w[j]
+            g2 += G[k, j] * G[k, j]
+        gn = np.sqrt(g2)
+        rs = gn * nw + abs(h[k])
+        slack = r / rs if rs > 0.0 else 0.0
+        mult = z[k] * gn * inv
+        dual = max(dual, -mult)
+        comp = max(comp, abs(slack * mult))
+    if zb.shape[0]:
+        for j in range(n):
+            m = zb[j] * inv
+            if m > 0.0:  # an upper-bound multiplier
+                if j < ub.shape[0] and np.isfinite(ub[j]):
+                    rs = nw + abs(ub[j])
+                    comp = max(comp, abs(ub[j] - w[j]) / rs * m if rs > 0.0 else 0.0)
+                else:
+                    dual = max(dual, m)
+            elif m < 0.0:
+                if j < lb.shape[0] and np.isfinite(lb[j]):
+                    rs = nw + abs(lb[j])
+                    comp = max(comp, abs(w[j] - lb[j]) / rs * -m if rs > 0.0 else 0.0)
+                else:
+                    dual = max(dual, -m)
+        for j in range(ub.shape[0]):
+            if np.isfinite(ub[j]) and w[j] - ub[j] > 0.0:
+                primal = max(primal, (w[j] - ub[j]) / (nw + abs(ub[j])))
+        for j in range(lb.shape[0]):
+            if np.isfinite(lb[j]) and lb[j] - w[j] > 0.0:
+                primal = max(primal, (lb[j] - w[j]) / (nw + abs(lb[j])))
+    return st, primal, dual, comp
+
+
+@njit(types.float64(_V, _V), cache=True)
+def _rel_diff(a, b):
+    """``max|a − b| / max|b|`` (``max|a − b|`` when ``b`` is 0; inf if either is not finite)."""
+    d = 0.0
+    s = 0.0
+    for i in range(a.shape[0]):
+        e = abs(a[i] - b[i])
+        if not np.isfinite(e):
+            return np.inf
+        d = max(d, e)
+        s = max(s, abs(b[i]))
+    return d / s if s > 0.0 else d
+
+
+@njit(_M(_M, _M, types.boolean, types.boolean), cache=True)
+def _tri_solve(T, B, lower, trans):
+    """``op(T)⁻¹ B`` for a triangular ``T`` (k, k) and ``B`` (k, c), ``op`` the transpose if
+    ``trans``: plain substitution loops (for the small matrices of the square-root forms a
+    BLAS ``trsm`` costs more, and a threaded one can wait milliseconds for its threads)."""
+    k, c = B.shape
+    X = B.copy()
+    up = lower == trans  # the effective matrix op(T) is upper triangular
+    for step in range(k):
+        i = k - 1 - step if up else step
+        for j in range(k):
+            if (up and j > i) or (not up and j < i):
+                a = T[j, i] if trans else T[i, j]
+                if a != 0.0:
+                    for col in range(c):
+                        X[i, col] -= a * X[j, col]
+        d = 1.0 / T[i, i]
+        for col in range(c):
+            X[i, col] *= d
+    return X
 
 
 bayes_one_step = _entry(_bayes_one_step)
+tri_solve = _entry(_tri_solve)
+rel_diff = _entry(_rel_diff)
+limit_violation = _entry(_limit_violation)
+kkt = _entry(_kkt)
 information_form = _entry(_information_form)
 posterior_cov = _entry(_posterior_cov)
 bayes_recursive = _entry(_bayes_recursive)
