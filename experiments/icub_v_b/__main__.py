@@ -44,7 +44,8 @@ def markdown(records: dict[str, dict], sampled: list[dict] | None = None) -> str
     the mean ± sd over the sampled runs."""
     lines = [
         "| run | left hand at t₁: error [cm] | right hand at t₁ [cm] | right hand at t₂: "
-        "error [cm] | left hand at t₂ [cm] | peak \\|τ\\|/τ_max (joint) | torso Δq max [°] "
+        "error [cm] | left hand at t₂ [cm] | peak \\|τ\\|/τ_max (joint), saturated ticks "
+        "| torso Δq max [°] "
         "| solve [µs] |",
         "|---|---|---|---|---|---|---|---|",
     ]
@@ -58,7 +59,8 @@ def markdown(records: dict[str, dict], sampled: list[dict] | None = None) -> str
             f"{100 * o['left']:.1f}",
             f"{100 * e['right']:.2f}",
             f"{100 * o['right']:.1f}",
-            f"{r['peak_torque_ratio']:.2f} ({r['peak_torque_joint']})",
+            f"{r['peak_torque_ratio']:.2f} ({r['peak_torque_joint']}), "
+            f"{r['limits']['saturated_ticks']}",
             f"{max(r['torso_max_dq_deg'].values()):.1f}",
             f"{r['mean_solve_time_us']:.0f}",
         ]

@@ -270,6 +270,7 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
             "other_at_time": {h: float(dist[other[h]][tick[h]]) for h in HANDS},
             "final_distance": {h: float(dist[h][-1]) for h in HANDS},
             "peak_torque_ratio": float(ratio[peak]),
+            "limits": roll.limits_summary(),
             "peak_torque_joint": robot.joint_names[peak[1]],
             "peak_torque_time": float(times[peak[0]]),
             "torso_max_dq_deg": dict(

@@ -56,15 +56,19 @@ def markdown(records: dict[str, dict], sampled: list[dict] | None = None) -> str
     over the sampled runs."""
     lines = [
         "| run | hip to the primitive mean: final / max [cm] | hip height: final / max [cm] "
-        "| left hand: final / max [cm] | right hand: final / max [cm] | solve [µs] |",
-        "|---|---|---|---|---|---|",
+        "| left hand: final / max [cm] | right hand: final / max [cm] | solve [µs] "
+        "| saturated ticks |",
+        "|---|---|---|---|---|---|---|",
     ]
     for name, r in records.items():
         if r["failure"]:
-            lines.append(f"| {name} | failed: {r['failure']} | | | | |")
+            lines.append(f"| {name} | failed: {r['failure']} | | | | | |")
             continue
         cells = [f"{100 * r['final_error'][k]:.2f} / {100 * r['max_error'][k]:.2f}" for k in KEYS]
-        lines.append(f"| {name} | " + " | ".join(cells) + f" | {r['mean_solve_time_us']:.0f} |")
+        sat = r["limits"]["saturated_ticks"]
+        lines.append(
+            f"| {name} | " + " | ".join(cells) + f" | {r['mean_solve_time_us']:.0f} | {sat} |"
+        )
     ok = [r for r in sampled or [] if not r["failure"]]
     if ok:
         cells = []
@@ -73,10 +77,11 @@ def markdown(records: dict[str, dict], sampled: list[dict] | None = None) -> str
             m = 100 * np.array([r["max_error"][k] for r in ok])
             cells.append(f"{f.mean():.2f} ± {f.std():.2f} / {m.mean():.2f} ± {m.std():.2f}")
         solve = np.mean([r["mean_solve_time_us"] for r in ok])
+        sat = sum(r["limits"]["saturated_ticks"] for r in ok)
         lines.append(
             f"| bayesian, learned, sampled ({len(ok)} of {len(sampled)} runs, mean ± sd) | "
             + " | ".join(cells)
-            + f" | {solve:.0f} |"
+            + f" | {solve:.0f} | {sat} |"
         )
     return "\n".join(lines) + "\n"
 

@@ -231,6 +231,7 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
             "times": times,
             "errors": errors,
             "final_error": {k: float(v[-1]) for k, v in errors.items()},
+            "limits": roll.limits_summary(),
             "max_error": {k: float(v.max()) for k, v in errors.items()},
             "rms_error": {k: float(np.sqrt(np.mean(v**2))) for k, v in errors.items()},
             "q": roll.q,

@@ -81,6 +81,7 @@ def stats(records: list[dict]) -> list[dict]:
                     "priorities": recs[0]["priorities"],
                     "n_trials": len(trials),
                     "n_failed": sum(bool(r["failure"]) for r in recs),
+                    "saturated_ticks": sum(int(r["saturated_ticks"]) for r in recs),
                     "trial_scores": scores,
                     "score_mean": float(np.mean(scores)),
                     "score_std": float(np.std(scores, ddof=1)) if len(scores) > 1 else 0.0,
@@ -101,14 +102,14 @@ def _trial_score(recs: list[dict], n: int, row: str) -> float:
 def markdown(rows: list[dict]) -> str:
     lines = [
         "| demos per combination | row | score [m²], mean ± std over trials "
-        "| median over combinations [m²] | RMS hand error [m] | failed |",
-        "|---|---|---|---|---|---|",
+        "| median over combinations [m²] | RMS hand error [m] | failed | saturated ticks |",
+        "|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['n_demos']} | {r['row']} | {r['score_mean']:.4f} ± {r['score_std']:.4f} "
             f"| {r['score_median_combination']:.4f} | {r['rms_hand_error_m']:.3f} "
-            f"| {r['n_failed']} |"
+            f"| {r['n_failed']} | {r['saturated_ticks']} |"
         )
     return "\n".join(lines) + "\n"
 

@@ -150,10 +150,11 @@ def _controller(robot, cfg, prior, tasks) -> Controller:
     )
 
 
-def _simulate_final(robot, cfg, prior, tasks) -> np.ndarray:
-    """Hands (2, 2) [m] at the end of a MuJoCo run from q_home at rest."""
+def _simulate_final(robot, cfg, prior, tasks) -> tuple[np.ndarray, int]:
+    """Hands (2, 2) [m] at the end of a MuJoCo run from q_home at rest, and the number of
+    ticks where MuJoCo clipped a torque."""
     roll = simulate(robot, _controller(robot, cfg, prior, tasks), float(cfg.duration), record=())
-    return frame_positions(robot.model, roll.q[-1], HANDS)
+    return frame_positions(robot.model, roll.q[-1], HANDS), roll.n_saturated
 
 
 def fit(demos, n_basis: int, cov_reg: float) -> ProMP:
@@ -248,10 +249,10 @@ def trial(cfg: DictConfig, k: int) -> list[dict]:
         for combo in combinations(cfg):
             truth = np.array([tg[hand][i] for hand, i in zip(HANDS, combo)])  # (2, 2)
             for method, priorities in rows(cfg):
-                failure = ""
+                failure, saturated = "", 0
                 try:
                     prior, tasks = build(ctrls, combo, method, priorities)
-                    final = _simulate_final(robot, cfg, prior, tasks)
+                    final, saturated = _simulate_final(robot, cfg, prior, tasks)
                     sq = np.sum((final - truth) ** 2, axis=1)  # (2,) [m²]
                 except WbcError as exc:  # recorded, counted as failed
                     failure, final, sq = f"{type(exc).__name__}: {exc}", None, None
@@ -268,6 +269,7 @@ def trial(cfg: DictConfig, k: int) -> list[dict]:
                         "final": final,
                         "sq_error": None if sq is None else sq,
                         "score": None if sq is None else -float(np.sum(sq)),
+                        "saturated_ticks": int(saturated),
                         "failure": failure,
                     }
                 )
