@@ -7,8 +7,9 @@ import math
 import mujoco
 import numpy as np
 
-from wbc.robots import _icub, _panda, _planar
+from wbc.robots import _icub, _icub_standing, _panda, _planar
 from wbc.robots._args import as_int
+from wbc.robots._floating import FloatingBaseModel
 from wbc.robots._model import RobotModel
 from wbc.robots._robot import Robot, register
 
@@ -109,4 +110,25 @@ def icub() -> Robot:
         f"fixed at the hip {_icub.HIP_HEIGHT} m above the floor, facing +x, a table in front; "
         "inertias repaired, primitive geometry in MuJoCo; gravity along -z.",
         _spec_factory=lambda: _icub.build_spec(joint_names, tau_max),
+    )
+
+
+@register("icub_standing")
+def icub_standing() -> Robot:
+    """The iCub standing on its feet (floating base, nv = 35: the base 6, legs 12, torso 3,
+    arms 14; neck locked), soles as boxes on the floor, the V-D table in front; contact
+    surfaces ``"l_sole"``, ``"r_sole"`` (four corner frames each)."""
+    model = FloatingBaseModel(_icub_standing.build_pinocchio(), name="icub_standing")
+    joint_names, tau_max = model.actuated_joint_names, model.tau_max[model.n_base :]
+    return Robot(
+        name="icub_standing",
+        model=model,
+        ee_frames=_icub.EE_FRAMES,
+        task_frames=_icub_standing.TASK_FRAMES,
+        q_home=_icub_standing.q_home(),
+        description="iCub from example-robot-data standing on the floor: free-flyer base, "
+        "legs, torso and arms (29 actuated joints, neck locked), box soles, the V-D table in "
+        "front; inertias repaired as for icub; gravity along -z.",
+        _spec_factory=lambda: _icub_standing.build_spec(joint_names, tau_max),
+        contact_frames={s: _icub_standing.corner_frames(s) for s in _icub_standing.SOLES},
     )

@@ -163,6 +163,21 @@ def _repair_link(match: re.Match, repaired: list[str]) -> str:
 
 @lru_cache(maxsize=1)
 def _urdf_text() -> tuple[str, tuple[str, ...]]:
+    text, repaired = _urdf_floating()
+    head = '<robot name="iCub">'
+    ground = (
+        f'{head}\n    <link name="ground" />\n'
+        '    <joint name="ground_joint" type="fixed">\n'
+        f'        <origin xyz="0 0 {HIP_HEIGHT!r}" rpy="0 0 {math.pi!r}" />\n'
+        '        <parent link="ground" />\n        <child link="base_link" />\n'
+        "    </joint>"
+    )
+    return text.replace(head, ground, 1), repaired
+
+
+@lru_cache(maxsize=1)
+def _urdf_floating() -> tuple[str, tuple[str, ...]]:
+    """The rewritten URDF without the ``ground`` link: its root is ``base_link``."""
     path = urdf_path()
     text = path.read_text()
     text = re.sub(r"\s*<visual>.*?</visual>", "", text, flags=re.S)
@@ -173,14 +188,7 @@ def _urdf_text() -> tuple[str, tuple[str, ...]]:
     head = '<robot name="iCub">'
     if head not in text:
         raise FileFormatError(path, f"expected {head!r} in the iCub URDF")
-    ground = (
-        f'{head}\n    <link name="ground" />\n'
-        '    <joint name="ground_joint" type="fixed">\n'
-        f'        <origin xyz="0 0 {HIP_HEIGHT!r}" rpy="0 0 {math.pi!r}" />\n'
-        '        <parent link="ground" />\n        <child link="base_link" />\n'
-        "    </joint>"
-    )
-    return text.replace(head, ground, 1), tuple(repaired)
+    return text, tuple(repaired)
 
 
 def urdf_text() -> str:
@@ -218,15 +226,25 @@ def _capsule_radius(body: str) -> float | None:
     return None
 
 
-def build_spec(joint_names: tuple[str, ...], tau_max: np.ndarray) -> mujoco.MjSpec:
+def build_spec(
+    joint_names: tuple[str, ...],
+    tau_max: np.ndarray,
+    *,
+    floating: bool = False,
+    task_frames: tuple[str, ...] = TASK_FRAMES,
+) -> mujoco.MjSpec:
     """The MuJoCo scene: the iCub from the rewritten URDF, primitive geometry, torque motors,
     task sites, a floor and a table in front of the robot.
 
     ``joint_names`` and ``tau_max`` [N m] (the controller model's) give the motors and their
-    ``ctrlrange``.
+    ``ctrlrange``. ``floating=True`` (the standing iCub, :mod:`wbc.robots._icub_standing`):
+    the URDF without ``ground`` (its root ``base_link`` then gets a free joint from the
+    caller), only the neck locked, and the legs colliding with the environment.
     """
+    text = _urdf_floating()[0] if floating else urdf_text()
+    locked = NECK_JOINTS if floating else LOCKED_JOINTS
     try:
-        spec = mujoco.MjSpec.from_string(urdf_text())
+        spec = mujoco.MjSpec.from_string(text)
     except ValueError as exc:
         raise FileFormatError(urdf_path(), f"MuJoCo cannot read the URDF: {exc}") from exc
     spec.modelname = "icub"
@@ -238,7 +256,7 @@ def build_spec(joint_names: tuple[str, ...], tau_max: np.ndarray) -> mujoco.MjSp
     spec.visual.global_.offwidth = 1920
     spec.visual.global_.offheight = 1080
 
-    for name in LOCKED_JOINTS:
+    for name in locked:
         spec.delete(spec.joint(name))
     # Rigid-body parity with Pinocchio: no joint damping (the URDF's 1 N m s/rad), friction
     # loss, armature, or joint-level force limits (the motors' ctrlrange limits the torque).
@@ -263,7 +281,7 @@ def build_spec(joint_names: tuple[str, ...], tau_max: np.ndarray) -> mujoco.MjSp
                     size=[radius, 0.0, 0.0],
                     fromto=np.concatenate([np.zeros(3), p]),
                     rgba=dark if leg else white,
-                    contype=0 if leg else 1,
+                    contype=0 if leg and not floating else 1,
                     conaffinity=0,
                 )
     for side in ("l", "r"):
@@ -288,7 +306,7 @@ def build_spec(joint_names: tuple[str, ...], tau_max: np.ndarray) -> mujoco.MjSp
         contype=0,
         conaffinity=0,
     )
-    for frame in TASK_FRAMES:
+    for frame in task_frames:
         add_site(spec.body("root_link" if frame == HIP_FRAME else frame), frame)
     add_motors(spec, joint_names, tau_max)
 

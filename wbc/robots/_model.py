@@ -173,6 +173,26 @@ class RobotModel:
         """The neutral configuration (nq,) (all joint angles zero for revolute chains)."""
         return np.array(pin.neutral(self._model), dtype=float)
 
+    @property
+    def is_floating(self) -> bool:
+        """Whether the root is a free flyer (:class:`~wbc.robots.FloatingBaseModel`)."""
+        return False
+
+    def integrate(self, q, v) -> np.ndarray:
+        """The configuration (nq,) reached from ``q`` (nq,) moving with the velocity ``v``
+        (nv,) for one unit of time, on the configuration manifold (``pinocchio.integrate``;
+        ``q + v`` for 1-DoF joints)."""
+        q = as_vector("q", q, self.nq)
+        v = as_vector("v", v, self.nv)
+        return np.array(pin.integrate(self._model, q, v), dtype=float)
+
+    def difference(self, q0, q1) -> np.ndarray:
+        """The velocity (nv,) that :meth:`integrate` turns ``q0`` into ``q1`` with
+        (``pinocchio.difference``; ``q1 - q0`` for 1-DoF joints)."""
+        q0 = as_vector("q0", q0, self.nq)
+        q1 = as_vector("q1", q1, self.nq)
+        return np.array(pin.difference(self._model, q0, q1), dtype=float)
+
     def random_configuration(self, rng: np.random.Generator) -> np.ndarray:
         """A configuration (nq,) drawn uniformly within the position limits.
 

@@ -180,7 +180,12 @@ class Plant:
 
     @property
     def nv(self) -> int:
-        """Number of controlled joints."""
+        """Number of controlled joints (the size of ``qd``; a floating base adds its 6)."""
+        return len(self._joint_names)
+
+    @property
+    def na(self) -> int:
+        """Number of actuated joints: the size of ``tau`` (``nv`` for a fixed base)."""
         return len(self._joint_names)
 
     @property
@@ -207,7 +212,7 @@ class Plant:
         in magnitude: within ``[-tau_max, tau_max]`` MuJoCo applies the command unchanged.
         """
         m = self._model
-        out = np.full(self.nv, np.inf)
+        out = np.full(self.na, np.inf)
         jid = m.actuator_trnid[self._act, 0]
         for limited, ranges in (
             (m.actuator_ctrllimited[self._act], m.actuator_ctrlrange[self._act]),
@@ -287,8 +292,8 @@ class Plant:
         if tau.dtype.kind not in "fiu":  # complex would lose its imaginary part, "1" parse
             raise InvalidInputError("tau", f"expected a real numeric array, got {tau.dtype}")
         tau = tau.astype(float, copy=False)
-        if tau.shape != (self.nv,):
-            raise ShapeError("tau", f"expected shape ({self.nv},), got {tau.shape}")
+        if tau.shape != (self.na,):
+            raise ShapeError("tau", f"expected shape ({self.na},), got {tau.shape}")
         if not np.all(np.isfinite(tau)):
             raise SimulationError(f"torque command is not finite at t = {self.time:.6g} s: {tau}")
         m, d = self._model, self._data

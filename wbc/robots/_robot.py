@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import inspect
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import mujoco
@@ -11,6 +11,7 @@ import numpy as np
 
 from wbc.errors import InvalidInputError, ShapeError, UnknownNameError
 from wbc.robots._args import as_step
+from wbc.robots._floating import FloatingPlant
 from wbc.robots._model import RobotModel
 from wbc.robots._plant import Plant
 
@@ -35,6 +36,10 @@ class Robot:
         A home configuration (nq,) [rad] away from singularities and limits (read-only).
     description
         What the robot is, in one paragraph.
+    contact_frames
+        Named contact surfaces (e.g. ``"l_sole"``) → their point-contact frames (e.g. the
+        four corners of the sole), each a frame of ``model`` and a MuJoCo site; empty for
+        robots without foreseen contacts (see :mod:`wbc.robots.contacts`).
     """
 
     name: str
@@ -44,6 +49,7 @@ class Robot:
     q_home: np.ndarray
     description: str
     _spec_factory: Callable[[], mujoco.MjSpec] = field(repr=False)
+    contact_frames: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         q_home = np.array(self.q_home, dtype=float)  # a private, read-only copy
@@ -53,6 +59,11 @@ class Robot:
         object.__setattr__(self, "q_home", q_home)
         for frame in self.task_frames:
             self.model.frame_id(frame)  # UnknownNameError if the model lacks it
+        contacts = {str(k): tuple(v) for k, v in dict(self.contact_frames).items()}
+        for frames in contacts.values():
+            for frame in frames:
+                self.model.frame_id(frame)
+        object.__setattr__(self, "contact_frames", contacts)
 
     @property
     def ee_frame(self) -> str:
@@ -104,7 +115,10 @@ class Robot:
         spec = self.mj_spec() if spec is None else spec
         if timestep is not None:
             spec.option.timestep = as_step("timestep", timestep)
-        plant = Plant(spec.compile(), self.model.joint_names, dt=dt)
+        if self.model.is_floating:
+            plant = FloatingPlant(spec.compile(), self.model.actuated_joint_names, dt=dt)
+        else:
+            plant = Plant(spec.compile(), self.model.joint_names, dt=dt)
         plant.reset(self.q_home)
         return plant
 
