@@ -105,17 +105,25 @@ from wbc.robots._builder import (
     robot_from_mjcf,
     robot_from_urdf,
 )
+from wbc.robots._contacts import ContactSet, PointContact, WholeBodyRows, friction_pyramid
+from wbc.robots._floating import FloatingBaseModel, FloatingPlant
 from wbc.robots._model import RobotModel
 from wbc.robots._plant import Contact, Plant
 from wbc.robots._robot import Robot, available_robots, get_robot
 
 __all__ = [
     "Contact",
+    "ContactSet",
+    "FloatingBaseModel",
+    "FloatingPlant",
     "Plant",
+    "PointContact",
     "Robot",
     "RobotModel",
+    "WholeBodyRows",
     "available_robots",
     "example_robot_data_dir",
+    "friction_pyramid",
     "get_robot",
     "register_robot",
     "robot_from_mjcf",

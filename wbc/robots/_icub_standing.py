@@ -139,6 +139,8 @@ def build_spec(joint_names: tuple[str, ...], tau_max: np.ndarray) -> mujoco.MjSp
     spec = _icub.build_spec(joint_names, tau_max, floating=True, task_frames=TASK_FRAMES)
     spec.modelname = "icub_standing"
     spec.body("base_link").add_freejoint(name=ROOT_JOINT)
+    spec.geom("floor").pos = [0.0, 0.0, 0.0]  # the soles stand on it (the fixed iCub's is
+    # 1 mm lower, so that its soles do not touch)
     (x0, x1), (y0, y1) = SOLE_X, SOLE_Y
     for sole in SOLES:
         body = spec.body(sole)

@@ -39,7 +39,7 @@ class Robot:
     contact_frames
         Named contact surfaces (e.g. ``"l_sole"``) → their point-contact frames (e.g. the
         four corners of the sole), each a frame of ``model`` and a MuJoCo site; empty for
-        robots without foreseen contacts (see :mod:`wbc.robots.contacts`).
+        robots without foreseen contacts (see :class:`wbc.robots.ContactSet`).
     """
 
     name: str

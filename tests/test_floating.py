@@ -1,0 +1,286 @@
+"""Floating-base robots: the Pinocchio free flyer held against MuJoCo's free joint.
+
+The two models use different velocity coordinates for the base (Pinocchio: the base's linear
+velocity in the base frame; MuJoCo: in the world frame; both: the angular velocity in the base
+frame), so every MuJoCo quantity is mapped with ``qvel = T qd``, ``T = blockdiag(R, I)``
+(``wbc.robots._floating``): ``J_pin = J_mj T``, ``M_pin = Tᵀ M_mj T``,
+``h_pin = Tᵀ (h_mj + M_mj c)``, ``qacc = T qdd + c`` with ``c = (R (ω × v), 0)``. The
+tolerances are those of ``tests/test_robots.py`` (the same rigid-body chain evaluated by two
+libraries in double precision).
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is first imported
+
+import mujoco
+import numpy as np
+import pytest
+
+from wbc.errors import InvalidInputError, ShapeError
+from wbc.robots import FloatingBaseModel, FloatingPlant, get_robot
+from wbc.robots._pin import pin
+
+KIN_TOL = 1e-9
+DYN_RTOL = 1e-9
+QDD_TOL = 1e-8
+FD_EPS = 1e-5
+FD_TOL = 1e-6
+N_STATES = 3
+
+ROBOTS = ["icub_standing"]
+
+
+class Case:
+    """A floating-base robot, its plant with constraints off, and the MuJoCo dof map."""
+
+    def __init__(self, name: str):
+        self.robot = get_robot(name)
+        self.model: FloatingBaseModel = self.robot.model
+        self.plant: FloatingPlant = self.robot.plant()
+        self.m, self.d = self.plant.model, self.plant.data
+        self.m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+        root = self.m.joint("root_joint")
+        base = list(range(int(root.dofadr[0]), int(root.dofadr[0]) + 6))
+        joints = [int(self.m.joint(j).dofadr[0]) for j in self.model.actuated_joint_names]
+        self.dofs = np.array(base + joints)
+        self.bodies = [
+            self.m.body(b).name
+            for b in range(1, self.m.nbody)
+            if self.m.body(b).name in self.model.frame_names
+        ]
+
+    def states(self, seed: int):
+        rng = np.random.default_rng(seed)
+        for _ in range(N_STATES):
+            yield self.model.random_configuration(rng), rng.normal(size=self.model.nv)
+
+    def set(self, q, qd) -> None:
+        self.plant.reset(q, qd)
+        self.model.update(q, qd)
+
+    def T(self) -> np.ndarray:
+        return self.plant.velocity_map()
+
+    def cols(self, jac: np.ndarray) -> np.ndarray:
+        """A MuJoCo Jacobian (.., nv_mj) in the controller's velocity coordinates."""
+        return jac[:, self.dofs] @ self.T()
+
+    def c(self, qd) -> np.ndarray:
+        """The drift of T along the motion: qacc = T qdd + c."""
+        c = np.zeros(self.model.nv)
+        c[:3] = self.T()[:3, :3] @ np.cross(qd[3:6], qd[:3])
+        return c
+
+
+@pytest.fixture(scope="module", params=ROBOTS)
+def case(request) -> Case:
+    return Case(request.param)
+
+
+def test_sizes_names_and_selection(case):
+    model, plant = case.model, case.plant
+    assert model.is_floating and plant.is_floating
+    assert (model.nq, model.nv) == (7 + model.na, 6 + model.na)
+    assert (plant.nq, plant.nv, plant.na) == (model.nq, model.nv, model.na)
+    assert model.joint_names[0] == "root_joint"
+    assert model.actuated_joint_names == model.joint_names[1:] == plant.joint_names
+    S = model.selection
+    assert S.shape == (model.na, model.nv)
+    np.testing.assert_array_equal(S[:, :6], 0.0)
+    np.testing.assert_array_equal(S[:, 6:], np.eye(model.na))
+    np.testing.assert_array_equal(model.actuated_dofs, np.arange(6, model.nv))
+    assert plant.tau_max.shape == (model.na,)
+    np.testing.assert_array_equal(plant.tau_max, model.tau_max[6:])
+
+
+def test_total_mass(case):
+    mass = case.m.body_mass[1:].sum()
+    assert abs(case.model.total_mass - mass) < 1e-12 * mass
+
+
+def test_state_round_trip_and_integration(case):
+    """plant.reset(q, qd) then plant.q, plant.qd give them back; MuJoCo's integration of
+    the free joint over one step agrees with pin.integrate of the same velocity."""
+    for q, qd in case.states(0):
+        case.plant.reset(q, qd)
+        np.testing.assert_allclose(case.plant.q, q, atol=1e-15)
+        np.testing.assert_allclose(case.plant.qd, qd, atol=1e-12)
+        dq = case.model.difference(q, case.model.integrate(q, 0.01 * qd))
+        np.testing.assert_allclose(dq, 0.01 * qd, atol=1e-12)
+        # MuJoCo integrates the free joint on R³ × SO(3): p + dt R v, R exp(dt ω) (Pinocchio's
+        # integrate uses the SE(3) exponential, which differs at O(dt²)).
+        dt = 0.01
+        qpos = case.d.qpos.copy()
+        mujoco.mj_integratePos(case.m, qpos, case.d.qvel, dt)
+        case.d.qpos[:] = qpos
+        mujoco.mj_kinematics(case.m, case.d)
+        R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+        expected = q + dt * np.concatenate((np.zeros(7), qd[6:]))
+        expected[:3] = q[:3] + dt * R @ qd[:3]
+        expected[3:7] = pin.Quaternion(R @ pin.exp3(dt * qd[3:6])).coeffs()
+        got = case.plant.q
+        if got[3:7] @ expected[3:7] < 0:  # q and -q are the same rotation
+            expected[3:7] *= -1
+        np.testing.assert_allclose(got, expected, atol=1e-12)
+        se3 = case.model.integrate(q, dt * qd)
+        assert 0 < np.abs(se3[:3] - expected[:3]).max() < dt**2 * np.abs(qd).max() ** 2
+
+
+def test_frames_and_jacobians(case):
+    m, d, model = case.m, case.d, case.model
+    jac = np.zeros((3, m.nv))
+    for q, qd in case.states(1):
+        case.set(q, qd)
+        for frame in case.robot.task_frames + sum(case.robot.contact_frames.values(), ()):
+            err = model.frame_position(frame) - case.plant.site_position(frame)
+            assert np.abs(err).max() < KIN_TOL, frame
+            mujoco.mj_jacSite(m, d, jac, None, m.site(frame).id)
+            J = model.frame_jacobian(frame)
+            assert J.shape == (3, model.nv)
+            assert np.abs(J - case.cols(jac)).max() < KIN_TOL, frame
+        for body in case.bodies:
+            b = m.body(body).id
+            assert np.abs(model.frame_position(body) - d.xpos[b]).max() < KIN_TOL, body
+            R = d.xmat[b].reshape(3, 3)
+            assert np.abs(model.frame_rotation(body) - R).max() < KIN_TOL, body
+            mujoco.mj_jacBody(m, d, jac, None, b)
+            assert np.abs(model.frame_jacobian(body) - case.cols(jac)).max() < KIN_TOL, body
+        np.testing.assert_allclose(model.base_position(), case.plant.base_position(), atol=1e-15)
+
+
+def test_frame_bias_is_jdot_qd(case):
+    """Jdot qd against a central difference of J(q) qd along the manifold, and MuJoCo."""
+    m, d, model = case.m, case.d, case.model
+    jdot = np.zeros((3, m.nv))
+    frames = case.robot.task_frames
+    for q, qd in case.states(2):
+        velocity = {}
+        for sign in (+1, -1):
+            model.update(model.integrate(q, sign * FD_EPS * qd), qd)
+            velocity[sign] = {f: model.frame_jacobian(f) @ qd for f in frames}
+        case.set(q, qd)
+        for frame in frames:
+            fd = (velocity[+1][frame] - velocity[-1][frame]) / (2 * FD_EPS)
+            bias = model.frame_bias(frame)
+            assert np.abs(bias - fd).max() < FD_TOL, frame
+            # MuJoCo: the point's acceleration at qdd = 0 is Jdot_mj qvel + J_mj c.
+            sid = m.site(frame).id
+            mujoco.mj_jacDot(m, d, jdot, None, d.site_xpos[sid], m.site_bodyid[sid])
+            mujoco.mj_jacSite(m, d, jac := np.zeros((3, m.nv)), None, sid)
+            mj = jdot[:, case.dofs] @ (case.T() @ qd) + jac[:, case.dofs] @ case.c(qd)
+            assert np.abs(bias - mj).max() < KIN_TOL * (1 + np.abs(bias).max()), frame
+
+
+def test_center_of_mass(case):
+    m, d, model = case.m, case.d, case.model
+    moving = list(range(1, m.nbody))
+    mass = m.body_mass[moving]
+    jac = np.zeros((3, m.nv))
+    for q, qd in case.states(3):
+        case.set(q, qd)
+        com = (mass[:, None] * d.xipos[moving]).sum(axis=0) / mass.sum()
+        assert np.abs(model.com() - com).max() < KIN_TOL
+        Jcom = np.zeros((3, m.nv))
+        for b, mb in zip(moving, mass, strict=True):
+            mujoco.mj_jacBodyCom(m, d, jac, None, b)
+            Jcom += mb * jac
+        assert np.abs(model.com_jacobian() - case.cols(Jcom / mass.sum())).max() < KIN_TOL
+        v = []
+        for sign in (+1, -1):
+            model.update(model.integrate(q, sign * FD_EPS * qd), qd)
+            v.append(model.com_jacobian() @ qd)
+        model.update(q, qd)
+        assert np.abs(model.com_bias() - (v[0] - v[1]) / (2 * FD_EPS)).max() < FD_TOL
+
+
+def test_mass_matrix_and_nonlinear_effects(case):
+    m, d, model = case.m, case.d, case.model
+    full = np.zeros((m.nv, m.nv))
+    for q, qd in case.states(4):
+        case.set(q, qd)
+        mujoco.mj_fullM(m, d, full)
+        M_mj = full[np.ix_(case.dofs, case.dofs)]
+        T = case.T()
+        M = model.mass_matrix()
+        np.testing.assert_array_equal(M, M.T)
+        assert np.abs(M - T.T @ M_mj @ T).max() < DYN_RTOL * np.abs(M_mj).max()
+        h_mj = T.T @ (d.qfrc_bias[case.dofs] + M_mj @ case.c(qd))
+        h = model.nonlinear_effects()
+        assert np.abs(h - h_mj).max() < DYN_RTOL * max(1.0, np.abs(h_mj).max())
+
+
+def test_dynamics_reproduce_mujoco_acceleration(case):
+    """Generalised forces (base wrench via qfrc_applied, joint torques via the motors):
+    MuJoCo's acceleration, mapped to the controller's coordinates, is Pinocchio's ABA."""
+    rng = np.random.default_rng(5)
+    m, d, model = case.m, case.d, case.model
+    for q, qd in case.states(5):
+        case.set(q, qd)
+        qdd = rng.normal(size=model.nv)
+        tau = model.inverse_dynamics(qdd)  # (nv,) in Pinocchio's coordinates
+        np.testing.assert_allclose(model.forward_dynamics(tau), qdd, atol=QDD_TOL * 10)
+        # tau_pin = Tᵀ tau_mj: the base's MuJoCo generalised force is T⁻ᵀ tau[:6].
+        T = case.T()
+        tau_mj = np.linalg.solve(T.T, tau)
+        d.qfrc_applied[:] = 0.0
+        d.qfrc_applied[case.dofs[:6]] = tau_mj[:6]
+        d.ctrl[:] = 0.0
+        for k, name in enumerate(model.actuated_joint_names):
+            d.ctrl[m.actuator(name).id] = tau_mj[6 + k]
+        m.actuator_ctrllimited[:] = 0
+        mujoco.mj_forward(m, d)
+        assert np.abs(case.plant.qdd - qdd).max() < QDD_TOL * (1 + np.abs(qdd).max())
+        d.qfrc_applied[:] = 0.0
+
+
+def test_plant_steps_actuated_torques_only(case):
+    plant = case.plant
+    with pytest.raises(ShapeError):
+        plant.step(np.zeros(case.model.nv))
+    with pytest.raises(InvalidInputError, match="unit norm"):
+        q = case.robot.q_home.copy()
+        q[3:7] *= 2.0
+        plant.reset(q)
+    with pytest.raises(ShapeError):
+        plant.reset(np.zeros(case.model.nv))
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_dropped_with_zero_torque_stays_finite(name):
+    """The robot from its home pose, no torque, contacts on: it falls on the floor; the
+    simulation stays finite and the robot does not go through the floor."""
+    robot = get_robot(name)
+    plant = robot.plant(0.01)
+    z0 = plant.base_position()[2]
+    lowest = np.inf
+    for _ in range(60):
+        plant.step(np.zeros(robot.model.na))
+        assert np.all(np.isfinite(plant.q)) and np.all(np.isfinite(plant.qd))
+        lowest = min(lowest, plant.base_position()[2])
+    assert lowest > 0.0 and lowest < z0  # it fell (or sank), but not through the floor
+    assert any(c.geom1 == "floor" or c.geom2 == "floor" for c in plant.contacts())
+
+
+def test_home_pose_stands_on_the_soles():
+    robot = get_robot("icub_standing")
+    model = robot.model
+    model.update(robot.q_home, np.zeros(model.nv))
+    for frames in robot.contact_frames.values():
+        for f in frames:
+            assert abs(model.frame_position(f)[2]) < 1e-6, f  # the URDF rounds pi (3.14159)
+    for sole in ("l_sole", "r_sole"):
+        np.testing.assert_allclose(model.frame_rotation(sole), np.eye(3), atol=1e-9)
+    # facing +x: the grippers are in front of the hip
+    assert model.frame_position("l_gripper")[0] > model.frame_position("hip")[0] + 0.1
+    # the centre of mass is above the support polygon of the feet
+    corners = np.array([model.frame_position(f) for f in sum(robot.contact_frames.values(), ())])
+    com = model.com()
+    assert corners[:, 0].min() < com[0] < corners[:, 0].max()
+    assert corners[:, 1].min() < com[1] < corners[:, 1].max()
+    assert model.na == 29 and model.nv == 35 and model.nq == 36
+    # Pinocchio reads the repaired URDF as the fixed iCub does: the same mass per link
+    fixed = pin.buildModelFromXML(__import__("wbc.robots._icub", fromlist=["x"]).urdf_text())
+    assert abs(pin.computeTotalMass(fixed) - model.total_mass) < 1e-9 * model.total_mass
