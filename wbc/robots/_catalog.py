@@ -7,7 +7,7 @@ import math
 import mujoco
 import numpy as np
 
-from wbc.robots import _icub, _icub_standing, _panda, _planar
+from wbc.robots import _floating_builder, _icub, _icub_standing, _panda, _planar
 from wbc.robots._args import as_int
 from wbc.robots._floating import FloatingBaseModel
 from wbc.robots._model import RobotModel
@@ -132,3 +132,11 @@ def icub_standing() -> Robot:
         _spec_factory=lambda: _icub_standing.build_spec(joint_names, tau_max),
         contact_frames={s: _icub_standing.corner_frames(s) for s in _icub_standing.SOLES},
     )
+
+
+@register("g1")
+def g1() -> Robot:
+    """The Unitree G1 humanoid (floating base, 29 actuated joints), standing on the floor;
+    end effectors ``"left_rubber_hand"``, ``"right_rubber_hand"``; contact surfaces
+    ``"left_foot"``, ``"right_foot"`` (four points each)."""
+    return _floating_builder.g1_robot()
