@@ -15,12 +15,14 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is first imported
 
+import re
+
 import mujoco
 import numpy as np
 import pytest
 
 from wbc.errors import InvalidInputError, ShapeError
-from wbc.robots import FloatingBaseModel, FloatingPlant, get_robot
+from wbc.robots import FloatingBaseModel, FloatingPlant, _icub, get_robot
 from wbc.robots._pin import pin
 
 KIN_TOL = 1e-9
@@ -281,6 +283,143 @@ def test_home_pose_stands_on_the_soles():
     assert corners[:, 0].min() < com[0] < corners[:, 0].max()
     assert corners[:, 1].min() < com[1] < corners[:, 1].max()
     assert model.na == 29 and model.nv == 35 and model.nq == 36
-    # Pinocchio reads the repaired URDF as the fixed iCub does: the same mass per link
-    fixed = pin.buildModelFromXML(__import__("wbc.robots._icub", fromlist=["x"]).urdf_text())
-    assert abs(pin.computeTotalMass(fixed) - model.total_mass) < 1e-9 * model.total_mass
+    # every link of the URDF moves with the free base: the total mass is the URDF's sum
+    text = _icub._urdf_floating()[0]
+    urdf_mass = sum(float(m) for m in re.findall(r'<mass value="([^"]+)"', text))
+    assert abs(urdf_mass - model.total_mass) < 1e-9 * model.total_mass
+    # the repaired inertias are those of the fixed-hip iCub (one rewritten text for both)
+    assert _icub.urdf_text().count("<inertia ") == text.count("<inertia ")
+    assert set(_icub.repaired_links()) <= set(re.findall(r'<link name="([^"]+)"', text))
+
+
+# ------------------------------------------------------------------ priors, tasks, control
+
+
+def test_default_prior_on_the_floating_base():
+    """Scalar gains act on the actuated joints (the base's rows: mean 0); the spring's error
+    is the manifold difference (q_ref = integrate(q, δ) gives back δ); (nv,) gains reach the
+    base; an (na,) reference is the actuated joints'."""
+    from wbc.tasks import DefaultPrior
+
+    robot = get_robot("icub_standing")
+    model = robot.model
+    rng = np.random.default_rng(7)
+    q, qd = robot.q_home.copy(), rng.normal(size=model.nv)
+    model.update(q, qd)
+    delta = 0.1 * rng.normal(size=model.nv)
+    q_ref = model.integrate(q, delta)
+    prior = DefaultPrior(kd=2.0, sigma=0.5, kp=10.0, q_ref=q_ref)
+    g = prior.compute_prior(model, 0.0)
+    assert g.mean.shape == (model.nv,) and g.cov.shape == (model.nv, model.nv)
+    np.testing.assert_array_equal(g.mean[:6], 0.0)
+    np.testing.assert_allclose(g.mean[6:], 10.0 * delta[6:] - 2.0 * qd[6:], atol=1e-12)
+    np.testing.assert_allclose(g.cov, 0.25 * np.eye(model.nv))
+    full = DefaultPrior(kd=np.full(model.nv, 2.0), kp=np.full(model.nv, 10.0), q_ref=q_ref)
+    np.testing.assert_allclose(full.compute_prior(model, 0.0).mean, 10.0 * delta - 2.0 * qd)
+    joints = DefaultPrior(kd=0.0, kp=3.0, q_ref=q[7:] + 0.2)
+    np.testing.assert_allclose(joints.compute_prior(model, 0.0).mean[6:], 0.6)
+    inertia = DefaultPrior(weighting="inertia").compute_prior(model, 0.0)
+    np.testing.assert_allclose(inertia.cov @ model.mass_matrix(), np.eye(model.nv), atol=1e-8)
+    with pytest.raises(ShapeError):
+        DefaultPrior(kp=1.0, q_ref=np.zeros(model.nv)).compute_prior(model, 0.0)
+    with pytest.raises(ShapeError):
+        DefaultPrior(kd=np.ones(5)).compute_prior(model, 0.0)
+
+
+def test_joint_prior_and_joint_task_on_the_floating_base():
+    from wbc.solvers import Gaussian
+    from wbc.tasks import JointPrior, JointTask
+
+    robot = get_robot("icub_standing")
+    model = robot.model
+    na = model.na
+    seen = {}
+
+    class Promp:  # a joint-space primitive over the actuated joints: mean -y_q, cov 2 I
+        n_dims = na
+        dt = 0.01
+
+        def acceleration(self, t, y):
+            seen["y"] = y
+            return Gaussian(-y[:na], 2.0 * np.eye(na))
+
+    rng = np.random.default_rng(8)
+    q, qd = model.random_configuration(rng), rng.normal(size=model.nv)
+    model.update(q, qd)
+    g = JointPrior(Promp(), base_sigma=3.0).compute_prior(model, 0.0)
+    np.testing.assert_array_equal(seen["y"], np.concatenate((q[7:], qd[6:])))
+    np.testing.assert_array_equal(g.mean, np.concatenate((np.zeros(6), -q[7:])))
+    np.testing.assert_array_equal(np.diag(g.cov), np.r_[np.full(6, 9.0), np.full(na, 2.0)])
+    assert np.count_nonzero(g.cov - np.diag(np.diag(g.cov))) == 0
+
+    class Wrong(Promp):
+        n_dims = model.nv
+
+    with pytest.raises(ShapeError):
+        JointPrior(Wrong()).bind(model)
+
+    task = JointTask("knees", ["l_knee", "r_knee"])
+    task.bind(model)
+    k = [model.actuated_joint_names.index(j) for j in ("l_knee", "r_knee")]
+    np.testing.assert_array_equal(task.compute_position(model), q[7 + np.array(k)])
+    J = task.compute_jacobian(model)
+    assert J.shape == (2, model.nv)
+    np.testing.assert_array_equal(J @ qd, qd[6 + np.array(k)])
+    with pytest.raises(Exception, match="root_joint"):
+        JointTask("base", ["root_joint"]).bind(model)
+
+
+def test_controller_refuses_the_floating_base_and_simulate_records_it(tmp_path):
+    """The task controller's M q̈ + h would command the base: refused. A controller that
+    holds the robot with the contact rows (a subclass of Controller overriding step) runs in
+    simulate, which records q (N, nq), qd (N, nv) and tau (N, na)."""
+    from wbc.control import Command, Controller, Rollout, simulate
+    from wbc.robots import ContactSet
+    from wbc.tasks import DefaultPrior
+
+    robot = get_robot("icub_standing")
+    model = robot.model
+    with pytest.raises(InvalidInputError, match="floating base"):
+        Controller(model, DefaultPrior(), dt=0.01)
+
+    contacts = ContactSet.from_robot(robot, ("l_sole", "r_sole"))
+    q_ref = robot.q_home
+    model.update(q_ref, np.zeros(model.nv))
+    M_diag = np.diag(model.mass_matrix())[6:]
+
+    class Hold(Controller):
+        def step(self, t, q, qd, *, check=True):
+            self.model.update(q, qd)
+            rows = contacts.rows(self.model)
+            f, *_ = np.linalg.lstsq(rows.A_eq[:, rows.nv :], rows.b_eq, rcond=None)
+            x = np.concatenate((np.zeros(rows.nv), f))
+            tau = rows.torques(x) + 25.0 * M_diag * (q_ref[7:] - q[7:]) - 10.0 * M_diag * qd[6:]
+            return Command(x[: rows.nv], tau, None)
+
+    rollout = simulate(robot, Hold(model, DefaultPrior(), dt=0.002), 0.3, record=())
+    N = 150
+    assert rollout.floating
+    assert rollout.q.shape == (N, model.nq) and rollout.qd.shape == (N, model.nv)
+    assert rollout.qdd.shape == (N, model.nv) and rollout.tau.shape == (N, model.na)
+    assert rollout.tau_applied.shape == (N, model.na) and rollout.qd_max.shape == (model.na,)
+    assert rollout.joint_names == model.actuated_joint_names
+    assert rollout.joint_q.shape == (N, model.na) and rollout.joint_qd.shape == (N, model.na)
+    assert np.abs(rollout.q[-1, :3] - q_ref[:3]).max() < 5e-3  # it stood
+    np.testing.assert_allclose(np.linalg.norm(rollout.q[:, 3:7], axis=1), 1.0, atol=1e-9)
+    rollout.limits_summary()
+    path = tmp_path / "floating.npz"
+    rollout.save(path)
+    back = Rollout.load(path)
+    assert back.floating and back.q.shape == rollout.q.shape
+    np.testing.assert_array_equal(back.qd, rollout.qd)
+    with pytest.raises(ShapeError):
+        Rollout(
+            times=rollout.times,
+            q=rollout.q[:, 7:],
+            qd=rollout.qd,
+            qdd=rollout.qdd,
+            tau=rollout.tau,
+            joint_names=rollout.joint_names,
+            dt=0.002,
+            floating=True,
+        )

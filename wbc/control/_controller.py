@@ -175,6 +175,14 @@ class Controller:
             raise InvalidInputError(
                 "model", f"expected a wbc.robots.RobotModel, got {type(model).__name__}"
             )
+        if getattr(model, "is_floating", False) and type(self).step is Controller.step:
+            raise InvalidInputError(
+                "model",
+                "a floating base: this controller's torques M q̈ + h would command the "
+                "unactuated base; floating-base control needs the contact forces "
+                "(wbc.robots.ContactSet rows over (q̈, f)) and a controller whose step maps "
+                "them to the actuated torques",
+            )
         self._model = model
         if not callable(getattr(prior, "compute_prior", None)):
             raise InvalidInputError(

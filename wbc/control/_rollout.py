@@ -84,6 +84,7 @@ _SCHEMA: dict[str, tuple[str, int | None]] = {
     "contact_bodies": ("str", 2),
     "contact_distance": ("float", 1),
     "contact_position": ("float", 2),
+    "floating": ("bool", 0),
 }
 
 
@@ -102,8 +103,11 @@ class Rollout:
     Attributes
     ----------
     times : (N,) [s]
-    q, qd : (N, n) measured joint positions [rad] and velocities [rad/s]
-    qdd : (N, n) commanded joint accelerations [rad/s²]
+    q, qd : (N, n) measured joint positions [rad] and velocities [rad/s]; a floating base
+        (``floating``): q (N, 7 + n) and qd (N, 6 + n), the base's pose (position [m],
+        quaternion (x, y, z, w)) and velocity (linear [m/s], angular [rad/s], base frame)
+        before the n actuated joints
+    qdd : (N, n) commanded joint accelerations [rad/s²]; (N, 6 + n) on a floating base
     tau : (N, n) commanded torques [N m] (``M qdd + h``)
     tau_applied : (N, n) torques MuJoCo applied over ``[t_k, t_k + dt)`` [N m]: ``tau``
         clipped to the plant's limits (:attr:`wbc.robots.Plant.tau_applied`); (0, n) when
@@ -125,6 +129,8 @@ class Rollout:
         MuJoCo step (:data:`ROLLOUT_TIMING`; "timing" channel; (0, 5) otherwise)
     recorded : tuple of the channels recorded
     meta : dict of JSON-serialisable values (robot, solver, options, ...)
+    floating : bool, a floating-base robot (``joint_names``, ``tau``, ``tau_applied``,
+        ``tau_max``, ``qd_max`` are then the actuated joints')
     """
 
     times: np.ndarray
@@ -148,6 +154,7 @@ class Rollout:
     qd_max: np.ndarray | None = None
     recorded: tuple[str, ...] = ()
     meta: dict[str, Any] = field(default_factory=dict)
+    floating: bool = False
 
     def __post_init__(self) -> None:
         f = np.asarray
@@ -164,10 +171,17 @@ class Rollout:
             raise ShapeError("times", f"expected (N,), got {self.times.shape}")
         self.joint_names = tuple(str(j) for j in self.joint_names)
         n = len(self.joint_names)
+        if not isinstance(self.floating, bool | np.bool_):
+            raise InvalidInputError("floating", f"expected True or False, got {self.floating!r}")
+        self.floating = bool(self.floating)
+        # A floating base: q holds the base pose (7) before the joints, qd and qdd the base's
+        # velocity (6); the joints (and tau) are the actuated ones.
+        extra = {"q": 7, "qd": 6, "qdd": 6, "tau": 0} if self.floating else {}
         for name in ("q", "qd", "qdd", "tau"):
             a = real(name, getattr(self, name))
-            if a.shape != (N, n):
-                raise ShapeError(name, f"expected ({N}, {n}), got {a.shape}")
+            m = n + extra.get(name, 0)
+            if a.shape != (N, m):
+                raise ShapeError(name, f"expected ({N}, {m}), got {a.shape}")
             setattr(self, name, a)
         self.tau_applied = real(
             "tau_applied", np.zeros((0, n)) if self.tau_applied is None else self.tau_applied
@@ -277,7 +291,17 @@ class Rollout:
         """(N,) bool: at tick ``k`` some measured joint speed ``|qd|`` exceeds ``qd_max``."""
         if self.qd_max.shape[0] != len(self.joint_names):
             raise ValueError("the joint velocity limits are unknown (made by wbc.simulate)")
-        return np.any(np.abs(self.qd) > self.qd_max, axis=1)
+        return np.any(np.abs(self.joint_qd) > self.qd_max, axis=1)
+
+    @property
+    def joint_q(self) -> np.ndarray:
+        """(N, n) the joints' positions [rad]: ``q``, without a floating base's pose."""
+        return self.q[:, 7:] if self.floating else self.q
+
+    @property
+    def joint_qd(self) -> np.ndarray:
+        """(N, n) the joints' velocities [rad/s]: ``qd``, without a floating base's."""
+        return self.qd[:, 6:] if self.floating else self.qd
 
     @property
     def n_velocity_exceeded(self) -> int:
@@ -319,7 +343,7 @@ class Rollout:
             "velocity_exceeded_ticks": n_vel,
             "velocity_exceeded_fraction": n_vel / N,
             "peak_torque_ratio": peak(self.tau, self.tau_max),
-            "peak_velocity_ratio": peak(self.qd, self.qd_max),
+            "peak_velocity_ratio": peak(self.joint_qd, self.qd_max),
         }
 
     def _timing_column(self, name: str) -> np.ndarray:
@@ -385,6 +409,8 @@ class Rollout:
             "meta": np.array(meta),
             "contact_position": self.contact_position,
         }
+        if self.floating:  # written only where true: files of fixed bases are unchanged
+            arrays["floating"] = np.array(True)
         for name in _ARRAYS + _CONTACT:
             arrays[name] = getattr(self, name)
         for i, name in enumerate(self.task_names):
@@ -478,6 +504,7 @@ class Rollout:
                 timing=fields["timing"],
                 recorded=tuple(str(s) for s in fields["recorded"]),
                 meta=meta,
+                floating=bool(fields["floating"]) if "floating" in fields else False,
             )
         except (KeyError, IndexError, TypeError, ValueError, RecursionError) as exc:
             raise FileFormatError(p, f"inconsistent data ({type(exc).__name__}: {exc})") from exc

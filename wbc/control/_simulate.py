@@ -70,7 +70,7 @@ def simulate(
     controller : Controller
     duration : float
         Simulated time [s], > 0.
-    q0, qd0 : (n,), optional, keyword-only
+    q0, qd0 : (nq,), (nv,), optional, keyword-only
         Reset the plant to this state first (``qd0`` None: at rest; ``q0`` None: the
         current positions).
     record : iterable of str, keyword-only
@@ -105,6 +105,7 @@ def simulate(
     if isinstance(robot_or_plant, Robot):
         if robot_or_plant.model is not model and (
             tuple(robot_or_plant.joint_names) != tuple(model.joint_names)
+            or robot_or_plant.model.is_floating != bool(getattr(model, "is_floating", False))
         ):
             raise InvalidInputError(
                 "robot_or_plant", "the robot's joints are not those of the controller's model"
@@ -117,7 +118,7 @@ def simulate(
             raise InvalidInputError(
                 "robot_or_plant", f"the plant's dt = {plant.dt} s is not the controller's {dt} s"
             )
-        if tuple(plant.joint_names) != tuple(model.joint_names):
+        if tuple(plant.joint_names) != tuple(_actuated(model)):
             raise InvalidInputError(
                 "robot_or_plant",
                 f"the plant's joints {plant.joint_names} are not the model's {model.joint_names}",
@@ -136,14 +137,16 @@ def simulate(
         plant.reset(plant.q if q0 is None else q0, qd0)
 
     n = plant.nv
+    floating = bool(getattr(plant, "is_floating", False))
+    nq, na = (plant.nq, plant.na) if floating else (n, n)
     tasks = controller.tasks
     k_tasks = len(tasks)
     times = np.arange(N) * dt
-    Q = np.empty((N, n))
+    Q = np.empty((N, nq))
     QD = np.empty((N, n))
     QDD = np.empty((N, n))
-    TAU = np.empty((N, n))
-    TAU_APPLIED = np.empty((N, n))
+    TAU = np.empty((N, na))
+    TAU_APPLIED = np.empty((N, na))
     rec_tasks = "tasks" in chans
     rec_contacts = "contacts" in chans
     rec_timing = "timing" in chans
@@ -213,6 +216,8 @@ def simulate(
     )
     K = len(c_tick)
     qd_max = getattr(model, "qd_max", None)  # a stand-in model may have none: unknown
+    if floating and qd_max is not None:
+        qd_max = np.asarray(qd_max)[n - na :]  # the actuated joints
     return Rollout(
         times=times,
         q=Q,
@@ -222,7 +227,7 @@ def simulate(
         tau_applied=TAU_APPLIED,
         tau_max=plant.tau_max,
         qd_max=None if qd_max is None else np.asarray(qd_max, dtype=float),
-        joint_names=tuple(model.joint_names),
+        joint_names=tuple(_actuated(model)),
         dt=dt,
         task_names=tuple(t.name for t in tasks),
         task_positions={t.name: p for t, p in zip(tasks, positions) if p is not None},
@@ -235,4 +240,12 @@ def simulate(
         timing=timing,
         recorded=chans,
         meta=meta,
+        floating=floating,
     )
+
+
+def _actuated(model) -> tuple[str, ...]:
+    """The joints a plant drives: every joint, or a floating base's actuated ones."""
+    if getattr(model, "is_floating", False):
+        return tuple(model.actuated_joint_names)
+    return tuple(model.joint_names)

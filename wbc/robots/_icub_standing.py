@@ -103,23 +103,23 @@ def _home() -> tuple[float, ...]:
             set_joint(f"{side}_{joint}", value)
     for name, value in zip(_icub.LEFT_ARM + _icub.RIGHT_ARM, _icub.Q_HOME[3:], strict=True):
         set_joint(name, float(value))
-    sole = model.getFrameId("l_sole")
 
-    def pitch(a: float) -> float:  # the sole's pitch error for ankle pitch a
-        for side in ("l", "r"):
-            set_joint(f"{side}_ankle_pitch", a)
+    def pitch(side: str, a: float) -> float:  # the sole's pitch for ankle pitch a
+        set_joint(f"{side}_ankle_pitch", a)
         pin.framesForwardKinematics(model, data, q)
-        R = data.oMf[sole].rotation
+        R = data.oMf[model.getFrameId(f"{side}_sole")].rotation
         return math.atan2(-R[2, 0], R[2, 2])
 
-    lo, hi = -0.7, 0.35
-    for _ in range(60):  # bisection: the sole's pitch is monotonic in the ankle pitch here
-        mid = 0.5 * (lo + hi)
-        if (pitch(lo) > 0) == (pitch(mid) > 0):
-            lo = mid
-        else:
-            hi = mid
-    pitch(0.5 * (lo + hi))
+    for side in ("l", "r"):
+        lo, hi = -0.7, 0.35
+        for _ in range(60):  # bisection: the sole's pitch is monotonic in the ankle pitch
+            mid = 0.5 * (lo + hi)
+            if (pitch(side, lo) > 0) == (pitch(side, mid) > 0):
+                lo = mid
+            else:
+                hi = mid
+        pitch(side, 0.5 * (lo + hi))
+    sole = model.getFrameId("l_sole")
     q[2] -= data.oMf[sole].translation[2]  # soles at z = 0
     return tuple(float(x) for x in q)
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wbc.errors import InvalidInputError
+from wbc.errors import InvalidInputError, UnknownNameError
 from wbc.tasks._base import Task, axes_rows, joint_indices, trusted_geometry
 
 __all__ = ["ComTask", "FrameTask", "JointTask"]
@@ -122,6 +122,7 @@ class JointTask(Task):
         self._idx = None
         self._S = None
         self._zero = None
+        self._qidx = None
 
     @property
     def dim(self) -> int:
@@ -133,10 +134,15 @@ class JointTask(Task):
 
     @property
     def indices(self) -> np.ndarray | None:
-        """Indices (k,) into ``q`` of the task's joints (None until bound)."""
+        """Indices (k,) into ``qd`` of the task's joints (None until bound); into ``q`` too
+        for a fixed base (a floating base's ``q`` index is one more: the quaternion)."""
         return None if self._idx is None else self._idx.copy()
 
     def _bind(self, model) -> None:
+        self._qidx = None
+        if getattr(model, "is_floating", False):
+            self._bind_floating(model)
+            return
         if int(model.nq) != int(model.nv):
             raise InvalidInputError("model", "joint tasks need nq == nv")
         idx = joint_indices(f"{self.name}.joints", self.joints, model)
@@ -145,9 +151,46 @@ class JointTask(Task):
         self._idx, self._S, self._zero = idx, S, np.zeros(idx.shape[0])
         self._all = idx.shape[0] == int(model.nv) and bool(np.all(idx == np.arange(model.nv)))
 
+    def _bind_floating(self, model) -> None:
+        """Floating base: the joints are actuated joints (names, or indices into
+        ``model.actuated_joint_names``; None: all of them); ``x = q[7 + i]``, the Jacobian
+        selects ``qd[6 + i]``."""
+        param = f"{self.name}.joints"
+        names = tuple(model.actuated_joint_names)
+        joints = self.joints
+        if joints is None:
+            idx = list(range(len(names)))
+        else:
+            if isinstance(joints, str | int | np.integer):
+                joints = [joints]
+            idx = []
+            for j in joints:
+                if isinstance(j, str):
+                    if j not in names:
+                        raise UnknownNameError(param, j, list(names))
+                    idx.append(names.index(j))
+                elif isinstance(j, int | np.integer) and not isinstance(j, bool):
+                    if not 0 <= int(j) < len(names):
+                        raise InvalidInputError(
+                            param, f"actuated joint index {j} out of range [0, {len(names)})"
+                        )
+                    idx.append(int(j))
+                else:
+                    raise InvalidInputError(param, f"expected joint names or indices, got {j!r}")
+            if not idx or len(set(idx)) != len(idx):
+                raise InvalidInputError(param, f"expected distinct joints, got {self.joints!r}")
+        a = np.array(idx, dtype=np.intp)
+        nb = int(model.n_base)
+        S = np.zeros((a.shape[0], int(model.nv)))
+        S[np.arange(a.shape[0]), nb + a] = 1.0
+        self._idx, self._qidx = nb + a, nb + 1 + a
+        self._S, self._zero, self._all = S, np.zeros(a.shape[0]), False
+
     def compute_position(self, model) -> np.ndarray:
         if self._model is not model:
             self.bind(model)
+        if self._qidx is not None:
+            return model.q[self._qidx]
         return model.q if self._all else model.q[self._idx]
 
     @trusted_geometry
