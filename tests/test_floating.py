@@ -270,15 +270,16 @@ def test_home_pose_stands_on_the_soles():
     robot = get_robot("icub_standing")
     model = robot.model
     model.update(robot.q_home, np.zeros(model.nv))
-    for frames in robot.contact_frames.values():
-        for f in frames:
-            assert abs(model.frame_position(f)[2]) < 1e-5, f  # the URDF rounds pi (3.14159)
+    for f in robot.contact_frames["l_sole"] + robot.contact_frames["r_sole"]:
+        assert abs(model.frame_position(f)[2]) < 1e-5, f  # the URDF rounds pi (3.14159)
     for sole in ("l_sole", "r_sole"):
         np.testing.assert_allclose(model.frame_rotation(sole), np.eye(3), atol=1e-5)
     # facing +x: the grippers are in front of the hip
     assert model.frame_position("l_gripper")[0] > model.frame_position("hip")[0] + 0.1
+    assert robot.contact_frames["l_hand"] == ("l_gripper",)
     # the centre of mass is above the support polygon of the feet
-    corners = np.array([model.frame_position(f) for f in sum(robot.contact_frames.values(), ())])
+    soles = robot.contact_frames["l_sole"] + robot.contact_frames["r_sole"]
+    corners = np.array([model.frame_position(f) for f in soles])
     com = model.com()
     assert corners[:, 0].min() < com[0] < corners[:, 0].max()
     assert corners[:, 1].min() < com[1] < corners[:, 1].max()
@@ -423,3 +424,37 @@ def test_controller_refuses_the_floating_base_and_simulate_records_it(tmp_path):
             dt=0.002,
             floating=True,
         )
+
+
+def test_sole_boxes_touch_the_floor_at_the_corner_frames():
+    """At rest on the floor, MuJoCo's box-plane contacts of each sole are at its four corner
+    frames (the box's bottom vertices), the only contacts there are."""
+    robot = get_robot("icub_standing")
+    plant = robot.plant(0.01)
+    plant.step(np.zeros(robot.model.na))  # one step: the contacts of the settled soles
+    contacts = plant.contacts()
+    assert {frozenset((c.geom1, c.geom2)) for c in contacts} == {
+        frozenset(("floor", "l_sole_box")),
+        frozenset(("floor", "r_sole_box")),
+    }
+    corners = np.array(
+        [plant.site_position(f) for s in ("l_sole", "r_sole") for f in robot.contact_frames[s]]
+    )
+    assert len(contacts) == 8
+    for c in contacts:
+        gap = np.linalg.norm(corners[:, :2] - c.position[:2], axis=1).min()
+        assert gap < 1e-3, c  # the corner's horizontal position, within the settling
+        assert -2e-3 < c.distance <= 0.0
+
+
+def test_floating_builder_bad_input():
+    from wbc.errors import FileFormatError
+    from wbc.robots import example_robot_data_dir, floating_robot_from_urdf
+
+    urdf = example_robot_data_dir() / "g1_description/urdf/g1_29dof_rev_1_0.urdf"
+    with pytest.raises(InvalidInputError, match="no link"):
+        floating_robot_from_urdf(urdf, contact_points={"foot": [("p", "nowhere", (0, 0, 0))]})
+    with pytest.raises(FileFormatError):
+        floating_robot_from_urdf(urdf.with_name("missing.urdf"))
+    with pytest.raises(InvalidInputError):
+        FloatingBaseModel(get_robot("panda").model.pin_model)

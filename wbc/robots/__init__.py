@@ -107,6 +107,7 @@ from wbc.robots._builder import (
 )
 from wbc.robots._contacts import ContactSet, PointContact, WholeBodyRows, friction_pyramid
 from wbc.robots._floating import FloatingBaseModel, FloatingPlant
+from wbc.robots._floating_builder import floating_robot_from_urdf
 from wbc.robots._model import RobotModel
 from wbc.robots._plant import Contact, Plant
 from wbc.robots._robot import Robot, available_robots, get_robot
@@ -123,6 +124,7 @@ __all__ = [
     "WholeBodyRows",
     "available_robots",
     "example_robot_data_dir",
+    "floating_robot_from_urdf",
     "friction_pyramid",
     "get_robot",
     "register_robot",

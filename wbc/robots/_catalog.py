@@ -117,7 +117,8 @@ def icub() -> Robot:
 def icub_standing() -> Robot:
     """The iCub standing on its feet (floating base, nv = 35: the base 6, legs 12, torso 3,
     arms 14; neck locked), soles as boxes on the floor, the V-D table in front; contact
-    surfaces ``"l_sole"``, ``"r_sole"`` (four corner frames each)."""
+    surfaces ``"l_sole"``, ``"r_sole"`` (four corner frames each), ``"l_hand"``, ``"r_hand"``
+    (the palm frames ``l_gripper``, ``r_gripper``)."""
     model = FloatingBaseModel(_icub_standing.build_pinocchio(), name="icub_standing")
     joint_names, tau_max = model.actuated_joint_names, model.tau_max[model.n_base :]
     return Robot(
@@ -130,7 +131,7 @@ def icub_standing() -> Robot:
         "legs, torso and arms (29 actuated joints, neck locked), box soles, the V-D table in "
         "front; inertias repaired as for icub; gravity along -z.",
         _spec_factory=lambda: _icub_standing.build_spec(joint_names, tau_max),
-        contact_frames={s: _icub_standing.corner_frames(s) for s in _icub_standing.SOLES},
+        contact_frames=_icub_standing.contact_surfaces(),
     )
 
 

@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 
 from wbc._validation import as_vector
-from wbc.errors import InvalidInputError, ShapeError
+from wbc.errors import InvalidInputError
 from wbc.robots._model import RobotModel
 from wbc.robots._pin import pin
 from wbc.robots._plant import Plant
@@ -304,9 +304,3 @@ class FloatingPlant(Plant):
 
     def __repr__(self) -> str:
         return f"FloatingPlant(nq={self.nq}, nv={self.nv}, na={self.na}, dt={self._dt})"
-
-
-def check_shape(param: str, x: np.ndarray, shape: tuple[int, ...]) -> None:
-    """``ShapeError`` unless ``x.shape == shape``."""
-    if x.shape != shape:
-        raise ShapeError(param, f"expected shape {shape}, got {x.shape}")

@@ -54,6 +54,15 @@ def _corner_offsets() -> list[np.ndarray]:
 
 
 CONTACT_FRAMES = tuple(f for s in SOLES for f in corner_frames(s))
+#: The hands' contact points: the palm frames (on the palm face of the hand's box).
+HAND_CONTACTS = {"l_hand": ("l_gripper",), "r_hand": ("r_gripper",)}
+
+
+def contact_surfaces() -> dict[str, tuple[str, ...]]:
+    """``robot.contact_frames``: each sole's four corners, each hand's palm point."""
+    return {**{s: corner_frames(s) for s in SOLES}, **HAND_CONTACTS}
+
+
 TASK_FRAMES = _icub.TASK_FRAMES + SOLES
 
 
