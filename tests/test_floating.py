@@ -271,7 +271,7 @@ def test_home_pose_stands_on_the_soles():
     model = robot.model
     model.update(robot.q_home, np.zeros(model.nv))
     for f in robot.contact_frames["l_sole"] + robot.contact_frames["r_sole"]:
-        assert abs(model.frame_position(f)[2]) < 1e-5, f  # the URDF rounds pi (3.14159)
+        assert abs(model.frame_position(f)[2]) < 1e-6, f  # the URDF rounds pi (3.14159)
     for sole in ("l_sole", "r_sole"):
         np.testing.assert_allclose(model.frame_rotation(sole), np.eye(3), atol=1e-5)
     # facing +x: the grippers are in front of the hip

@@ -39,6 +39,17 @@ torso (3) and both arms (7 each), legs and neck locked; end effectors ``l_grippe
 front (top at z = 0.55 m). Its MuJoCo model has repaired inertias and primitive geometry.
 See ``docs/robots.md``.
 
+Floating bases: ``icub_standing`` (nq = 36, nv = 35: the iCub on its feet, 29 actuated
+joints, box soles on the floor, the V-D table) and ``g1`` (Unitree G1, 29 actuated joints);
+their model is a :class:`FloatingBaseModel` (``q`` = base position, quaternion (x, y, z, w),
+joints; ``qd`` = base linear and angular velocity in the base frame, joints; ``na``,
+``actuated_joint_names``, ``selection`` (na, nv), ``integrate``, ``difference``), their
+plant a :class:`FloatingPlant` (``step(tau)`` with the actuated torques (na,));
+``robot.contact_frames`` names their contact points. :class:`ContactSet` of
+:class:`PointContact` builds the :class:`WholeBodyRows` over ``x = (q̈, f)`` (floating-base
+dynamics, stabilised contact constraints, friction pyramids, torque map);
+``floating_robot_from_urdf`` builds one from a URDF. See ``docs/robots.md``, "Floating base".
+
 Your own robot: ``robot_from_urdf(path, *, ee_frames=None, task_frames=(),
 locked_joints=None, q_home=None, package_dirs=(), geometry="collision", timestep=0.002,
 dt=None, damping=0.0, floor=0.0, ...) -> Robot`` and ``robot_from_mjcf(path, ...)`` build
