@@ -162,13 +162,21 @@ def test_contact_set_friction_rows_and_cone_margin(icub):
     assert G.shape == (6, 3) and h[-1] == 30.0 and G[-1] @ [0, 0, 31.0] > h[-1]
 
 
-def test_static_pose_held_in_mujoco(icub):
-    """The standing iCub at rest on the floor: the least-norm forces of the rows (q̈ = 0)
-    carry its weight, lie in the friction pyramids, and their torques (τ = tau_map x), with a
-    weak joint PD against drift, hold it in MuJoCo for 0.5 s; MuJoCo's contact forces carry
-    the same weight. Without the feed-forward torques the same PD lets it collapse."""
-    model = icub.model
-    contacts, rows = _rest_rows(icub)
+@pytest.mark.parametrize(
+    ("name", "surfaces"),
+    [("icub_standing", SOLES), ("g1", ("left_foot", "right_foot"))],
+)
+def test_static_pose_held_in_mujoco(name, surfaces):
+    """The robot at rest on the floor at its home pose: the least-norm forces of the rows
+    (q̈ = 0) carry its weight, lie in the friction pyramids, and their torques
+    (τ = tau_map x), with a weak joint PD against drift, hold it in MuJoCo for 0.5 s;
+    MuJoCo's contact forces carry the same weight. Without the feed-forward torques the same
+    PD lets it sag (joints off by > 0.3 rad)."""
+    robot = get_robot(name)
+    model = robot.model
+    model.update(robot.q_home, np.zeros(model.nv))
+    contacts = ContactSet.from_robot(robot, surfaces, mu=0.8)
+    rows = contacts.rows(model)
     x = _holding_forces(rows)
     np.testing.assert_allclose(rows.A_eq @ x, rows.b_eq, atol=1e-9)
     f = rows.split(x)[1]
@@ -177,15 +185,15 @@ def test_static_pose_held_in_mujoco(icub):
     assert np.all(rows.G @ x <= rows.h)
     assert np.all(contacts.cone_margin(f) > 0.0)
     tau_ff = rows.torques(x)
-    plant = icub.plant(0.002)
+    plant = robot.plant(0.002)
     assert np.all(np.abs(tau_ff) < plant.tau_max)
 
-    q0 = icub.q_home
+    q0 = robot.q_home
     M_diag = np.diag(model.mass_matrix())[6:]
     w = 5.0  # [rad/s]: weak; alone it does not hold the robot
     kp, kd = w * w * M_diag, 2.0 * w * M_diag
 
-    def run(feedforward: bool) -> tuple[float, np.ndarray]:
+    def run(feedforward: bool) -> tuple[float, float, np.ndarray]:
         plant.reset(q0)
         for _ in range(250):
             q, qd = plant.q, plant.qd
@@ -195,13 +203,14 @@ def test_static_pose_held_in_mujoco(icub):
         for body1, body2, fc in plant.contact_forces():
             assert "world" in (body1, body2)
             total += fc if body1 == "world" else -fc
-        return float(np.linalg.norm(plant.q[:3] - q0[:3])), total
+        q = plant.q
+        return float(np.linalg.norm(q[:3] - q0[:3])), float(np.abs(q[7:] - q0[7:]).max()), total
 
-    drift, total = run(True)
-    assert drift < 5e-3, drift
+    drift, joints, total = run(True)
+    assert drift < 5e-3 and joints < 0.1, (drift, joints)
     np.testing.assert_allclose(total, [0.0, 0.0, weight], atol=0.03 * weight)
-    drift_pd, _ = run(False)
-    assert drift_pd > 0.05, drift_pd
+    _, joints_pd, _ = run(False)
+    assert joints_pd > 0.3, joints_pd
 
 
 def test_bad_contacts(icub):
