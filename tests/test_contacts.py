@@ -233,6 +233,33 @@ def test_bad_contacts(icub):
     rows = ContactSet([PointContact("l_sole")]).rows(icub.model)
     with pytest.raises(ShapeError):
         rows.torques(np.zeros(3))
+    for bad in ("0.7", True, float("nan")):
+        with pytest.raises(InvalidInputError):
+            PointContact("l_sole", mu=bad)
+    with pytest.raises(InvalidInputError):
+        ContactSet([PointContact("l_sole")], kd="1")
+    with pytest.raises(InvalidInputError):
+        friction_pyramid((0, 0, 1), 0.5, 2)
+    with pytest.raises(InvalidInputError):
+        rows.torque_limits(-1.0)
+
+
+def test_torque_limit_rows(icub):
+    """G x ≤ h of torque_limits holds exactly where every |τ(x)| ≤ tau_max."""
+    _, rows = _rest_rows(icub)
+    tau_max = np.abs(icub.model.tau_max[6:])
+    G, h = rows.torque_limits(tau_max)
+    assert G.shape == (2 * rows.na, rows.nx) and h.shape == (2 * rows.na,)
+    rng = np.random.default_rng(5)
+    base = _holding_forces(rows)
+    outcomes = set()
+    for scale in (0.01, 1.0, 100.0, 1e4):
+        x = base + scale * rng.normal(size=rows.nx)
+        inside = bool(np.all(np.abs(rows.torques(x)) <= tau_max))
+        assert inside == bool(np.all(G @ x <= h))
+        outcomes.add(inside)
+    assert outcomes == {True, False}
+    assert rows.nc == 8
 
 
 def test_fixed_base_rows():

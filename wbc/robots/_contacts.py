@@ -25,6 +25,7 @@ no unactuated rows (0 rows of dynamics; every joint actuated).
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -34,6 +35,16 @@ from wbc._validation import as_vector
 from wbc.errors import InvalidInputError, ShapeError, UnknownNameError
 
 __all__ = ["ContactSet", "PointContact", "WholeBodyRows", "friction_pyramid"]
+
+
+def _real(param: str, value) -> float:
+    """A finite real number given as a number (not a bool or a string)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise InvalidInputError(param, f"expected a number, got {value!r}")
+    v = float(value)
+    if math.isnan(v) or v == -math.inf:
+        raise InvalidInputError(param, f"expected a number, got {v}")
+    return v
 
 
 def _tangents(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -53,9 +64,17 @@ def friction_pyramid(normal, mu: float, n_facets: int = 4) -> np.ndarray:
     pyramid is the regular polygon with its vertices on the cone: every force in it lies in
     the cone, and every force within the cone of ``mu cos(π / n_facets)`` lies in it.
     """
-    n = np.asarray(normal, dtype=float)
-    t1, t2 = _tangents(n / np.linalg.norm(n))
-    n = n / np.linalg.norm(n)
+    n = np.asarray(as_vector("normal", normal, 3), dtype=float)
+    norm = float(np.linalg.norm(n))
+    if not norm > 0.0:
+        raise InvalidInputError("normal", "expected a non-zero normal")
+    mu = _real("mu", mu)
+    if not mu > 0.0:
+        raise InvalidInputError("mu", f"expected a friction coefficient > 0, got {mu}")
+    if isinstance(n_facets, bool) or not isinstance(n_facets, numbers.Integral) or n_facets < 3:
+        raise InvalidInputError("n_facets", f"expected an integer >= 3, got {n_facets!r}")
+    n = n / norm
+    t1, t2 = _tangents(n)
     theta = 2.0 * math.pi * np.arange(n_facets) / n_facets
     d = np.cos(theta)[:, None] * t1 + np.sin(theta)[:, None] * t2
     return d - mu * math.cos(math.pi / n_facets) * n
@@ -88,14 +107,14 @@ class PointContact:
     def __post_init__(self) -> None:
         if not isinstance(self.frame, str) or not self.frame:
             raise InvalidInputError("frame", f"expected a frame name, got {self.frame!r}")
-        mu = float(self.mu)
+        mu = _real("mu", self.mu)
         if not (math.isfinite(mu) and mu > 0.0):
             raise InvalidInputError("mu", f"expected a finite friction coefficient > 0, got {mu}")
         n = np.asarray(as_vector("normal", self.normal, 3), dtype=float)
         norm = float(np.linalg.norm(n))
         if not norm > 0.0:
             raise InvalidInputError("normal", "expected a non-zero normal")
-        f_min, f_max = float(self.f_min), float(self.f_max)
+        f_min, f_max = _real("f_min", self.f_min), _real("f_max", self.f_max)
         if not (math.isfinite(f_min) and f_min >= 0.0):
             raise InvalidInputError("f_min", f"expected a finite force >= 0 [N], got {f_min}")
         if not f_max > f_min:
@@ -166,6 +185,23 @@ class WholeBodyRows:
         return self.nv - self.nu
 
     @property
+    def nc(self) -> int:
+        """Number of point contacts."""
+        return self.nf // 3
+
+    def torque_limits(self, tau_max) -> tuple[np.ndarray, np.ndarray]:
+        """``(G (2 na, nx), h (2 na,))`` with ``G x ≤ h`` iff ``−tau_max ≤ τ(x) ≤ tau_max``
+        (``tau_max`` [N m] a scalar or (na,); ``inf`` entries give rows ``0 ≤ inf``: drop
+        them where a solver needs finite bounds)."""
+        t = np.broadcast_to(np.asarray(tau_max, dtype=float), (self.na,))
+        if np.isnan(t).any() or (t < 0).any():
+            raise InvalidInputError("tau_max", "expected torque limits >= 0 [N m]")
+        return (
+            np.vstack((self.tau_A, -self.tau_A)),
+            np.concatenate((t - self.tau_b, t + self.tau_b)),
+        )
+
+    @property
     def tau_map(self) -> tuple[np.ndarray, np.ndarray]:
         """``(tau_A, tau_b)``: ``τ = tau_A x + tau_b``."""
         return self.tau_A, self.tau_b
@@ -222,7 +258,7 @@ class ContactSet:
         if isinstance(n_facets, bool) or not isinstance(n_facets, int) or n_facets < 3:
             raise InvalidInputError("n_facets", f"expected an integer >= 3, got {n_facets!r}")
         for name, gain in (("kp", kp), ("kd", kd)):
-            if not (math.isfinite(float(gain)) and float(gain) >= 0.0):
+            if not (math.isfinite(_real(name, gain)) and float(gain) >= 0.0):
                 raise InvalidInputError(name, f"expected a finite gain >= 0, got {gain!r}")
         self._contacts = contacts
         self._frames = tuple(frames)
@@ -328,7 +364,7 @@ class ContactSet:
     def rows(self, model) -> WholeBodyRows:
         """The :class:`WholeBodyRows` at the state of ``model``'s last ``update``."""
         nv = int(model.nv)
-        nu = int(model.n_base) if model.is_floating else 0
+        nu = int(model.n_base) if getattr(model, "is_floating", False) else 0
         J = np.vstack([model.frame_jacobian(f) for f in self._frames])  # (nf, nv)
         drift = np.concatenate([model.frame_bias(f) for f in self._frames])  # (nf,)
         M, hq = model.mass_matrix(), model.nonlinear_effects()
