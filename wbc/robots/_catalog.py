@@ -7,8 +7,9 @@ import math
 import mujoco
 import numpy as np
 
-from wbc.robots import _icub, _panda, _planar
+from wbc.robots import _floating_builder, _icub, _icub_standing, _panda, _planar
 from wbc.robots._args import as_int
+from wbc.robots._floating import FloatingBaseModel
 from wbc.robots._model import RobotModel
 from wbc.robots._robot import Robot, register
 
@@ -110,3 +111,33 @@ def icub() -> Robot:
         "inertias repaired, primitive geometry in MuJoCo; gravity along -z.",
         _spec_factory=lambda: _icub.build_spec(joint_names, tau_max),
     )
+
+
+@register("icub_standing")
+def icub_standing() -> Robot:
+    """The iCub standing on its feet (floating base, nv = 35: the base 6, legs 12, torso 3,
+    arms 14; neck locked), soles as boxes on the floor, the V-D table in front; contact
+    surfaces ``"l_sole"``, ``"r_sole"`` (four corner frames each), ``"l_hand"``, ``"r_hand"``
+    (the palm frames ``l_gripper``, ``r_gripper``)."""
+    model = FloatingBaseModel(_icub_standing.build_pinocchio(), name="icub_standing")
+    joint_names, tau_max = model.actuated_joint_names, model.tau_max[model.n_base :]
+    return Robot(
+        name="icub_standing",
+        model=model,
+        ee_frames=_icub.EE_FRAMES,
+        task_frames=_icub_standing.TASK_FRAMES,
+        q_home=_icub_standing.q_home(),
+        description="iCub from example-robot-data standing on the floor: free-flyer base, "
+        "legs, torso and arms (29 actuated joints, neck locked), box soles, the V-D table in "
+        "front; inertias repaired as for icub; gravity along -z.",
+        _spec_factory=lambda: _icub_standing.build_spec(joint_names, tau_max),
+        contact_frames=_icub_standing.contact_surfaces(),
+    )
+
+
+@register("g1")
+def g1() -> Robot:
+    """The Unitree G1 humanoid (floating base, 29 actuated joints), standing on the floor;
+    end effectors ``"left_rubber_hand"``, ``"right_rubber_hand"``; contact surfaces
+    ``"left_foot"``, ``"right_foot"`` (four points each)."""
+    return _floating_builder.g1_robot()
