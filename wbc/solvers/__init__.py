@@ -12,7 +12,9 @@ A :class:`Problem` holds a prior over the joint accelerations ``qdd`` and an ord
 name       what it computes
 ========== =======================================================================
 bayesian   closed-form Bayesian combination (paper Sec. III), one-step or recursive
+           (``A x = b`` limits held exactly; inequalities refused: use qp or hqp)
 qp         the same objective as a QP with :class:`Limits` on any qpsolvers backend
+hqp        strict hierarchy with the limits at every level: a lexicographic cascade of QPs
 nullspace  strict null-space hierarchy, weighted by the prior covariance ``Σ_q``
 damped     λI-regularised least squares on the task means ("standard approach")
 ========== =======================================================================
@@ -32,6 +34,7 @@ the class with :func:`register_solver`.
 # Importing the solver modules registers them.
 from wbc.solvers._bayesian import BayesianSolver
 from wbc.solvers._damped import DampedSolver
+from wbc.solvers._hqp import HQPSolver
 from wbc.solvers._nullspace import NullspaceSolver
 from wbc.solvers._qp import QPSolver, available_backends
 from wbc.solvers._registry import Solver, available_solvers, get_solver, register_solver
@@ -50,6 +53,7 @@ __all__ = [
     "BayesianSolver",
     "DampedSolver",
     "Gaussian",
+    "HQPSolver",
     "Limits",
     "NullspaceSolver",
     "Problem",

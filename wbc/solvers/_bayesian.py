@@ -7,8 +7,9 @@ import numpy as np
 from wbc._validation import as_positive
 from wbc.errors import InvalidInputError, SolverError
 from wbc.solvers import _kernels, _stacked
-from wbc.solvers._registry import Solver, check_no_limits, register_solver
-from wbc.solvers._types import Problem, Solution
+from wbc.solvers._equalities import CONSISTENCY_TOL, Equalities, has_inequalities, row_residual
+from wbc.solvers._registry import Solver, register_solver
+from wbc.solvers._types import Gaussian, Problem, Solution, TaskTerm
 
 _FORMS = ("one_step", "recursive")
 
@@ -85,21 +86,38 @@ class BayesianSolver(Solver):
 
     def solve(self, problem: Problem) -> Solution:
         p = problem
+        eq = False
         if p.limits is not None:
-            check_no_limits(self, p)
+            if has_inequalities(p.limits):
+                raise InvalidInputError(
+                    "problem.limits",
+                    "solver 'bayesian' takes equality limits (A x = b) only; inequalities "
+                    "(bounds, G x <= h: unilateral forces, friction cones, torque limits) need "
+                    "solver 'qp' or 'hqp'",
+                )
+            eq = p.limits.A is not None
         if not self._recursive:
-            return _one_step(p, self._mode)
-        return self._solve_recursive(p)
+            return _eq_one_step(p, self._mode) if eq else _one_step(p, self._mode)
+        return self._solve_recursive(p, eq)
 
-    def _solve_recursive(self, p: Problem) -> Solution:
+    def _solve_recursive(self, p: Problem, eq: bool = False) -> Solution:
+        if eq:
+            # the recursion starts from the prior conditioned exactly on the equalities
+            cond = _eq_one_step(Problem.trusted(p.prior, (), p.limits), 1)
+            base = Problem.trusted(
+                Gaussian.trusted(np.ascontiguousarray(cond.qdd), np.ascontiguousarray(cond.cov)),
+                p.tasks,
+            )
+        else:
+            base = p
         try:
             status, n_used, qdd, cov, cond = _kernels.bayes_recursive(
-                p.mu_q,
-                p.Sq,
-                p.J,
-                p.b,
-                p.S,
-                p.offsets,
+                base.mu_q,
+                base.Sq,
+                base.J,
+                base.b,
+                base.S,
+                base.offsets,
                 float(self.max_condition or 0.0),
                 self._mode == 2,
                 True,
@@ -126,17 +144,25 @@ class BayesianSolver(Solver):
         # it used (the same quantity: the Bayesian mean does not depend on the order); when
         # the recursion lost accuracy (near-exact tasks make its later Σ_i + J_i Σ J_iᵀ
         # nearly singular), or could not factor, the checked answer is returned instead.
-        used = p if n_used == len(names) else Problem.trusted(p.prior, p.tasks[:n_used])
+        used = p if n_used == len(names) else Problem.trusted(p.prior, p.tasks[:n_used], p.limits)
         try:
-            ref = _one_step(used, self._mode)
+            ref = _eq_one_step(used, self._mode) if eq else _one_step(used, self._mode)
         except SolverError:
             if status == _kernels.NON_FINITE:
                 raise _non_finite(p, "recursive") from None
             raise
         info["eta"] = ref.info["eta"]
+        if eq:
+            info["equality_residual"] = ref.info["equality_residual"]
         if status == _kernels.OK:
             err = _kernels.rel_diff(qdd, ref.qdd)
             info["recursion_error"] = err
+            if eq and err <= AGREEMENT_TOL:
+                res = row_residual(p.limits.A, p.limits.b, qdd)
+                if res <= CONSISTENCY_TOL:
+                    info["equality_residual"] = res
+                else:
+                    err = np.inf
             if err <= AGREEMENT_TOL:
                 return Solution(qdd, cov if self._mode else None, "optimal", info)
         info["form_used"] = ref.info["form_used"]
@@ -203,6 +229,110 @@ def _one_step(p: Problem, mode: int) -> Solution:
         status="inaccurate",
         backend="one_step",
     )
+
+
+def _exact_rows(p: Problem) -> Problem:
+    """``p`` with its equality limits appended as one exact task (covariance 0), no limits."""
+    A, b = p.limits.A, p.limits.b
+    r = A.shape[0]
+    term = TaskTerm.trusted("limits.A", A, np.zeros(r), Gaussian.trusted(b, np.zeros((r, r))))
+    return Problem.trusted(p.prior, (*p.tasks, term))
+
+
+def _eq_one_step(p: Problem, mode: int) -> Solution:
+    """The checked one-step answer with the equality limits ``A x = b`` held exactly.
+
+    Fast path: the equalities as a task of covariance 0 (the limit of a vanishing covariance,
+    taken exactly) in the covariance form, accepted when the backward error of its
+    optimality conditions, the rows ``A x = b`` included, is at most :data:`ETA_TOL`.
+    Otherwise the null-space parametrisation ``x = x_p + Z z`` (``_equalities``: a pivoted
+    QR of ``Aᵀ``, redundant rows checked for consistency): the prior conditioned on the
+    equalities is ``z ~ N(z_0, L_22 L_22ᵀ)`` (``L`` the lower square root of ``Qᵀ Σ_q Q``),
+    the tasks become ``J_i Z z + (J_i x_p + bias_i)``, and that problem goes through the
+    checked one-step path (:func:`_one_step`, its square-root fallbacks and refusals).
+    """
+    A, bA = p.limits.A, p.limits.b
+    aug = _exact_rows(p)
+    status, qdd, L, JS, eta = _kernels.bayes_one_step(aug.mu_q, aug.Sq, aug.J, aug.b, aug.S)
+    if status == _kernels.OK and eta <= ETA_TOL:
+        if mode:
+            sampled = mode == 2
+
+            def cov():
+                return _kernels.posterior_cov(aug.Sq, JS, L, aug.S, sampled)
+        else:
+            cov = None
+        info = {
+            "form": "one_step",
+            "form_used": "covariance",
+            "eta": eta,
+            "equality_residual": row_residual(A, bA, qdd),
+        }
+        return Solution(qdd, cov, "optimal", info)
+    eq = Equalities(A, bA, p)  # InfeasibleError when the rows are inconsistent
+    n, k = p.n, eq.rank
+    Q, x_p = eq.Q, eq.x_p
+    Lq = _stacked.cholesky_lower(p.Sq)
+    if Lq is None:
+        Lq = _stacked.psd_sqrt(p.Sq)
+    Lt = np.linalg.qr(Lq.T @ Q, mode="r").T  # lower, Lt Ltᵀ = Qᵀ Σ_q Q
+    d = Q.T @ (p.mu_q - x_p)
+    L11 = Lt[:k, :k]
+    dg = np.abs(np.diag(L11))
+    if k and not dg.min() > 1e-12 * max(float(np.abs(Lt).max()), 1e-300):
+        raise SolverError(
+            "bayesian: the prior has no spread in a direction the equality limits fix "
+            "(Qᵀ Σ_q Q is singular on the rows of A); make Σ_q positive definite",
+            problem=p,
+            status="singular",
+            backend="nullspace_param",
+        )
+    Z = Q[:, k:]
+    if k == n:  # the equalities fix x
+        x = x_p.copy()
+        sol_info = {"form_used": "equalities"}
+        cov = (lambda: np.zeros((n, n))) if mode else None
+    else:
+        w1 = _stacked._solve_tri(L11, d[:k], lower=True)
+        z0 = d[k:] - Lt[k:, :k] @ w1
+        L22 = Lt[k:, k:]
+        red = object.__new__(Problem)
+        red.prior, red.tasks, red.limits, red.offsets = p.prior, p.tasks, None, p.offsets
+        red.J = np.ascontiguousarray(p.J @ Z)
+        red.b = p.b - p.J @ x_p
+        red.S = p.S
+        red.mu_q = np.ascontiguousarray(z0)
+        red.Sq = np.ascontiguousarray(L22 @ L22.T)
+        try:
+            sol = _one_step(red, mode)
+        except SolverError as err:
+            raise type(err)(
+                f"{err} (on the null space of the equality limits)",
+                problem=p,
+                status=err.status,
+                backend="nullspace_param",
+            ) from None
+        x = x_p + Z @ sol.qdd
+        sol_info = {"form_used": "nullspace_param+" + sol.info["form_used"]}
+        sol_info.update({k_: v for k_, v in sol.info.items() if k_ in ("eta", "error_bound")})
+
+        def cov(sol=sol):
+            c = sol.cov
+            return None if c is None else Z @ c @ Z.T
+
+        cov = cov if mode else None
+    res = row_residual(A, bA, x)
+    if not res <= CONSISTENCY_TOL:
+        raise SolverError(
+            f"bayesian: the answer misses an equality row by {res:.3g} of its scale "
+            f"(tolerance {CONSISTENCY_TOL:g})",
+            problem=p,
+            status="inaccurate",
+            backend="nullspace_param",
+        )
+    info = {"form": "one_step", "eta_covariance_form": eta, "equality_residual": res, **sol_info}
+    info.setdefault("eta", 0.0)
+    return Solution(x, cov, "optimal", info)
 
 
 def _non_finite(problem: Problem, form: str) -> SolverError:

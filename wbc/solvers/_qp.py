@@ -260,18 +260,35 @@ class QPSolver(Solver):
             A = scipy.sparse.csc_matrix(A) if A is not None else None
         return qpsolvers.Problem(P, q, G, h, A, b, lb, ub)
 
+    def _qp_problem(self, P, q, G=None, h=None, A=None, b=None, lb=None, ub=None):
+        """A qpsolvers problem from dense arrays (CSC for the sparse backends)."""
+        if self._sparse:
+            P = scipy.sparse.csc_matrix(P)
+            G = scipy.sparse.csc_matrix(G) if G is not None else None
+            A = scipy.sparse.csc_matrix(A) if A is not None else None
+        return qpsolvers.Problem(P, q, G, h, A, b, lb, ub)
+
     # --- the solve ----------------------------------------------------------------------------
 
-    def _call(self, qp: qpsolvers.Problem, problem: Problem):
-        """Run the backend under the time limit; returns (result, clean status, elapsed [s])."""
+    def _call(self, qp: qpsolvers.Problem, problem: Problem, limit: float | None = None):
+        """Run the backend under the time limit (``limit`` [s], when given, replaces
+        ``time_limit`` for this call: what is left of a longer budget); returns (result,
+        clean status, elapsed [s])."""
         t0 = time.perf_counter()
+        kwargs = self._kwargs
+        if limit is None:
+            limit = self.time_limit
+        elif limit != self.time_limit and self.time_limit is not None:
+            key = TIME_LIMIT_OPTION.get(self.backend)
+            if key is not None and key not in self.backend_options:
+                kwargs = {**kwargs, key: limit}
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             try:
                 if self._watchdog:
-                    res = self._watched(qp, problem, t0)
+                    res = self._watched(qp, problem, t0, limit)
                 else:
-                    res = qpsolvers.solve_problem(qp, solver=self.backend, **self._kwargs)
+                    res = qpsolvers.solve_problem(qp, solver=self.backend, **kwargs)
             except SolverError:
                 raise
             except Exception as exc:  # backends raise their own types
@@ -289,34 +306,34 @@ class QPSolver(Solver):
             if not issubclass(w.category, (DeprecationWarning, PendingDeprecationWarning))
         ]
         status = "; ".join(msgs) or ("found" if res.found else "not found")
-        if self.time_limit is not None and elapsed > self.time_limit:
+        if limit is not None and elapsed > limit:
             raise SolverTimeoutError(
                 f"qp[{self.backend}]: the solve took {elapsed:.3g} s, past its time limit of "
-                f"{self.time_limit:g} s (backend: {status})",
+                f"{limit:g} s (backend: {status})",
                 problem=problem,
                 backend=self.backend,
                 elapsed=elapsed,
-                time_limit=self.time_limit,
+                time_limit=limit,
             )
         return res, status, elapsed
 
-    def _watched(self, qp: qpsolvers.Problem, problem: Problem, t0: float):
+    def _watched(self, qp: qpsolvers.Problem, problem: Problem, t0: float, limit: float):
         if self._worker is None or self._worker.busy:
             self._worker = _Worker()
         ok, value = self._worker.run(
             lambda: qpsolvers.solve_problem(qp, solver=self.backend, **self._kwargs),
-            self.time_limit,
+            limit,
         )
         if not ok and value is _TIMED_OUT:
             elapsed = time.perf_counter() - t0
             self._worker = None  # abandoned: it finishes in the background
             raise SolverTimeoutError(
                 f"qp[{self.backend}]: no answer after {elapsed:.3g} s, past its time limit of "
-                f"{self.time_limit:g} s (watchdog; the backend was abandoned)",
+                f"{limit:g} s (watchdog; the backend was abandoned)",
                 problem=problem,
                 backend=self.backend,
                 elapsed=elapsed,
-                time_limit=self.time_limit,
+                time_limit=limit,
             )
         if not ok:
             raise value

@@ -1,0 +1,169 @@
+"""Hard equalities ``A x = b`` (the floating-base dynamics and contact rows of a whole-body
+problem over ``x = (q̈, f)``): ``bayesian`` holds them exactly, equal to ``qp`` with the same
+equalities and to a ``cvxpy`` model; the limit of a task of vanishing covariance."""
+
+from __future__ import annotations
+
+import cvxpy as cp
+import numpy as np
+import pytest
+from problems import random_problem
+
+from wbc.errors import InfeasibleError, InvalidInputError, SolverError
+from wbc.solvers import Gaussian, Limits, Problem, TaskTerm, get_solver
+
+
+def cvxpy_equality(problem: Problem) -> np.ndarray:
+    """The objective of math.md §5 subject to ``A x = b``, as an independent cvxpy model."""
+    x = cp.Variable(problem.n)
+    cost = 0.5 * cp.quad_form(x - problem.prior.mean, cp.psd_wrap(np.linalg.inv(problem.prior.cov)))
+    for t in problem.tasks:
+        Si = np.linalg.inv(t.target.cov)
+        cost += 0.5 * cp.quad_form(t.J @ x + t.bias - t.target.mean, cp.psd_wrap(Si))
+    lim = problem.limits
+    cp.Problem(cp.Minimize(cost), [lim.A @ x == lim.b]).solve(
+        solver=cp.CLARABEL, tol_gap_abs=1e-11, tol_gap_rel=1e-11, tol_feas=1e-11
+    )
+    return np.asarray(x.value)
+
+
+def with_equalities(rng, n=None, r=None, redundant=False) -> Problem:
+    """A random problem (n up to 40) with r random equality rows (consistent), optionally
+    with redundant rows (combinations of the others, as four contact points on one foot)."""
+    base = random_problem(rng, n=n)
+    n = base.n
+    r = int(rng.integers(1, max(2, n // 2))) if r is None else r
+    A = rng.standard_normal((r, n))
+    b = rng.standard_normal(r)
+    if redundant:
+        C = rng.standard_normal((3, r))
+        A, b = np.vstack([A, C @ A]), np.concatenate([b, C @ b])
+    return Problem(base.prior, base.tasks, Limits(A=A, b=b))
+
+
+def rel(a, b) -> float:
+    return float(np.linalg.norm(a - b) / max(np.linalg.norm(b), 1e-300))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_bayesian_with_equalities_equals_qp_and_cvxpy(seed):
+    rng = np.random.default_rng(seed)
+    n = 40 if seed < 3 else None  # whole-body sizes, then random ones
+    p = with_equalities(rng, n=n, redundant=seed % 2 == 1)
+    ref = cvxpy_equality(p)
+    A, b = p.limits.A, p.limits.b
+    for opts in ({}, {"form": "recursive"}, {"covariance": "sampled"}):
+        sol = get_solver("bayesian", **opts).solve(p)
+        assert rel(sol.qdd, ref) < 1e-6, (opts, sol.info)
+        np.testing.assert_allclose(A @ sol.qdd, b, atol=1e-9 * (1 + np.abs(b).max()))
+        assert sol.info["equality_residual"] <= 1e-9
+    qp = get_solver("qp").solve(p).qdd
+    assert rel(qp, ref) < 1e-6
+    # bayesian and qp agree far better than either agrees with cvxpy's interior point
+    assert rel(get_solver("bayesian").solve(p).qdd, qp) < 1e-8
+
+
+def test_redundant_rows_take_the_null_space_form():
+    """Redundant rows make A Σ_q Aᵀ singular: the covariance form cannot answer and the
+    null-space parametrisation does (its QR keeps the independent rows)."""
+    p = with_equalities(np.random.default_rng(11), n=20, r=8, redundant=True)
+    sol = get_solver("bayesian").solve(p)
+    assert sol.info["form_used"].startswith("nullspace_param")
+    assert rel(sol.qdd, cvxpy_equality(p)) < 1e-6
+
+
+def test_bayesian_posterior_with_equalities():
+    """The posterior covariance is the prior conditioned on A x = b and the tasks: it has no
+    spread along the rows of A, and equals the information form restricted to the null
+    space, Z (Zᵀ Λ Z)⁻¹ Zᵀ, Λ = Σ_q⁻¹ + Jᵀ S⁻¹ J; both forms of the solver give it."""
+    rng = np.random.default_rng(5)
+    for redundant in (False, True):
+        p = with_equalities(rng, n=12, r=4, redundant=redundant)
+        Z = np.linalg.svd(p.limits.A)[2][4:].T  # null space basis (rank 4)
+        Lam = np.linalg.inv(p.prior.cov) + p.J.T @ np.linalg.solve(p.S, p.J)
+        want = Z @ np.linalg.solve(Z.T @ Lam @ Z, Z.T)
+        for form in ("one_step", "recursive"):
+            cov = get_solver("bayesian", form=form).solve(p).cov
+            np.testing.assert_allclose(cov, want, atol=1e-9 * np.abs(want).max())
+            assert np.abs(p.limits.A @ cov).max() < 1e-9 * np.abs(want).max()
+
+
+def test_equality_is_the_limit_of_a_vanishing_covariance():
+    """The same rows as a task of covariance ε I tend to the equality as ε → 0, linearly."""
+    rng = np.random.default_rng(3)
+    p = with_equalities(rng, n=15, r=5)
+    exact = get_solver("bayesian").solve(p).qdd
+    A, b = p.limits.A, p.limits.b
+    errors = []
+    for eps in (1e-2, 1e-4, 1e-6, 1e-8):
+        soft = TaskTerm("eq", A, np.zeros(5), Gaussian(b, eps * np.eye(5)))
+        q = Problem(p.prior, [*p.tasks, soft])
+        errors.append(rel(get_solver("bayesian").solve(q).qdd, exact))
+    assert all(e1 < e0 for e0, e1 in zip(errors, errors[1:])), errors
+    assert errors[-1] < 1e-6, errors
+    ratio = errors[1] / errors[2]  # O(ε): two decades of ε, two of error
+    assert 30 < ratio < 300, errors
+
+
+def test_equalities_that_fix_every_variable():
+    rng = np.random.default_rng(4)
+    base = random_problem(rng, n=6, dims=[2])
+    A, b = rng.standard_normal((6, 6)), rng.standard_normal(6)
+    p = Problem(base.prior, base.tasks, Limits(A=A, b=b))
+    want = np.linalg.solve(A, b)
+    for name in ("bayesian", "qp"):
+        np.testing.assert_allclose(get_solver(name).solve(p).qdd, want, rtol=1e-9)
+
+
+def test_inconsistent_equalities_are_infeasible():
+    rng = np.random.default_rng(6)
+    base = random_problem(rng, n=8, dims=[2])
+    A = rng.standard_normal((3, 8))
+    A = np.vstack([A, A[0] + A[1]])
+    b = np.array([1.0, 2.0, 3.0, 3.5])  # row 3 says 3.5, rows 0 + 1 say 3
+    p = Problem(base.prior, base.tasks, Limits(A=A, b=b))
+    with pytest.raises(InfeasibleError) as err:
+        get_solver("bayesian").solve(p)
+    assert err.value.problem is p and err.value.status == "infeasible"
+    with pytest.raises(InfeasibleError):
+        get_solver("qp").solve(p)
+
+
+def test_bayesian_refuses_inequalities_and_names_qp_and_hqp():
+    rng = np.random.default_rng(1)
+    base = random_problem(rng, n=4, dims=[2])
+    A, b = np.ones((1, 4)), np.ones(1)
+    for lim in (
+        Limits(qdd_max=np.ones(4)),
+        Limits(G=np.ones((1, 4)), h=np.ones(1), A=A, b=b),
+    ):
+        p = Problem(base.prior, base.tasks, lim)
+        with pytest.raises(InvalidInputError, match="'qp' or 'hqp'") as err:
+            get_solver("bayesian").solve(p)
+        assert err.value.param == "problem.limits"
+    # bounds that bound nothing are no inequality
+    lim = Limits(qdd_min=np.full(4, -np.inf), A=A, b=b)
+    qdd = get_solver("bayesian").solve(Problem(base.prior, base.tasks, lim)).qdd
+    assert abs(qdd.sum() - 1.0) < 1e-12
+
+
+def test_bayesian_with_equalities_and_a_near_exact_task_is_right_or_refuses():
+    """A task of covariance 1e-12 beside the equalities: answered to 1e-6 of cvxpy's own
+    tolerance or refused as inaccurate, never a wrong vector."""
+    rng = np.random.default_rng(9)
+    p = with_equalities(rng, n=10, r=3)
+    t = p.tasks[0]
+    tight = TaskTerm(t.name, t.J, t.bias, Gaussian(t.target.mean, 1e-12 * np.eye(t.dim)))
+    q = Problem(p.prior, [tight, *p.tasks[1:]], p.limits)
+    try:
+        qdd = get_solver("bayesian").solve(q).qdd
+    except SolverError as err:
+        assert err.status == "inaccurate"
+    else:
+        np.testing.assert_allclose(q.limits.A @ qdd, q.limits.b, atol=1e-9)
+        # the near-exact task holds as if it were an equality too
+        both = Limits(
+            A=np.vstack([q.limits.A, t.J]), b=np.concatenate([q.limits.b, t.target.mean - t.bias])
+        )
+        hard = get_solver("bayesian").solve(Problem(p.prior, p.tasks[1:], both)).qdd
+        assert rel(qdd, hard) < 1e-4
