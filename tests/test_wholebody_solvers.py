@@ -4,6 +4,8 @@ equalities and to a ``cvxpy`` model; the limit of a task of vanishing covariance
 
 from __future__ import annotations
 
+import itertools
+
 import cvxpy as cp
 import numpy as np
 import pytest
@@ -99,7 +101,7 @@ def test_equality_is_the_limit_of_a_vanishing_covariance():
         soft = TaskTerm("eq", A, np.zeros(5), Gaussian(b, eps * np.eye(5)))
         q = Problem(p.prior, [*p.tasks, soft])
         errors.append(rel(get_solver("bayesian").solve(q).qdd, exact))
-    assert all(e1 < e0 for e0, e1 in zip(errors, errors[1:])), errors
+    assert all(e1 < e0 for e0, e1 in itertools.pairwise(errors)), errors
     assert errors[-1] < 1e-6, errors
     ratio = errors[1] / errors[2]  # O(ε): two decades of ε, two of error
     assert 30 < ratio < 300, errors

@@ -33,7 +33,7 @@ class Equalities:
 
     def __init__(self, A: np.ndarray, b: np.ndarray, problem=None):
         self.A, self.b = A, b
-        r, n = A.shape
+        r, _n = A.shape
         Q, R, piv = scipy.linalg.qr(A.T, mode="full", pivoting=True, check_finite=False)
         d = np.abs(np.diag(R))
         k = int(np.count_nonzero(d > RANK_RTOL * d[0])) if d.size and d[0] > 0 else 0

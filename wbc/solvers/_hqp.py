@@ -58,6 +58,15 @@ NEEDS_DEFINITE = ("quadprog", "qpswift")
 DAQP_TASK_LEVEL = {"eps_prox": 1e-2, "eta_prox": 1e-12, "primal_tol": 1e-10, "iter_limit": 10_000}
 DAQP_PRIOR_LEVEL = {"primal_tol": 1e-10}
 
+#: Default relative width of the bands that hold a level's task rows for the levels below,
+#: per backend: each backend must solve a level to well within it. Measured on random
+#: problems with limits (n 5–30, up to five tasks; tests/test_hqp.py): daqp and piqp answer
+#: every level at 1e-9; clarabel fails a level in 5 of 8 problems at 1e-9 and 1 of 8 at
+#: 1e-8, none at 1e-7; osqp and highs fail some levels at any width down to 1e-6; proxqp
+#: finds no point in bands narrower than 1e-4. Failures are typed errors, never an answer.
+BAND_TOL: dict[str, float] = {"daqp": 1e-9, "piqp": 1e-9, "clarabel": 1e-7}
+BAND_TOL_DEFAULT = 1e-6
+
 #: Singular values of a level's whitened rows below this fraction of its largest are
 #: directions the task does not set (rank deficiency): they get no band.
 RANK_RTOL = 1e-10
@@ -83,10 +92,11 @@ class HQPSolver(Solver):
     time_limit : float or None
         Longest the whole cascade may take [s] (default 1.0): each level's backend call gets
         what is left (the machinery of ``qp``); None for no limit.
-    tol : float in (0, 1)
+    tol : float in (0, 1), optional
         Relative width of the band that holds each level's task rows for the levels below
-        (default 1e-9): a lower level can change a higher one's whitened task value by at
-        most ``tol (1 + |z*|)`` per direction.
+        (default per backend, :data:`BAND_TOL`: 1e-9 for daqp): a lower level can move a
+        higher one's task rows, in whitened units, by at most ``tol (1 + |z*|)`` along each
+        direction it sets (its whitened residual by at most that times ``‖L_i⁻¹ J_i L_q‖``).
 
     Raises
     ------
@@ -110,7 +120,7 @@ class HQPSolver(Solver):
         backend: str = "daqp",
         backend_options: dict | None = None,
         time_limit: float | None = 1.0,
-        tol: float = 1e-9,
+        tol: float | None = None,
     ):
         if not isinstance(backend, str) or backend not in qpsolvers.available_solvers:
             raise UnknownNameError(
@@ -132,7 +142,9 @@ class HQPSolver(Solver):
         self.backend = backend
         self.backend_options = dict(backend_options or {})
         self.time_limit = None if time_limit is None else as_positive("time_limit", time_limit)
-        self.tol = as_fraction("tol", tol)
+        self.tol = (
+            BAND_TOL.get(backend, BAND_TOL_DEFAULT) if tol is None else as_fraction("tol", tol)
+        )
         task_opts, prior_opts = dict(self.backend_options), dict(self.backend_options)
         if backend == "daqp":
             task_opts = {**DAQP_TASK_LEVEL, **task_opts}
@@ -170,7 +182,7 @@ class HQPSolver(Solver):
             if C is None:
                 H, f, caller = np.eye(n), np.zeros(n), self._prior_qp
             else:
-                U, s, Vt = np.linalg.svd(C, full_matrices=False)
+                _U, s, Vt = np.linalg.svd(C, full_matrices=False)
                 keep = s > RANK_RTOL * s[0] if s.size and s[0] > 0 else np.zeros(0, bool)
                 if not keep.any():  # a task that moves nothing: nothing to optimise
                     report.append({"name": name, "residual": float(np.linalg.norm(d))})

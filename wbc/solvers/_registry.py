@@ -85,5 +85,6 @@ def check_no_limits(solver: Solver, problem: Problem) -> None:
     if problem.limits is not None:
         raise InvalidInputError(
             "problem.limits",
-            f"solver {solver.name!r} cannot enforce limits; use solver 'qp' or drop the limits",
+            f"solver {solver.name!r} cannot enforce limits; use solver 'qp' or 'hqp' (or "
+            "'bayesian' for equality limits only), or drop the limits",
         )

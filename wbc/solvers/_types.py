@@ -112,7 +112,7 @@ class TaskTerm:
 
 @dataclass(frozen=True)
 class Limits:
-    """Linear limits on the joint accelerations ``qdd`` (n,).
+    """Linear limits on the decision vector ``qdd`` (n,) (``x = (q̈, f)`` for a floating base).
 
     ``qdd_min <= qdd <= qdd_max`` (either may be None; entries may be ±inf),
     ``G @ qdd <= h`` and ``A @ qdd == b`` (hard equalities). Build joint-position, velocity
@@ -348,7 +348,12 @@ class Problem:
         Ordered, first = highest priority (the order matters to ``nullspace`` and to the
         condition-number cut-off of ``bayesian``; not to the Bayesian mean).
     limits : Limits, optional
-        Only the ``qp`` solver can enforce them; the others raise if limits are given.
+        ``qp`` and ``hqp`` enforce them all; ``bayesian`` holds equality limits
+        (``A x = b``) exactly and refuses inequalities; the others raise if limits are given.
+
+    The decision vector is whatever the caller makes it: ``qdd`` (n,) for a fixed-base
+    robot, ``x = (q̈, f)`` (n_x,) with contact forces for a floating base (docs/architecture.md);
+    "joints" below means its entries.
 
     The stacked arrays the solvers use are built once here:
     ``J`` (M, n), ``b`` (M,) = target means − biases, ``S`` (M, M) block-diagonal task

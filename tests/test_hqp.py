@@ -1,0 +1,313 @@
+"""``hqp``, the strict hierarchical QP: against ``nullspace`` without limits, against ``qp``
+with a single feasible task, against a ``cvxpy`` cascade with limits; strictness (a lower
+level never gains at a higher one's expense, limits included), and its typed errors."""
+
+from __future__ import annotations
+
+import cvxpy as cp
+import numpy as np
+import pytest
+from problems import random_cov, random_problem, with_covariances
+
+from wbc.errors import (
+    InfeasibleError,
+    InvalidInputError,
+    NotPSDError,
+    SolverTimeoutError,
+    UnknownNameError,
+)
+from wbc.solvers import (
+    Gaussian,
+    Limits,
+    Problem,
+    TaskTerm,
+    available_backends,
+    available_solvers,
+    get_solver,
+)
+
+#: hqp holds each level's task rows within a band of tol (1 + |z|) (tol = 1e-9) for the
+#: levels below, so it differs from an exact hierarchy by a few times that (measured ≤ 4e-8
+#: relative on these problems).
+STRICT_RTOL = 1e-6
+
+
+def rel(a, b) -> float:
+    return float(np.linalg.norm(a - b) / max(np.linalg.norm(b), 1e-300))
+
+
+def whitened_residuals(p: Problem, x) -> list[float]:
+    """|L_i⁻¹ (J_i x + bias_i − μ_i)| per task, in the order of the problem."""
+    out = []
+    for t in p.tasks:
+        L = np.linalg.cholesky(t.target.cov)
+        out.append(float(np.linalg.norm(np.linalg.solve(L, t.J @ x + t.bias - t.target.mean))))
+    return out
+
+
+def cvxpy_cascade(p: Problem, band: float = 1e-6) -> np.ndarray:
+    """The lexicographic problem solved level by level with cvxpy (clarabel): each task's
+    whitened residual minimised subject to the limits and to every higher task's ``J_i x``
+    held within ``band (1 + |J_i x*|)`` of its optimum; last the prior."""
+    n = p.n
+    x = cp.Variable(n)
+    cons = []
+    lim = p.limits
+    if lim is not None:
+        if lim.qdd_min is not None:
+            cons.append(x >= lim.qdd_min)
+        if lim.qdd_max is not None:
+            cons.append(x <= lim.qdd_max)
+        if lim.G is not None:
+            cons.append(lim.G @ x <= lim.h)
+        if lim.A is not None:
+            cons.append(lim.A @ x == lim.b)
+    opts = {"solver": cp.CLARABEL, "tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12}
+    for t in p.tasks:
+        W = np.linalg.inv(np.linalg.cholesky(t.target.cov))
+        cp.Problem(cp.Minimize(cp.sum_squares(W @ (t.J @ x + t.bias - t.target.mean))), cons).solve(
+            **opts
+        )
+        v = t.J @ x.value
+        cons = [*cons, cp.abs(t.J @ x - v) <= band * (1 + np.abs(v))]
+    Wq = np.linalg.inv(np.linalg.cholesky(p.prior.cov))
+    cp.Problem(cp.Minimize(cp.sum_squares(Wq @ (x - p.prior.mean))), cons).solve(**opts)
+    return np.asarray(x.value)
+
+
+def cutting_limits(rng, p: Problem, x) -> Limits:
+    """Bounds and general rows that cut off ``x`` (0 stays feasible)."""
+    width = np.abs(x) * rng.uniform(0.2, 0.9, p.n) + 0.05
+    G = rng.standard_normal((3, p.n))
+    G *= np.sign(G @ x)[:, None]
+    return Limits(qdd_min=-width, qdd_max=width, G=G, h=0.5 * (G @ x))
+
+
+# --- without limits: the null-space hierarchy -------------------------------------------------
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_hqp_equals_nullspace_when_every_task_is_feasible(seed):
+    """Fewer task rows than joints (full rank): every task is met exactly, whatever its
+    covariance, and both solvers then take the point nearest the prior mean in the Σ_q⁻¹
+    metric (nullspace: weighted pseudo-inverses with W⁻¹ = Σ_q; hqp: the prior level)."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(12, 41))
+    dims = [int(rng.integers(1, 4)) for _ in range(int(rng.integers(1, 4)))]
+    p = random_problem(rng, n=n, dims=dims)
+    want = get_solver("nullspace").solve(p).qdd
+    sol = get_solver("hqp").solve(p)
+    assert rel(sol.qdd, want) < STRICT_RTOL
+    assert max(whitened_residuals(p, sol.qdd)) < 1e-6  # the bands: tol · ‖C_i‖ (1 + |z|)
+    assert [lv["name"] for lv in sol.info["levels"]] == [*p.task_names, "prior"]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_hqp_equals_nullspace_with_conflicting_tasks(seed):
+    """More task rows than joints: the lower tasks are met only in least squares. With
+    identity task covariances hqp's whitened residual is nullspace's Euclidean one, so the two
+    compute the same hierarchy; the prior weighting Σ_q is random (not I)."""
+    rng = np.random.default_rng(100 + seed)
+    n = int(rng.integers(4, 12))
+    dims = [int(rng.integers(2, 6)) for _ in range(int(rng.integers(2, 5)))]
+    base = random_problem(rng, n=n, dims=dims)
+    p = with_covariances(base, random_cov(rng, n, 0.5), [np.eye(m) for m in dims])
+    want = get_solver("nullspace").solve(p).qdd
+    got = get_solver("hqp").solve(p).qdd
+    assert rel(got, want) < STRICT_RTOL
+
+
+def test_strict_priority_between_conflicting_tasks():
+    """Two tasks on the same rows with different targets: the first is met exactly, the
+    second as well as the first allows (here: not at all on the shared rows, exactly on its
+    own extra row); swapping the order swaps the winner."""
+    rng = np.random.default_rng(8)
+    n = 6
+    J = rng.standard_normal((2, n))
+    extra = rng.standard_normal((1, n))
+    prior = Gaussian(rng.standard_normal(n), random_cov(rng, n))
+    t1 = TaskTerm("high", J, np.zeros(2), Gaussian(np.array([1.0, 2.0]), random_cov(rng, 2)))
+    J2 = np.vstack([J, extra])
+    t2 = TaskTerm("low", J2, np.zeros(3), Gaussian(np.array([-3.0, 0.0, 4.0]), np.eye(3)))
+    x = get_solver("hqp").solve(Problem(prior, [t1, t2])).qdd
+    np.testing.assert_allclose(J @ x, [1.0, 2.0], atol=1e-8)
+    np.testing.assert_allclose(extra @ x, [4.0], atol=1e-8)
+    x = get_solver("hqp").solve(Problem(prior, [t2, t1])).qdd
+    np.testing.assert_allclose(J2 @ x, [-3.0, 0.0, 4.0], atol=1e-8)
+
+
+# --- with limits ------------------------------------------------------------------------------
+
+
+def test_a_lower_task_never_gains_at_a_limit_or_a_higher_task():
+    """x0 + x1 <= 1 at level 0; task 1 wants x1 = 0, task 2 wants x0 = 5 (and is far more
+    precise). The hierarchy gives x = (1, 0, 0): task 2 takes what the limit leaves after
+    task 1, no more; a weighted QP with the same covariances trades task 1 for task 2."""
+    prior = Gaussian(np.zeros(3), np.eye(3))
+    t1 = TaskTerm("keep_x1", np.array([[0.0, 1.0, 0.0]]), [0.0], Gaussian([0.0], [[1.0]]))
+    t2 = TaskTerm("push_x0", np.array([[1.0, 0.0, 0.0]]), [0.0], Gaussian([5.0], [[1e-6]]))
+    lim = Limits(G=np.array([[1.0, 1.0, 0.0]]), h=np.array([1.0]))
+    p = Problem(prior, [t1, t2], lim)
+    x = get_solver("hqp").solve(p).qdd
+    np.testing.assert_allclose(x, [1.0, 0.0, 0.0], atol=1e-8)
+    assert lim.violation(x) <= 1e-12
+    x_qp = get_solver("qp").solve(p).qdd
+    assert x_qp[1] < -1.0  # the weighted objective gives task 1 up for task 2
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_hqp_with_limits_equals_a_cvxpy_cascade(seed):
+    """Random problems with bounds and rows that cut the free answer: hqp keeps every limit,
+    matches the cascade solved level by level in cvxpy (its bands of 1e-6 make it the
+    looser of the two), and no level's residual at the end exceeds the one it had at its
+    own level (a lower level never gains at a higher one's expense)."""
+    rng = np.random.default_rng(200 + seed)
+    base = random_problem(rng, n=int(rng.integers(6, 25)))
+    free = get_solver("nullspace").solve(base).qdd
+    lim = cutting_limits(rng, base, free)
+    p = Problem(base.prior, base.tasks, lim)
+    sol = get_solver("hqp").solve(p)
+    assert lim.violation(sol.qdd) <= 1e-9 * (1 + np.abs(sol.qdd).max())
+    ref = cvxpy_cascade(p)
+    got_r, ref_r = whitened_residuals(p, sol.qdd), whitened_residuals(p, ref)
+    np.testing.assert_allclose(got_r, ref_r, atol=1e-4 * (1 + max(ref_r)))
+    assert rel(sol.qdd, ref) < 1e-3
+    for lv, r in zip(sol.info["levels"], got_r):
+        assert r <= lv["residual"] + 1e-6, (lv["name"], r, lv["residual"])  # the bands
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_one_feasible_task_equals_qp_with_the_task_as_an_equality(seed):
+    """With one task that the limits allow to be met, the hierarchy meets it and then takes
+    the prior's best point: that is qp with no task, the task's rows as equalities."""
+    rng = np.random.default_rng(300 + seed)
+    n = int(rng.integers(5, 30))
+    base = random_problem(rng, n=n, dims=[int(rng.integers(1, min(n, 6)))])
+    (t,) = base.tasks
+    x_ok = rng.standard_normal(n)  # a point that meets the task and lies inside the limits
+    task = TaskTerm(t.name, t.J, t.bias, Gaussian(t.J @ x_ok + t.bias, t.target.cov))
+    G = rng.standard_normal((4, n))
+    lim = Limits(qdd_min=x_ok - 0.3, qdd_max=x_ok + 0.4, G=G, h=G @ x_ok + 0.1)
+    hqp = get_solver("hqp").solve(Problem(base.prior, [task], lim)).qdd
+    eq = lim & Limits(A=t.J, b=task.target.mean - t.bias)
+    qp = get_solver("qp").solve(Problem(base.prior, [], eq)).qdd
+    assert rel(hqp, qp) < STRICT_RTOL
+    assert lim.violation(hqp) <= 1e-9
+
+
+def test_hqp_with_equalities_and_redundant_rows():
+    """Equality limits with redundant rows (as four contact points on one rigid foot): the
+    independent part goes to the backend; the answer holds every row and matches qp with the
+    first task as a further equality when that task is feasible."""
+    rng = np.random.default_rng(12)
+    n = 14
+    base = random_problem(rng, n=n, dims=[3, 2])
+    A = rng.standard_normal((4, n))
+    A = np.vstack([A, rng.standard_normal((3, 4)) @ A])
+    b = A @ rng.standard_normal(n)
+    p = Problem(base.prior, base.tasks, Limits(A=A, b=b))
+    x = get_solver("hqp").solve(p).qdd
+    np.testing.assert_allclose(A @ x, b, atol=1e-9 * (1 + np.abs(b).max()))
+    # 4 + 3 + 2 = 9 independent rows < n: every task is met, then the prior
+    rows = Limits(A=np.vstack([A, p.J]), b=np.concatenate([b, p.b]))
+    want = get_solver("bayesian").solve(Problem(base.prior, [], rows)).qdd
+    assert rel(x, want) < STRICT_RTOL
+
+
+@pytest.mark.parametrize(("backend", "rtol"), [("piqp", 1e-5), ("clarabel", 1e-3)])
+def test_other_backends_agree(backend, rtol):
+    """On its default band (``BAND_TOL``) a backend agrees with daqp to about that band
+    (clarabel: 1e-7, so 1e-3 in the command), or refuses with a typed error."""
+    if backend not in available_backends():
+        pytest.skip(f"{backend} not installed")
+    for seed in range(3):
+        rng = np.random.default_rng(21 + seed)
+        base = random_problem(rng, n=int(rng.integers(5, 20)), dims=[2, 3])
+        lim = cutting_limits(rng, base, get_solver("nullspace").solve(base).qdd)
+        p = Problem(base.prior, base.tasks, lim)
+        want = get_solver("hqp").solve(p).qdd
+        got = get_solver("hqp", backend=backend).solve(p)
+        assert got.info["backend"] == backend
+        assert rel(got.qdd, want) < rtol
+        assert lim.violation(got.qdd) <= 1e-6
+
+
+def test_hqp_on_the_planar_arm_with_torque_limits():
+    """A fixed-base experiment's problem (the 3-link planar arm, a reach whose torques exceed
+    the limits, built by the Controller): hqp keeps the torque limits, equals the cvxpy
+    cascade, and the closed loop in MuJoCo stays within them."""
+    from wbc.control import Controller, RobotLimits, simulate
+    from wbc.robots import get_robot
+    from wbc.tasks import Attractor, DefaultPrior
+
+    robot = get_robot("planar", n_links=3)
+    tau_max = np.array([40.0, 20.0, 8.0])
+    reach = Attractor("reach", "ee", [2.0, -1.0], kp=100.0, axes=(0, 1))
+    ctrl = Controller(
+        robot.model,
+        DefaultPrior(kd=2.0),
+        [reach],
+        "hqp",
+        limits=RobotLimits(tau_max=tau_max),
+        dt=0.01,
+    )
+    q0 = np.array(robot.q_home, dtype=float)
+    p = ctrl.problem(0.0, q0, np.zeros(3))
+    assert p.limits is not None
+    x = get_solver("hqp").solve(p).qdd
+    assert p.limits.violation(x) <= 1e-9 * (1 + np.abs(p.limits.h).max())
+    assert rel(x, cvxpy_cascade(p)) < 1e-3
+    roll = simulate(robot, ctrl, 1.0)
+    assert np.all(np.abs(roll.tau) <= tau_max * (1 + 1e-6))
+    assert np.any(np.abs(roll.tau) >= tau_max * (1 - 1e-3))  # the limits were active
+
+
+# --- errors -----------------------------------------------------------------------------------
+
+
+def test_hqp_is_registered():
+    assert "hqp" in available_solvers()
+    assert get_solver("hqp").supports_limits
+
+
+def test_infeasible_limits_raise_with_problem_and_status():
+    rng = np.random.default_rng(1)
+    base = random_problem(rng, n=4, dims=[2])
+    G = np.vstack([np.eye(4)[0], -np.eye(4)[0]])
+    p = Problem(base.prior, base.tasks, Limits(G=G, h=np.array([-1.0, -1.0])))  # x0<=-1, x0>=1
+    with pytest.raises(InfeasibleError) as err:
+        get_solver("hqp").solve(p)
+    assert err.value.problem is p and err.value.status == "infeasible"
+    assert err.value.backend == "daqp"
+
+
+def test_bad_options_and_covariances():
+    with pytest.raises(UnknownNameError):
+        get_solver("hqp", backend="nope")
+    if "quadprog" in available_backends():
+        with pytest.raises(InvalidInputError, match="semi-definite") as err:
+            get_solver("hqp", backend="quadprog")
+        assert err.value.param == "backend"
+    for tol in (0.0, 1.0, -1e-9, True):
+        with pytest.raises(InvalidInputError):
+            get_solver("hqp", tol=tol)
+    with pytest.raises(InvalidInputError):
+        get_solver("hqp", time_limit=0.0)
+    rng = np.random.default_rng(1)
+    base = random_problem(rng, n=4, dims=[2])
+    p = with_covariances(base, np.eye(4), [np.diag([1.0, 0.0])])
+    with pytest.raises(NotPSDError) as err:
+        get_solver("hqp").solve(p)
+    assert err.value.param == "problem.tasks[0].target.cov"
+    p = with_covariances(base, np.diag([1.0, 1.0, 1.0, 0.0]), [np.eye(2)])
+    with pytest.raises(NotPSDError) as err:
+        get_solver("hqp").solve(p)
+    assert err.value.param == "problem.prior.cov"
+
+
+def test_time_limit_bounds_the_cascade():
+    rng = np.random.default_rng(2)
+    p = random_problem(rng, n=30, dims=[6, 6, 6, 6])
+    with pytest.raises(SolverTimeoutError) as err:
+        get_solver("hqp", time_limit=1e-7).solve(p)
+    assert err.value.time_limit <= 1e-7 and err.value.status == "timeout"
