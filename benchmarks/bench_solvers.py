@@ -8,6 +8,10 @@ square-root fallback, issue 10). Each time is
 printed with its ratio to ``qpsolvers.solve_qp(P, q, solver="daqp")`` on the same problem,
 measured in the same run (P, q built beforehand, so the baseline is the bare QP solve).
 The target of the project is ``bayesian`` at most 0.3x daqp at both sizes.
+
+``--hqp``: the strict hierarchy ``hqp`` (one QP per task plus one for the prior) against
+``qp`` on daqp, both on the same problems with the box limits ``|qdd| <= 1``, and the bare
+daqp solve of ``qp``'s objective, as ratios in the same run.
 """
 
 from __future__ import annotations
@@ -67,13 +71,41 @@ def checks_cost() -> None:
     print("; ".join(out))
 
 
+def hqp_cost(min_time: float) -> None:
+    """``--hqp``: one line per size, ``hqp`` and ``qp`` (daqp) with box limits [µs], and
+    their ratio to the bare daqp solve of ``qp``'s objective with the same bounds."""
+    for label, (n, dims, _) in list(SIZES.items())[:2]:
+        p = random_problem(np.random.default_rng(0), n=n, dims=dims)
+        box = Problem(p.prior, p.tasks, Limits(qdd_min=-np.ones(n), qdd_max=np.ones(n)))
+        P, q = qp_objective(box)
+        lo, hi = -np.ones(n), np.ones(n)
+        base = best_time(
+            lambda P=P, q=q, lo=lo, hi=hi: qpsolvers.solve_qp(P, q, lb=lo, ub=hi, solver="daqp"),
+            min_time,
+        )
+        times = {}
+        for name in ("qp", "hqp"):
+            s = get_solver(name)
+            times[name] = best_time(lambda s=s, b=box: s.solve(b), min_time)
+        print(
+            f"{label} box: daqp {base * 1e6:.1f} us; qp {times['qp'] * 1e6:.1f} us "
+            f"({times['qp'] / base:.2f}x); hqp ({len(dims)} tasks + prior = {len(dims) + 1} "
+            f"QPs) {times['hqp'] * 1e6:.1f} us ({times['hqp'] / base:.2f}x daqp, "
+            f"{times['hqp'] / times['qp']:.2f}x qp)"
+        )
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--min-time", type=float, default=1.0, help="seconds per measurement")
     ap.add_argument("--checks", action="store_true", help="only the cost of the checks")
+    ap.add_argument("--hqp", action="store_true", help="only hqp against qp (daqp)")
     args = ap.parse_args(argv)
     if args.checks:
         checks_cost()
+        return
+    if args.hqp:
+        hqp_cost(args.min_time)
         return
     print(
         f"# {platform.processor() or platform.machine()}, {platform.python_version()}, "
@@ -86,6 +118,7 @@ def main(argv=None) -> None:
         ("bayesian", {"covariance": "sampled"}),
         ("damped", {"lam": 1e-2}),
         ("nullspace", {}),
+        ("hqp", {}),
         *[("qp", {"backend": b}) for b in available_backends()],
     ]
     for label, (n, dims, cov) in SIZES.items():

@@ -169,3 +169,44 @@ def test_bayesian_with_equalities_and_a_near_exact_task_is_right_or_refuses():
         )
         hard = get_solver("bayesian").solve(Problem(p.prior, p.tasks[1:], both)).qdd
         assert rel(qdd, hard) < 1e-4
+
+
+def test_standing_icub_rows_in_every_solver():
+    """The standing iCub's rows at its home pose (x = (q̈, f), 35 + 24, the floating-base
+    dynamics and four contact points per sole: 30 equality rows of rank 18; 40 friction and
+    unilateral rows), a posture task. bayesian = qp on the equalities; qp and hqp keep the
+    cones; on the equalities alone hqp equals nullspace with the equalities as its first task."""
+    from wbc.robots import ContactSet, get_robot
+
+    robot = get_robot("icub_standing")
+    model = robot.model
+    model.update(robot.q_home, np.zeros(model.nv))
+    contacts = ContactSet.from_robot(robot, ("l_sole", "r_sole"), mu=0.8)
+    rows = contacts.rows(model)
+    nv, nx = rows.nv, rows.nx
+    mu = np.zeros(nx)
+    mu[nv + 2 :: 3] = model.total_mass * 9.81 / contacts.nc  # [N] the weight, shared
+    prior = Gaussian(mu, np.diag(np.r_[np.ones(nv), 1e4 * np.ones(rows.nf)]))
+    J = np.zeros((nv - 6, nx))
+    J[:, 6:nv] = np.eye(nv - 6)
+    target = Gaussian(np.full(nv - 6, 0.1), np.eye(nv - 6))  # [rad/s²]
+    post = TaskTerm("posture", J, np.zeros(nv - 6), target)
+    eq = Limits(A=rows.A_eq, b=rows.b_eq)
+    p = Problem(prior, [post], eq)
+    x_b = get_solver("bayesian").solve(p).qdd
+    assert rel(get_solver("qp").solve(p).qdd, x_b) < 1e-8
+    np.testing.assert_allclose(rows.A_eq @ x_b, rows.b_eq, atol=1e-9 * np.abs(rows.b_eq).max())
+    cones = eq & Limits(G=rows.G, h=rows.h)
+    pc = Problem(prior, [post], cones)
+    for name in ("qp", "hqp"):
+        x = get_solver(name).solve(pc).qdd
+        assert cones.violation(x) <= 1e-9 * np.abs(rows.b_eq).max(), name
+        assert np.all(contacts.cone_margin(rows.split(x)[1]) > 0.0), name
+    # the feet are held, so the legs cannot follow the posture task: it is met in least
+    # squares after the equalities; nullspace computes the same hierarchy with the
+    # equalities as its first task (exact, redundant rows dropped by its rcond)
+    x_h = get_solver("hqp").solve(p).qdd
+    dyn = TaskTerm("rows", rows.A_eq, np.zeros(rows.A_eq.shape[0]), Gaussian(rows.b_eq, np.eye(30)))
+    x_n = get_solver("nullspace").solve(Problem(prior, [dyn, post])).qdd
+    assert rel(x_h, x_n) < 1e-6
+    assert np.abs(J @ x_h - 0.1).max() > 0.05  # not every joint follows

@@ -262,6 +262,7 @@ class HQPSolver(Solver):
             )
         w = np.asarray(w, dtype=float)
         kkt = kkt_residuals(solved, res, w)
+        kkt["stationarity"] = _stationarity(H, f, G_, A_, res, w)
         worst = max(kkt.values())
         if not worst <= KKT_TOL:
             if j == 0 and p.limits is not None and not _limits_feasible(p):
@@ -281,6 +282,22 @@ class HQPSolver(Solver):
                 backend=self.backend,
             )
         return w, kkt, elapsed
+
+
+def _stationarity(H, f, G, A, res, w) -> float:
+    """Normwise backward error of the stationarity condition, ``‖H w + f + Gᵀ z + Aᵀ y‖``
+    over ``‖H‖ ‖w‖ + ‖f‖ + ‖G‖ ‖z‖ + ‖A‖ ‖y‖`` (Frobenius and 2-norms). ``_qp.kkt_residuals``
+    divides by the largest of the terms instead, which is itself at rounding level when a
+    level's optimum has zero gradient (a task met exactly, as a posture task at its
+    reference), so that rounding would read as a failure."""
+    r = H @ w + f
+    sc = np.linalg.norm(H) * np.linalg.norm(w) + np.linalg.norm(f)
+    for M, v in ((G, res.z), (A, res.y)):
+        if M is not None and v is not None and len(v) == M.shape[0]:
+            r = r + M.T @ v
+            sc += np.linalg.norm(M) * np.linalg.norm(v)
+    e = float(np.linalg.norm(r))
+    return e / sc if sc > 0.0 else e
 
 
 def _hard_rows(p: Problem, Lq: np.ndarray):
