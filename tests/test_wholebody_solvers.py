@@ -9,10 +9,10 @@ import itertools
 import cvxpy as cp
 import numpy as np
 import pytest
-from problems import random_problem
+from problems import random_problem, whitened_reference, with_covariances
 
 from wbc.errors import InfeasibleError, InvalidInputError, SolverError
-from wbc.solvers import Gaussian, Limits, Problem, TaskTerm, get_solver
+from wbc.solvers import Gaussian, Limits, Problem, TaskTerm, _bayesian, get_solver
 
 
 def cvxpy_equality(problem: Problem) -> np.ndarray:
@@ -65,19 +65,51 @@ def test_bayesian_with_equalities_equals_qp_and_cvxpy(seed):
     assert rel(get_solver("bayesian").solve(p).qdd, qp) < 1e-8
 
 
-def test_redundant_rows_take_the_null_space_form():
-    """Redundant rows make A Σ_q Aᵀ singular: the covariance form cannot answer and the
-    null-space parametrisation does (its QR keeps the independent rows)."""
+def test_redundant_rows_are_left_out_of_the_fast_path_and_checked():
+    """Redundant rows would make A Σ_q Aᵀ singular: a pivoted Cholesky leaves them out of the
+    covariance form's solve, and the answer is held to every row, the dropped ones too."""
     p = with_equalities(np.random.default_rng(11), n=20, r=8, redundant=True)
     sol = get_solver("bayesian").solve(p)
-    assert sol.info["form_used"].startswith("nullspace_param")
+    assert sol.info["form_used"] == "covariance"
+    assert sol.info["equality_residual"] <= 1e-12
     assert rel(sol.qdd, cvxpy_equality(p)) < 1e-6
 
 
-def test_bayesian_posterior_with_equalities():
+def test_near_exact_tasks_with_equalities_take_the_null_space_form():
+    """Three 6-D tasks of covariance 1e-14 I on n = 12 with 2 equality rows (plus a redundant
+    one): more near-exact rows than the null space has directions, so the covariance form
+    loses the answer; the null-space parametrisation hands the reduced problem to the
+    square-root forms. Against an independent reduction: an SVD null space, the prior on it
+    in information form (Zᵀ Σ_q⁻¹ Z), solved in long double (tests/problems.py)."""
+    rng = np.random.default_rng(1)
+    base = random_problem(rng, n=12, dims=[6, 6, 6])
+    A = rng.standard_normal((2, 12))
+    A = np.vstack([A, A[0] - 2.0 * A[1]])
+    b = A @ rng.standard_normal(12)
+    p = with_covariances(base, base.prior.cov, [1e-14 * np.eye(6)] * 3, Limits(A=A, b=b))
+    sol = get_solver("bayesian").solve(p)
+    assert sol.info["form_used"].startswith("nullspace_param+")
+    Vt = np.linalg.svd(A)[2]
+    Z = Vt[2:].T  # (12, 10)
+    x_p = np.linalg.lstsq(A, b, rcond=None)[0]
+    P = np.linalg.inv(base.prior.cov)
+    Hz = Z.T @ P @ Z
+    z0 = np.linalg.solve(Hz, Z.T @ P @ (base.prior.mean - x_p))
+    tasks = [TaskTerm(t.name, t.J @ Z, t.bias + t.J @ x_p, t.target) for t in p.tasks]
+    red = Problem(Gaussian(z0, np.linalg.inv(Hz)), tasks)
+    want = x_p + Z @ whitened_reference(red)
+    assert rel(sol.qdd, want) < 1e-6
+    np.testing.assert_allclose(A @ sol.qdd, b, atol=1e-9 * np.abs(b).max())
+
+
+@pytest.mark.parametrize("fallback", [False, True])
+def test_bayesian_posterior_with_equalities(fallback, monkeypatch):
     """The posterior covariance is the prior conditioned on A x = b and the tasks: it has no
     spread along the rows of A, and equals the information form restricted to the null
-    space, Z (Zᵀ Λ Z)⁻¹ Zᵀ, Λ = Σ_q⁻¹ + Jᵀ S⁻¹ J; both forms of the solver give it."""
+    space, Z (Zᵀ Λ Z)⁻¹ Zᵀ, Λ = Σ_q⁻¹ + Jᵀ S⁻¹ J; both forms of the solver give it, on the
+    fast path and (covariance form disabled) on the null-space parametrisation."""
+    if fallback:
+        monkeypatch.setattr(_bayesian, "ETA_TOL", -1.0)
     rng = np.random.default_rng(5)
     for redundant in (False, True):
         p = with_equalities(rng, n=12, r=4, redundant=redundant)
@@ -85,7 +117,11 @@ def test_bayesian_posterior_with_equalities():
         Lam = np.linalg.inv(p.prior.cov) + p.J.T @ np.linalg.solve(p.S, p.J)
         want = Z @ np.linalg.solve(Z.T @ Lam @ Z, Z.T)
         for form in ("one_step", "recursive"):
-            cov = get_solver("bayesian", form=form).solve(p).cov
+            sol = get_solver("bayesian", form=form).solve(p)
+            if fallback and form == "one_step":
+                assert sol.info["form_used"].startswith("nullspace_param+"), sol.info
+                assert rel(sol.qdd, cvxpy_equality(p)) < 1e-6
+            cov = sol.cov
             np.testing.assert_allclose(cov, want, atol=1e-9 * np.abs(want).max())
             assert np.abs(p.limits.A @ cov).max() < 1e-9 * np.abs(want).max()
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg.lapack
 
 from wbc._validation import as_positive
 from wbc.errors import InvalidInputError, SolverError
@@ -231,9 +232,33 @@ def _one_step(p: Problem, mode: int) -> Solution:
     )
 
 
-def _exact_rows(p: Problem) -> Problem:
-    """``p`` with its equality limits appended as one exact task (covariance 0), no limits."""
+#: Pivots of the pivoted Cholesky factorisation of ``A Σ_q Aᵀ`` below this fraction of its
+#: largest diagonal entry mark rows that are combinations of the others (for the fast path
+#: only: the answer is then checked against every row, dropped ones included).
+PIVOT_RTOL = 1e-12
+
+
+def _independent_rows(A: np.ndarray, Sq: np.ndarray) -> np.ndarray | None:
+    """Indices of rows of ``A`` that a pivoted Cholesky factorisation of ``A Σ_q Aᵀ`` finds
+    independent, or None when all are (redundant contact rows would make the covariance
+    form's matrix singular)."""
+    r = A.shape[0]
+    M = A @ Sq @ A.T
+    top = float(np.max(np.diag(M), initial=0.0))
+    if not (r > 1 and top > 0.0 and np.isfinite(top)):
+        return None
+    _, piv, rank, info = scipy.linalg.lapack.dpstrf(M, tol=PIVOT_RTOL * top, lower=1)
+    if info < 0 or rank >= r or rank == 0:
+        return None
+    return np.sort(piv[:rank] - 1)
+
+
+def _exact_rows(p: Problem, rows: np.ndarray | None = None) -> Problem:
+    """``p`` with its equality limits (those of ``rows``, else all) appended as one exact
+    task (covariance 0), no limits."""
     A, b = p.limits.A, p.limits.b
+    if rows is not None:
+        A, b = np.ascontiguousarray(A[rows]), b[rows]
     r = A.shape[0]
     term = TaskTerm.trusted("limits.A", A, np.zeros(r), Gaussian.trusted(b, np.zeros((r, r))))
     return Problem.trusted(p.prior, (*p.tasks, term))
@@ -244,7 +269,9 @@ def _eq_one_step(p: Problem, mode: int) -> Solution:
 
     Fast path: the equalities as a task of covariance 0 (the limit of a vanishing covariance,
     taken exactly) in the covariance form, accepted when the backward error of its
-    optimality conditions, the rows ``A x = b`` included, is at most :data:`ETA_TOL`.
+    optimality conditions, the rows ``A x = b`` included, is at most :data:`ETA_TOL`;
+    rows that a pivoted Cholesky factorisation of ``A Σ_q Aᵀ`` finds redundant are left out
+    of the solve and the answer is then held to all of them (:data:`CONSISTENCY_TOL`).
     Otherwise the null-space parametrisation ``x = x_p + Z z`` (``_equalities``: a pivoted
     QR of ``Aᵀ``, redundant rows checked for consistency): the prior conditioned on the
     equalities is ``z ~ N(z_0, L_22 L_22ᵀ)`` (``L`` the lower square root of ``Qᵀ Σ_q Q``),
@@ -252,9 +279,11 @@ def _eq_one_step(p: Problem, mode: int) -> Solution:
     checked one-step path (:func:`_one_step`, its square-root fallbacks and refusals).
     """
     A, bA = p.limits.A, p.limits.b
-    aug = _exact_rows(p)
+    rows = _independent_rows(A, p.Sq)
+    aug = _exact_rows(p, rows)
     status, qdd, L, JS, eta = _kernels.bayes_one_step(aug.mu_q, aug.Sq, aug.J, aug.b, aug.S)
-    if status == _kernels.OK and eta <= ETA_TOL:
+    res = row_residual(A, bA, qdd) if status == _kernels.OK and eta <= ETA_TOL else np.inf
+    if res <= CONSISTENCY_TOL:  # eta bounds the rows solved; res also the ones left out
         if mode:
             sampled = mode == 2
 
@@ -266,7 +295,7 @@ def _eq_one_step(p: Problem, mode: int) -> Solution:
             "form": "one_step",
             "form_used": "covariance",
             "eta": eta,
-            "equality_residual": row_residual(A, bA, qdd),
+            "equality_residual": res,
         }
         return Solution(qdd, cov, "optimal", info)
     eq = Equalities(A, bA, p)  # InfeasibleError when the rows are inconsistent
@@ -296,13 +325,14 @@ def _eq_one_step(p: Problem, mode: int) -> Solution:
         w1 = _stacked._solve_tri(L11, d[:k], lower=True)
         z0 = d[k:] - Lt[k:, :k] @ w1
         L22 = Lt[k:, k:]
-        red = object.__new__(Problem)
-        red.prior, red.tasks, red.limits, red.offsets = p.prior, p.tasks, None, p.offsets
+        red = object.__new__(Problem)  # the stacked arrays of the problem in z (n − k,)
+        red.tasks, red.limits, red.offsets = p.tasks, None, p.offsets
         red.J = np.ascontiguousarray(p.J @ Z)
         red.b = p.b - p.J @ x_p
         red.S = p.S
         red.mu_q = np.ascontiguousarray(z0)
         red.Sq = np.ascontiguousarray(L22 @ L22.T)
+        red.prior = Gaussian.trusted(red.mu_q, red.Sq)
         try:
             sol = _one_step(red, mode)
         except SolverError as err:

@@ -13,6 +13,7 @@ import numpy as np
 import scipy.linalg
 
 from wbc.errors import InfeasibleError
+from wbc.solvers import _kernels
 from wbc.solvers._types import Limits
 
 #: A direction of ``Aᵀ`` whose pivot in the QR is below this fraction of the largest is taken
@@ -71,14 +72,17 @@ class Equalities:
 
 def row_residual(A: np.ndarray, b: np.ndarray, x: np.ndarray) -> float:
     """Largest ``|A_i x − b_i| / (‖A_i‖ ‖x‖ + |b_i|)`` over the rows (inf for a violated row
-    of zero scale, 0 when every row holds)."""
+    of zero scale, 0 when every row holds); the compiled row check of ``qp``."""
     if A.shape[0] == 0:
         return 0.0
-    with np.errstate(all="ignore"):
-        res = np.abs(A @ x - b)
-        scale = np.linalg.norm(A, axis=1) * np.linalg.norm(x) + np.abs(b)
-        ratio = np.where(res > 0.0, res / np.where(scale > 0.0, scale, 0.0), 0.0)
-    return float(np.max(ratio))
+    A = np.ascontiguousarray(A, dtype=float)
+    b = np.ascontiguousarray(b, dtype=float)
+    x = np.ascontiguousarray(x, dtype=float)
+    no_rows = np.zeros((0, A.shape[1]))
+    return float(_kernels.limit_violation(_EMPTY, _EMPTY, no_rows, _EMPTY, A, b, x))
+
+
+_EMPTY = np.zeros(0)
 
 
 def has_inequalities(limits: Limits | None) -> bool:
