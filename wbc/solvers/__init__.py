@@ -25,8 +25,14 @@ for the library's own control loop, which produces float64 arrays of matching sh
 
 Failures raise :class:`wbc.errors.SolverError` (or :class:`~wbc.errors.InfeasibleError`,
 :class:`~wbc.errors.SolverTimeoutError`); a solver never returns an unchecked vector:
-``bayesian`` and ``qp`` check every answer against its own optimality conditions and raise
-with status ``"inaccurate"`` what they cannot answer to tolerance (docs/solvers.md).
+``bayesian``, ``qp`` and ``hqp`` (each of its levels) check every answer against its own
+optimality conditions and raise with status ``"inaccurate"`` what they cannot answer to
+tolerance (docs/solvers.md).
+
+A Problem is over a decision vector of size n_x: ``qdd`` for a fixed base, ``x = (q̈, f)``
+with contact forces for a floating one; :class:`Limits` carry its hard equalities
+``A x = b`` (which ``bayesian`` holds exactly) beside ``G x <= h`` and bounds (which need
+``qp`` or ``hqp``).
 To add a solver, subclass :class:`Solver`, set ``name``, implement ``solve`` and decorate
 the class with :func:`register_solver`.
 """

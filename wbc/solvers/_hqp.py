@@ -38,6 +38,7 @@ from wbc.errors import (
 from wbc.solvers import _stacked
 from wbc.solvers._equalities import Equalities
 from wbc.solvers._qp import (
+    _NEEDS_A_ROW,
     FEASIBILITY_TOL,
     KKT_TOL,
     QPSolver,
@@ -228,8 +229,8 @@ class HQPSolver(Solver):
         h_ = h if G.shape[0] else None
         A_ = A if A.shape[0] else None
         b_ = b if A.shape[0] else None
-        if G_ is None and A_ is None and self.backend in ("clarabel", "scs"):
-            G_, h_ = np.zeros((1, H.shape[0])), np.ones(1)  # see _qp._NEEDS_A_ROW
+        if G_ is None and A_ is None and self.backend in _NEEDS_A_ROW:
+            G_, h_ = np.zeros((1, H.shape[0])), np.ones(1)  # a vacuous row, as in qp
         solved = (H, f, G_, h_, A_, b_, None, None)
         limit = None
         if self.time_limit is not None:
