@@ -117,6 +117,27 @@ def test_hqp_equals_nullspace_with_conflicting_tasks(seed):
     assert rel(got, want) < STRICT_RTOL
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_hqp_with_equality_limits_equals_nullspace_with_them_first(seed):
+    """Equality limits (with a redundant row) are hqp's level 0; nullspace computes the same
+    hierarchy with the equality rows as its first task (met exactly), the tasks below them
+    (identity covariances: conflicting ones met in least squares) and the prior last."""
+    rng = np.random.default_rng(400 + seed)
+    n = int(rng.integers(6, 20))
+    dims = [int(rng.integers(2, 6)) for _ in range(int(rng.integers(2, 4)))]
+    base = random_problem(rng, n=n, dims=dims)
+    r = int(rng.integers(1, n // 2))
+    A = rng.standard_normal((r, n))
+    A = np.vstack([A, A[:1] * 3.0])
+    b = A @ rng.standard_normal(n)
+    p = with_covariances(base, base.prior.cov, [np.eye(m) for m in dims], Limits(A=A, b=b))
+    rows = TaskTerm("limits", A, np.zeros(r + 1), Gaussian(b, np.eye(r + 1)))
+    want = get_solver("nullspace").solve(Problem(p.prior, [rows, *p.tasks])).qdd
+    got = get_solver("hqp").solve(p).qdd
+    assert rel(got, want) < STRICT_RTOL
+    np.testing.assert_allclose(A @ got, b, atol=1e-9 * (1 + np.abs(b).max()))
+
+
 def test_strict_priority_between_conflicting_tasks():
     """Two tasks on the same rows with different targets: the first is met exactly, the
     second as well as the first allows (here: not at all on the shared rows, exactly on its
