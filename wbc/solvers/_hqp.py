@@ -161,13 +161,13 @@ class HQPSolver(Solver):
         p = problem
         t0 = time.perf_counter()
         n = p.n
-        Lq = _stacked.cholesky_lower(p.Sq)
+        Lq = _cholesky(p.Sq)
         if Lq is None:
             raise NotPSDError("problem.prior.cov", "must be positive definite for solver 'hqp'")
         G0, h0, A0, b0 = _hard_rows(p, Lq)
         levels = []
         for i, (t, o0, o1) in enumerate(zip(p.tasks, p.offsets[:-1], p.offsets[1:])):
-            Li = _stacked.cholesky_lower(p.S[o0:o1, o0:o1])
+            Li = _cholesky(p.S[o0:o1, o0:o1])
             if Li is None:
                 raise NotPSDError(
                     f"problem.tasks[{i}].target.cov", "must be positive definite for solver 'hqp'"
@@ -182,6 +182,7 @@ class HQPSolver(Solver):
         for j, (name, C, d) in enumerate([*levels, ("prior", None, None)]):
             if C is None:
                 H, f, caller = np.eye(n), np.zeros(n), self._prior_qp
+                norm_H = float(np.sqrt(n))
             else:
                 _U, s, Vt = np.linalg.svd(C, full_matrices=False)
                 keep = s > RANK_RTOL * s[0] if s.size and s[0] > 0 else np.zeros(0, bool)
@@ -191,10 +192,11 @@ class HQPSolver(Solver):
                 sc = s[0] ** 2
                 H = (C.T @ C) / sc
                 f = -(C.T @ d) / sc
+                norm_H = float(np.sqrt(np.sum(s**4)) / sc)  # ‖CᵀC‖_F / σ_max²
                 caller = self._task_qp
             G = np.concatenate([G0, *bands_G]) if bands_G else G0
             h = np.concatenate([h0, *bands_h]) if bands_h else h0
-            w, kkt, elapsed = self._level(p, j, name, caller, H, f, G, h, A0, b0, t0)
+            w, kkt, elapsed = self._level(p, j, name, caller, H, f, G, h, A0, b0, t0, norm_H)
             entry = {"name": name, "kkt": kkt, "solve_time": elapsed}
             if C is not None:
                 entry["residual"] = float(np.linalg.norm(C @ w - d))
@@ -223,7 +225,7 @@ class HQPSolver(Solver):
                 )
         return Solution(x, None, "optimal", info)
 
-    def _level(self, p, j, name, caller, H, f, G, h, A, b, t0):
+    def _level(self, p, j, name, caller, H, f, G, h, A, b, t0, norm_H):
         """Solve one level; returns (w, kkt residuals, elapsed [s]), or raises."""
         G_ = G if G.shape[0] else None
         h_ = h if G.shape[0] else None
@@ -263,7 +265,7 @@ class HQPSolver(Solver):
             )
         w = np.asarray(w, dtype=float)
         kkt = kkt_residuals(solved, res, w)
-        kkt["stationarity"] = _stationarity(H, f, G_, A_, res, w)
+        kkt["stationarity"] = _stationarity(H, f, G_, A_, res, w, norm_H)
         worst = max(kkt.values())
         if not worst <= KKT_TOL:
             if j == 0 and p.limits is not None and not _limits_feasible(p):
@@ -285,20 +287,31 @@ class HQPSolver(Solver):
         return w, kkt, elapsed
 
 
-def _stationarity(H, f, G, A, res, w) -> float:
+def _stationarity(H, f, G, A, res, w, norm_H: float) -> float:
     """Normwise backward error of the stationarity condition, ``‖H w + f + Gᵀ z + Aᵀ y‖``
-    over ``‖H‖ ‖w‖ + ‖f‖ + ‖G‖ ‖z‖ + ‖A‖ ‖y‖`` (Frobenius and 2-norms). ``_qp.kkt_residuals``
+    over ``‖H‖ ‖w‖ + ‖f‖ + ‖G‖ ‖z‖ + ‖A‖ ‖y‖`` (Frobenius and 2-norms; every row of ``G`` and
+    ``A`` has unit norm here, so ``‖G‖ = √rows``; ``norm_H`` = ‖H‖). ``_qp.kkt_residuals``
     divides by the largest of the terms instead, which is itself at rounding level when a
     level's optimum has zero gradient (a task met exactly, as a posture task at its
     reference), so that rounding would read as a failure."""
     r = H @ w + f
-    sc = np.linalg.norm(H) * np.linalg.norm(w) + np.linalg.norm(f)
+    sc = norm_H * np.sqrt(w @ w) + np.sqrt(f @ f)
     for M, v in ((G, res.z), (A, res.y)):
         if M is not None and v is not None and len(v) == M.shape[0]:
             r = r + M.T @ v
-            sc += np.linalg.norm(M) * np.linalg.norm(v)
-    e = float(np.linalg.norm(r))
+            sc += np.sqrt(M.shape[0]) * np.sqrt(v @ v)
+    e = float(np.sqrt(r @ r))
     return e / sc if sc > 0.0 else e
+
+
+def _cholesky(A: np.ndarray) -> np.ndarray | None:
+    """Lower Cholesky factor, or None when ``A`` is not positive definite."""
+    try:
+        L = np.linalg.cholesky(A)
+    except np.linalg.LinAlgError:
+        return None
+    d = np.diagonal(L)
+    return L if np.all(np.isfinite(L)) and np.all(d > 0.0) else None
 
 
 def _hard_rows(p: Problem, Lq: np.ndarray):
