@@ -24,7 +24,7 @@ $(STAMP): requirements.lock pyproject.toml
 demo: $(STAMP)
 	$(PY) -m experiments.table3
 
-# Every experiment of the paper's Sec. V with its default trial counts (about 10 minutes).
+# Every experiment of the paper's Sec. V with its default trial counts (about 12 minutes).
 reproduce: $(STAMP)
 	$(PY) -m experiments.table3
 	$(PY) -m experiments.v_a
