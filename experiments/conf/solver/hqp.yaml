@@ -1,0 +1,3 @@
+name: hqp       # strict hierarchical QP: hard limits, then each task in priority order, then the prior
+options:
+  backend: daqp
