@@ -87,7 +87,10 @@ class RobotLimits:
         if self.torque:
             tmax = model.tau_max if self.tau_max is None else self.tau_max
             tmax = np.broadcast_to(np.asarray(tmax, dtype=float), (model.nv,))
-            lim = lim & torque_limits(model.mass_matrix(), model.nonlinear_effects(), -tmax, tmax)
+            if np.isfinite(tmax).any():  # a model without torque limits has none to add
+                lim = lim & torque_limits(
+                    model.mass_matrix(), model.nonlinear_effects(), -tmax, tmax
+                )
         return lim
 
 
@@ -120,6 +123,7 @@ def _with_context(exc: SolverError, where: str) -> SolverError:
         new = type(exc)(msg, problem=exc.problem, status=exc.status, backend=exc.backend)
     except TypeError:  # a subclass with another signature
         new = SolverError(msg, problem=exc.problem, status=exc.status, backend=exc.backend)
+    new.__dict__.update(vars(exc))  # every field, e.g. SolverTimeoutError's elapsed [s]
     return new
 
 
@@ -174,6 +178,14 @@ class Controller:
         if not callable(getattr(model, "update", None)):
             raise InvalidInputError(
                 "model", f"expected a wbc.robots.RobotModel, got {type(model).__name__}"
+            )
+        if getattr(model, "is_floating", False) and type(self).step is Controller.step:
+            raise InvalidInputError(
+                "model",
+                "a floating base: this controller's torques M q̈ + h would command the "
+                "unactuated base; floating-base control needs the contact forces "
+                "(wbc.robots.ContactSet rows over (q̈, f)) and a controller whose step maps "
+                "them to the actuated torques",
             )
         self._model = model
         if not callable(getattr(prior, "compute_prior", None)):
