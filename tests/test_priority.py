@@ -13,34 +13,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from experiments.priority_models import SLOPE, T_PRECISE, closed_loop, demonstrations
 from wbc.errors import InvalidInputError, NotPSDError
 from wbc.promp import PRIORITY_ABLATIONS, ProMP, ProMPController, ablate_priorities
-from wbc.solvers import Gaussian, Problem, TaskTerm, get_solver, weight_shares
-
-T_PRECISE = {"A": 0.3, "B": 1.0}
-SLOPE = {"A": 0.1, "B": 0.2}  # mean x(t) = slope · t [m]
-TIMES = np.linspace(0.0, 1.0, 201)
+from wbc.solvers import Gaussian, Problem, TaskTerm, weight_shares
 
 
-def _sd(t, t_precise):
-    """Demonstrated standard deviation [m]: 1 mm at ``t_precise``, 5 cm 0.7 s away."""
-    return 0.001 + 0.049 * ((t - t_precise) / 0.7) ** 2
-
-
-def _demos(name: str, rng, n=10):
-    out = []
-    for _ in range(n):
-        a, c = rng.standard_normal(2)
-        shape = (a + 0.5 * c * np.cos(2 * np.pi * TIMES)) / np.sqrt(1.25)
-        x = SLOPE[name] * TIMES + _sd(TIMES, T_PRECISE[name]) * shape
-        out.append((TIMES, x[:, None]))
-    return out
-
-
+# The 1-D toy of docs/math.md §3.2 (demonstrations and the point-mass closed loop) is the one
+# experiments/priority_models.py measures; the tests check its claims.
 def _promps(cov_reg, target="diagonal"):
     rng = np.random.default_rng(0)
     return {
-        name: ProMP.fit(_demos(name, rng), 15, cov_reg=cov_reg, cov_reg_target=target)
+        name: ProMP.fit(demonstrations(name, rng), 15, cov_reg=cov_reg, cov_reg_target=target)
         for name in ("A", "B")
     }
 
@@ -89,40 +73,18 @@ def test_literal_covariance_depends_on_the_ridge() -> None:
     assert max(ratios) < 3.0 and ratios[1] < 1.0, ratios
 
 
-def _closed_loop(controllers, dt=1e-3, sigma_prior=30.0):
-    """A point mass x under the bayesian combination of the two primitives' commands, with a
-    weak prior N(0, σ²) over its acceleration. Returns x(t) on the grid."""
-    solver = get_solver("bayesian")
-    n_steps = round(1.0 / dt)
-    x, xd = 0.0, 0.1 * 1.5  # between the two demonstrated initial velocities
-    xs = [x]
-    prior = Gaussian(np.zeros(1), np.array([[sigma_prior**2]]))
-    for j in range(n_steps):
-        t = j * dt
-        y = np.array([x, xd])
-        tasks = [
-            TaskTerm(name, np.ones((1, 1)), np.zeros(1), ctrl.acceleration(t, y))
-            for name, ctrl in controllers.items()
-        ]
-        qdd = float(solver.solve(Problem(prior, tasks)).qdd[0])
-        x += dt * xd + 0.5 * dt * dt * qdd
-        xd += dt * qdd
-        xs.append(x)
-    return np.array(xs)
-
-
 @pytest.mark.parametrize("cov_reg", [1e-2, 1e-4])
 def test_closed_loop_meets_each_primitive_where_it_is_precise(cov_reg) -> None:
     """With the learned priorities and robust tracking the point passes within 1.5 cm of
     A's mean at 0.3 s and of B's mean at the end (they are 3 cm and 10 cm apart there);
     with equal priorities it misses the end by more than 3 cm."""
     c = _controllers(cov_reg, robust=True)
-    xs = _closed_loop(c)
+    xs = closed_loop(c)
     err_a = abs(xs[300] - SLOPE["A"] * 0.3)
     err_b = abs(xs[-1] - SLOPE["B"] * 1.0)
     assert err_a < 0.015 and err_b < 0.015, (err_a, err_b)
     eq = dict(zip(c, ablate_priorities(list(c.values()), "equal")))
-    xs_eq = _closed_loop(eq)
+    xs_eq = closed_loop(eq)
     assert abs(xs_eq[-1] - SLOPE["B"]) > 0.03
 
 
