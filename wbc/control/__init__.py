@@ -61,6 +61,7 @@ from wbc.control._rollout import (
     Rollout,
 )
 from wbc.control._simulate import simulate
+from wbc.control._wholebody import WholeBodyController
 
 __all__ = [
     "LIMITS_SUMMARY_KEYS",
@@ -73,5 +74,6 @@ __all__ = [
     "Controller",
     "RobotLimits",
     "Rollout",
+    "WholeBodyController",
     "simulate",
 ]

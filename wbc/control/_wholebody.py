@@ -1,0 +1,392 @@
+"""Whole-body control of a floating-base robot in contact: one Problem over ``x = (q̈, f)``.
+
+Every tick (math of ``wbc.robots._contacts``; docs/tasks.md "Whole-body control"):
+
+* the prior over ``x``: the joint prior over ``q̈`` (nv,) and, independent of it, a prior
+  over the contact forces ``f`` (3 nc,): ``N(f_static, σ_f² I)``, ``f_static`` the robot's
+  weight shared equally between the nc contact points (each ``m |g| / nc`` against gravity);
+* the tasks: each task's term ``ẍ = J q̈ + bias`` with ``J`` (m, nv) padded by zero columns for
+  ``f`` (m, nx);
+* the equalities ``A x = b``: the floating-base dynamics rows ``[M_u, −J_{c,u}ᵀ] x = −h_u``
+  and the stabilised contact rows ``[J_c, 0] x = −J̇_c q̇ − kp e − kd ė``, the latter reduced to
+  their row space (the four corners of a rigid sole give 12 rows of rank 6: an SVD of ``J_c``
+  keeps ``U_rᵀ J_c``, ``U_rᵀ b``, the least-squares part of the right-hand side);
+* the inequalities ``G x ≤ h``: the friction pyramids and unilateral normal forces, the
+  actuated torque limits ``|τ(x)| ≤ tau_max``, and any user limits over ``x``.
+
+How the rows reach the solver depends on what it supports: a solver with limits (``qp``,
+``hqp``) gets ``Limits(G, h, A, b)``; a solver with equalities only gets ``Limits(A, b)``; any
+other solver (``bayesian`` before its equality support, ``nullspace``) gets the equalities as
+the first two tasks, ``dynamics`` and ``contacts``, with a zero covariance (exact: the
+covariance form of the Bayesian update conditions on them exactly, and ``nullspace`` puts
+them at the top of its hierarchy). Where the inequalities are dropped, every tick checks the
+forces against the exact friction cones (``ContactSet.cone_margin``) and counts the ticks
+where some force leaves its cone. ``damped`` is refused: it regularises the task means and
+cannot hold the dynamics rows. Every answer's equality residual is checked.
+
+The torques are ``τ = tau_A x + tau_b = [M_a, −J_{c,a}ᵀ] x + h_a`` (na,), the actuated joints
+only: what a :class:`~wbc.robots.FloatingPlant` takes.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from time import perf_counter
+
+import numpy as np
+
+from wbc._validation import as_positive
+from wbc.control._controller import Command, Controller, _time, _with_context
+from wbc.errors import InvalidInputError, NotPSDError, ShapeError, SolverError
+from wbc.robots import ContactSet
+from wbc.solvers import Gaussian, Limits, Problem, Solver, TaskTerm
+from wbc.tasks import Prior, Task
+
+__all__ = ["CONE_TOL", "EQUALITY_TOL", "WholeBodyController"]
+
+#: Largest relative residual of the equality rows accepted from a solver: per row,
+#: ``|A_i x − b_i| / (‖A_i‖ ‖x‖ + |b_i|)``.
+EQUALITY_TOL = 1e-6
+
+#: Singular values of ``J_c`` below this fraction of the largest are its null directions (the
+#: rows of the contact points of one rigid body are dependent: rank 6 for 3+ points).
+RANK_RTOL = 1e-9
+
+#: A force counts as outside its friction cone where ``cone_margin < -CONE_TOL`` [N] (the
+#: rounding of a solver's answer on the cone's boundary is not a violation).
+CONE_TOL = 1e-6
+
+#: How the rows are handed to a solver (``WholeBodyController.mode``).
+MODES = ("limits", "equalities", "terms")
+
+#: Solvers that cannot hold equality rows at all.
+_REFUSED = {
+    "damped": "it regularises the task means with λI and cannot hold the floating-base "
+    "dynamics and contact rows; use 'qp', 'bayesian' or 'nullspace'",
+}
+
+
+def _mode_of(solver: Solver) -> str:
+    if solver.supports_limits:
+        return "limits"
+    if getattr(solver, "supports_equalities", False):
+        return "equalities"
+    return "terms"
+
+
+class WholeBodyController(Controller):
+    """Prior + tasks + contacts → one Problem over ``x = (q̈, f)`` → actuated torques.
+
+    ``step(t, q, qd)`` returns a :class:`~wbc.control.Command` ``(qdd (nv,), tau (na,),
+    solution)``: ``solution.qdd`` is the solver's whole ``x`` (nx,), ``solution.info`` adds
+    ``"forces"`` (nc, 3) [N] (world-axes forces on the robot at the contact points, the order
+    of ``contacts.frames``), ``"cone_margin"`` (nc,) [N], ``"cone_violated"`` (bool),
+    ``"equality_residual"`` and ``"mode"``. :func:`wbc.control.simulate` runs it unchanged
+    (the plant takes the na torques) and records the forces (``Rollout.forces``).
+
+    Parameters
+    ----------
+    model : FloatingBaseModel (or a fixed-base RobotModel: then nu = 0)
+        The controller's model; ``update``-d every tick.
+    prior : Prior
+        Over ``q̈`` (nv,), e.g. :class:`~wbc.tasks.DefaultPrior`.
+    tasks : sequence of Task
+        Terms over ``q̈`` (J with nv columns), padded here with zeros for ``f``.
+    solver : Solver or str
+        Default ``"qp"``. ``"damped"`` is refused (module docstring).
+    contacts : ContactSet, keyword-only
+        The active contacts (required). With ``contacts.kp > 0`` and no anchors, the first
+        tick anchors them where the points are (:meth:`reset` forgets them).
+    dt : float, keyword-only
+        Control step [s] (required unless a ProMP controller sets it, as for
+        :class:`Controller`).
+    limits : Limits over x (nx,), or callable ``(model, t, dt) -> Limits``, optional
+        Extra inequalities (and equalities) over ``x``; only for a solver with limits.
+    torque_limits : bool, keyword-only
+        Add ``−tau_max ≤ τ(x) ≤ tau_max`` for the actuated joints with finite limits
+        (default True; only where the solver takes inequalities).
+    tau_max : float or (na,), optional, keyword-only
+        Torque limits [N m] instead of the model's.
+    force_sigma : float, optional, keyword-only
+        σ_f [N] of the force prior; default ``m |g| / nc`` (one contact's share of the
+        weight).
+    solver_options : dict, optional, keyword-only
+        For a solver given by name.
+    """
+
+    def __init__(
+        self,
+        model,
+        prior: Prior,
+        tasks: Sequence[Task] = (),
+        solver: Solver | str = "qp",
+        limits: Limits | Callable | None = None,
+        *,
+        contacts: ContactSet,
+        dt: float | None = None,
+        torque_limits: bool = True,
+        tau_max=None,
+        force_sigma: float | None = None,
+        solver_options: dict | None = None,
+    ):
+        if isinstance(solver, str) and solver in _REFUSED:
+            raise InvalidInputError(
+                "solver", f"{solver!r} cannot control a floating base: " + _REFUSED[solver]
+            )
+        if isinstance(solver, Solver) and solver.name in _REFUSED:
+            raise InvalidInputError(
+                "solver",
+                f"{solver.name!r} cannot control a floating base: " + _REFUSED[solver.name],
+            )
+        if not isinstance(contacts, ContactSet):
+            raise InvalidInputError(
+                "contacts", f"expected a wbc.robots.ContactSet, got {type(contacts).__name__}"
+            )
+        if not isinstance(torque_limits, bool | np.bool_):
+            raise InvalidInputError(
+                "torque_limits", f"expected True or False, got {torque_limits!r}"
+            )
+        # The base class checks the model, prior, tasks, solver and dt; the limits over x are
+        # kept here (the base class would check them against a solver over q̈).
+        super().__init__(model, prior, tasks, solver, None, dt=dt, solver_options=solver_options)
+        solver = self._solver
+        self._mode = _mode_of(solver)
+        if limits is not None:
+            if not (isinstance(limits, Limits) or callable(limits)):
+                raise InvalidInputError(
+                    "limits", f"expected Limits or a callable, got {type(limits).__name__}"
+                )
+            if self._mode != "limits":
+                raise InvalidInputError(
+                    "limits",
+                    f"solver {solver.name!r} cannot enforce inequality limits; use 'qp' or "
+                    "drop them",
+                )
+        self._limits = limits
+        self._contacts = contacts
+        nv = int(model.nv)
+        self._nv = nv
+        self._nu = int(model.n_base) if getattr(model, "is_floating", False) else 0
+        self._na = nv - self._nu
+        nc, nf = contacts.nc, contacts.nf
+        self._nx = nv + nf
+        weight = float(model.total_mass) * float(np.linalg.norm(model.gravity))
+        up = -np.asarray(model.gravity, dtype=float) / np.linalg.norm(model.gravity)
+        self._f_static = np.tile(weight / nc * up, nc)  # (nf,)
+        if force_sigma is None:
+            force_sigma = weight / nc
+        self.force_sigma = as_positive("force_sigma", force_sigma)
+        self._f_cov = self.force_sigma**2 * np.eye(nf)
+        self._torque_limits = bool(torque_limits)
+        tmax = np.asarray(model.tau_max, dtype=float)[self._nu :] if tau_max is None else tau_max
+        try:
+            tmax = np.broadcast_to(np.asarray(tmax, dtype=float), (self._na,)).copy()
+        except ValueError as exc:
+            raise ShapeError(
+                "tau_max", f"expected a scalar or ({self._na},), got {np.shape(tau_max)}"
+            ) from exc
+        if np.isnan(tmax).any() or (tmax < 0).any():
+            raise InvalidInputError("tau_max", "expected torque limits >= 0 [N m]")
+        self._tau_max = tmax
+        self._tau_rows = np.flatnonzero(np.isfinite(tmax))
+        self._auto_anchor = contacts.anchors is None
+        self._anchored = False
+        self.last_rows = None
+        self.last_forces = np.zeros((nc, 3))
+        self.n_ticks = 0
+        self.n_cone_violations = 0
+        self.last_rows_time = 0.0
+
+    # ------------------------------------------------------------------ attributes
+    @property
+    def contacts(self) -> ContactSet:
+        return self._contacts
+
+    @property
+    def mode(self) -> str:
+        """How the rows reach the solver: ``"limits"``, ``"equalities"`` or ``"terms"``."""
+        return self._mode
+
+    @property
+    def nx(self) -> int:
+        """Size of ``x = (q̈, f)``: nv + 3 nc."""
+        return self._nx
+
+    @property
+    def f_static(self) -> np.ndarray:
+        """The force prior's mean (nf,) [N]."""
+        return self._f_static.copy()
+
+    def reset(self) -> None:
+        """Re-anchor the contacts at the next tick (where no anchors were given) and
+        reset the cone counts."""
+        self._anchored = False
+        self.n_ticks = 0
+        self.n_cone_violations = 0
+
+    def __repr__(self) -> str:
+        return (
+            f"WholeBodyController(prior={self._prior!r}, tasks={list(self.task_names)}, "
+            f"solver={self._solver.name!r}, contacts={list(self._contacts.frames)}, "
+            f"dt={self._dt})"
+        )
+
+    # ------------------------------------------------------------------ the problem
+    def _equalities(self, rows) -> tuple[np.ndarray, np.ndarray]:
+        """``(A (nu + r, nx), b)``: the dynamics rows and the contact rows reduced to the
+        row space of ``J_c`` (rank r)."""
+        U, s, Vt = np.linalg.svd(rows.J, full_matrices=False)
+        r = int(np.count_nonzero(s > RANK_RTOL * s[0])) if s.size and s[0] > 0 else 0
+        nv, nx = self._nv, self._nx
+        A = np.zeros((self._nu + r, nx))
+        A[: self._nu] = rows.A_dyn
+        A[self._nu :, :nv] = s[:r, None] * Vt[:r]
+        b = np.concatenate((rows.b_dyn, U[:, :r].T @ rows.b_contact))
+        return A, b
+
+    def _build(self, t: float) -> Problem:
+        model = self._model
+        g = self._prior.compute_prior(model, t)
+        nv, nx = self._nv, self._nx
+        mean = np.concatenate((g.mean, self._f_static))
+        cov = np.zeros((nx, nx))
+        cov[:nv, :nv] = g.cov
+        cov[nv:, nv:] = self._f_cov
+        prior = Gaussian.trusted(mean, cov)
+        terms = []
+        for task in self._tasks:
+            if not task.is_active(t):
+                continue
+            term = task.compute_term(model, t)
+            J = np.zeros((term.J.shape[0], nx))
+            J[:, :nv] = term.J
+            terms.append(TaskTerm.trusted(term.name, J, term.bias, term.target))
+        c1 = perf_counter()
+        contacts = self._contacts
+        if not self._anchored:
+            if self._auto_anchor and contacts.kp > 0.0:
+                contacts.hold(model)
+            self._anchored = True
+        rows = contacts.rows(model)
+        A, b = self._equalities(rows)
+        self.last_rows = rows
+        self._A, self._b = A, b
+        self.last_rows_time = perf_counter() - c1
+        if self._mode == "terms":
+            nu = self._nu
+            eq = (
+                [
+                    TaskTerm.trusted(
+                        "dynamics",
+                        A[:nu],
+                        np.zeros(nu),
+                        Gaussian.trusted(b[:nu], np.zeros((nu, nu))),
+                    ),
+                ]
+                if nu
+                else []
+            )
+            r = A.shape[0] - nu
+            eq.append(
+                TaskTerm.trusted(
+                    "contacts", A[nu:], np.zeros(r), Gaussian.trusted(b[nu:], np.zeros((r, r)))
+                )
+            )
+            problem = Problem(prior, eq + terms)
+        elif self._mode == "equalities":
+            problem = Problem(prior, terms, Limits(A=A, b=b))
+        else:
+            Gs, hs = [rows.G], [rows.h]
+            if self._torque_limits and self._tau_rows.size:
+                i = self._tau_rows
+                Gs += [rows.tau_A[i], -rows.tau_A[i]]
+                hs += [self._tau_max[i] - rows.tau_b[i], self._tau_max[i] + rows.tau_b[i]]
+            lim = Limits(G=np.concatenate(Gs), h=np.concatenate(hs), A=A, b=b)
+            user = self._limits
+            if user is not None and not isinstance(user, Limits):
+                user = user(model, t, self._dt)
+            if user is not None:
+                if user.n is not None and user.n != nx:
+                    raise ShapeError(
+                        "limits", f"the limits are for {user.n} variables, x = (q̈, f) has {nx}"
+                    )
+                lim = lim & user
+            problem = Problem(prior, terms, lim)
+        b_all, mu = problem.b, problem.mu_q
+        if not math.isfinite(sum(b_all.tolist()) + sum(mu.tolist())):
+            self._diagnose(problem, t)
+        return problem
+
+    def problem(self, t: float, q, qd) -> Problem:
+        """Update the model with ``(q (nq,), qd (nv,))`` and build the Problem over
+        ``x = (q̈, f)`` of time ``t`` [s] (no solve)."""
+        self._model.update(q, qd)
+        return self._build(_time(t))
+
+    # ------------------------------------------------------------------ the tick
+    def step(self, t: float, q, qd, *, check: bool = True) -> Command:
+        """One tick at time ``t`` [s] and state ``q`` (nq,), ``qd`` (nv,):
+        ``(qdd (nv,) [rad/s², m/s²], tau (na,) [N m], solution)`` (class docstring).
+
+        Raises
+        ------
+        SolverError
+            The solver failed, or its answer violates the equality rows beyond
+            :data:`EQUALITY_TOL` (status ``"inaccurate"``).
+        NonFiniteError
+            The state or a part of the problem is not finite.
+        """
+        t = _time(t)
+        c0 = perf_counter()
+        model = self._model
+        if check or not self._model_trusts:
+            model.update(q, qd)
+        else:
+            model.update(q, qd, check=False)
+        c1 = perf_counter()
+        problem = self._build(t)
+        c2 = perf_counter()
+        try:
+            sol = self._solver.solve(problem)
+        except SolverError as exc:
+            self._diagnose(problem, t)
+            raise _with_context(exc, f"at t = {t:.6g} s") from exc
+        except NotPSDError as exc:
+            self._diagnose(problem, t)
+            detail = str(exc)[len(exc.param) + 2 :]
+            raise NotPSDError(exc.param, f"at t = {t:.6g} s: {detail}") from exc
+        c3 = perf_counter()
+        x = sol.qdd
+        A, b = self._A, self._b
+        scale = np.linalg.norm(A, axis=1) * float(np.linalg.norm(x)) + np.abs(b)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            res = np.abs(A @ x - b) / np.where(scale > 0, scale, 1.0)
+        worst = float(res.max(initial=0.0))
+        if not worst <= EQUALITY_TOL:
+            raise SolverError(
+                f"at t = {t:.6g} s: solver {self._solver.name!r} returned an x = (q̈, f) that "
+                f"violates the dynamics/contact rows by {worst:.3g} of a row's scale "
+                f"(tolerance {EQUALITY_TOL:g})",
+                problem=problem,
+                status="inaccurate",
+            )
+        rows = self.last_rows
+        tau = rows.tau_A @ x + rows.tau_b  # (na,)
+        nv = self._nv
+        f = x[nv:].reshape(-1, 3)
+        margin = self._contacts.cone_margin(f)
+        violated = bool((margin < -CONE_TOL).any())
+        self.n_ticks += 1
+        self.n_cone_violations += violated
+        self.last_forces = f
+        sol.info.update(
+            forces=f,
+            cone_margin=margin,
+            cone_violated=violated,
+            equality_residual=worst,
+            mode=self._mode,
+        )
+        c4 = perf_counter()
+        self.last_timing = (c1 - c0, c2 - c1, c3 - c2, c4 - c3)
+        return Command(x[:nv], tau, sol)
