@@ -85,6 +85,9 @@ _SCHEMA: dict[str, tuple[str, int | None]] = {
     "contact_distance": ("float", 1),
     "contact_position": ("float", 2),
     "floating": ("bool", 0),
+    "forces": ("float", 3),
+    "force_frames": ("str", 1),
+    "cone_violated": ("bool", 1),
 }
 
 
@@ -131,6 +134,12 @@ class Rollout:
     meta : dict of JSON-serialisable values (robot, solver, options, ...)
     floating : bool, a floating-base robot (``joint_names``, ``tau``, ``tau_applied``,
         ``tau_max``, ``qd_max`` are then the actuated joints')
+    forces : (N, nc, 3) [N], the contact forces a whole-body controller commanded
+        (:class:`~wbc.control.WholeBodyController`: world-axes forces on the robot at its
+        contact points); (0, 0, 3) for other controllers
+    force_frames : tuple of nc str, the contact frames of ``forces``
+    cone_violated : (N,) bool, ticks where a commanded force left its exact friction cone
+        (``ContactSet.cone_margin < -CONE_TOL``); (0,) without forces
     """
 
     times: np.ndarray
@@ -155,6 +164,9 @@ class Rollout:
     recorded: tuple[str, ...] = ()
     meta: dict[str, Any] = field(default_factory=dict)
     floating: bool = False
+    forces: np.ndarray | None = None
+    force_frames: tuple[str, ...] = ()
+    cone_violated: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         f = np.asarray
@@ -249,6 +261,20 @@ class Rollout:
             raise ShapeError("timing", f"expected ({N}, {nt}), got {self.timing.shape}")
         self.recorded = tuple(str(c) for c in self.recorded)
         self.meta = dict(self.meta)
+        self.force_frames = tuple(str(s) for s in self.force_frames)
+        nc = len(self.force_frames)
+        self.forces = real("forces", np.zeros((0, nc, 3)) if self.forces is None else self.forces)
+        if self.forces.shape not in ((N, nc, 3), (0, nc, 3)):
+            raise ShapeError("forces", f"expected ({N}, {nc}, 3), got {self.forces.shape}")
+        cv = np.zeros(0, dtype=bool) if self.cone_violated is None else f(self.cone_violated)
+        if cv.dtype.kind != "b" and cv.size:
+            raise InvalidInputError("cone_violated", f"expected booleans, got dtype {cv.dtype}")
+        self.cone_violated = cv.astype(bool)
+        if self.cone_violated.shape != (self.forces.shape[0],):
+            raise ShapeError(
+                "cone_violated",
+                f"expected ({self.forces.shape[0]},), got {self.cone_violated.shape}",
+            )
 
     # ------------------------------------------------------------------ views
     @property
@@ -351,6 +377,12 @@ class Rollout:
             raise ValueError("timing was not recorded (record=(..., 'timing'))")
         return self.timing[:, ROLLOUT_TIMING.index(name)]
 
+    @property
+    def n_cone_violations(self) -> int:
+        """The number of ticks whose commanded forces left a friction cone
+        (:attr:`cone_violated`; 0 without forces)."""
+        return int(np.count_nonzero(self.cone_violated))
+
     def contacts_at(self, tick: int) -> list[tuple[str, str]]:
         """The body pairs in contact at ``tick``."""
         sel = self.contact_tick == int(tick)
@@ -411,6 +443,10 @@ class Rollout:
         }
         if self.floating:  # written only where true: files of fixed bases are unchanged
             arrays["floating"] = np.array(True)
+        if self.force_frames:  # a whole-body controller's forces; absent otherwise
+            arrays["forces"] = self.forces
+            arrays["force_frames"] = _strings(self.force_frames)
+            arrays["cone_violated"] = self.cone_violated
         for name in _ARRAYS + _CONTACT:
             arrays[name] = getattr(self, name)
         for i, name in enumerate(self.task_names):
@@ -505,6 +541,9 @@ class Rollout:
                 recorded=tuple(str(s) for s in fields["recorded"]),
                 meta=meta,
                 floating=bool(fields["floating"]) if "floating" in fields else False,
+                forces=fields.get("forces"),
+                force_frames=tuple(str(s) for s in fields.get("force_frames", ())),
+                cone_violated=fields.get("cone_violated"),
             )
         except (KeyError, IndexError, TypeError, ValueError, RecursionError) as exc:
             raise FileFormatError(p, f"inconsistent data ({type(exc).__name__}: {exc})") from exc

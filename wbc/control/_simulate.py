@@ -13,6 +13,7 @@ import numpy as np
 
 from wbc.control._controller import Controller, _with_context
 from wbc.control._rollout import CHANNELS, ROLLOUT_TIMING, Rollout
+from wbc.control._wholebody import WholeBodyController
 from wbc.errors import InvalidInputError, SimulationError, SolverError, WbcError
 from wbc.robots import Plant, Robot
 from wbc.robots._args import as_step
@@ -59,7 +60,9 @@ def simulate(
     control step holding ``tau``. ``N = round(duration / dt)`` ticks. The torque MuJoCo
     applied (``tau`` clipped to the plant's limits) is recorded beside the command
     (``Rollout.tau_applied``, ``saturated``), with the plant's torque limits and the
-    controller model's velocity limits (``Rollout.velocity_exceeded``).
+    controller model's velocity limits (``Rollout.velocity_exceeded``). A
+    :class:`~wbc.control.WholeBodyController`'s commanded contact forces and its ticks
+    outside the friction cones are recorded too (``Rollout.forces``, ``cone_violated``).
 
     Parameters
     ----------
@@ -158,6 +161,10 @@ def simulate(
     c_bodies: list[tuple[str, str]] = []
     c_dist: list[float] = []
     c_pos: list[np.ndarray] = []
+    whole = isinstance(controller, WholeBodyController)
+    frames = tuple(controller.contacts.frames) if whole else ()
+    FORCES = np.empty((N, len(frames), 3)) if frames else None
+    CONE = np.zeros(N, dtype=bool) if frames else None
     every = max(1, N // 10)
     step = controller.step
     if getattr(step, "__func__", None) is Controller.step:  # not overridden
@@ -168,7 +175,7 @@ def simulate(
         q = plant.q
         qd = plant.qd
         try:
-            qdd, tau, _ = step(t, q, qd)
+            qdd, tau, sol = step(t, q, qd)
         except SolverError as exc:
             raise _with_context(exc, f"simulate: tick {k}") from exc
         except WbcError as exc:
@@ -182,6 +189,9 @@ def simulate(
         QD[k] = qd
         QDD[k] = qdd
         TAU[k] = tau
+        if FORCES is not None:
+            FORCES[k] = sol.info["forces"]
+            CONE[k] = sol.info["cone_violated"]
         if rec_tasks:
             for i, task in enumerate(tasks):
                 x = task.compute_position(model)
@@ -241,6 +251,9 @@ def simulate(
         recorded=chans,
         meta=meta,
         floating=floating,
+        forces=FORCES,
+        force_frames=frames,
+        cone_violated=CONE,
     )
 
 
