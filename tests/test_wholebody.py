@@ -1,0 +1,302 @@
+"""wbc.control.WholeBodyController: the floating-base Problem over x = (q̈, f), checked against
+a second formulation (the KKT system of the equality-constrained objective, the full
+dynamics equation, least squares) and in closed loop on the standing iCub in MuJoCo."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco
+import numpy as np
+import pytest
+
+from wbc.control import Rollout, WholeBodyController, simulate
+from wbc.errors import InvalidInputError, ShapeError
+from wbc.robots import ContactSet, PointContact, get_robot
+from wbc.solvers import Limits, available_solvers
+from wbc.tasks import ComAttractor, DefaultPrior, Posture
+
+SOLES = ("l_sole", "r_sole")
+DT = 0.004  # [s]
+#: The solvers that control the floating base (``damped`` is refused), where installed.
+WHOLE_BODY_SOLVERS = [s for s in ("qp", "bayesian", "hqp", "nullspace") if s in available_solvers()]
+
+
+@pytest.fixture(scope="module")
+def icub():
+    return get_robot("icub_standing")
+
+
+def _controller(robot, solver="qp", *, mu=0.8, kp_contact=100.0, com_kp=100.0, **options):
+    """The standing controller of the tests: a damping-free prior, the centre of mass held
+    where it is at home (cov 1e-2), a weak posture on every actuated joint (cov 1)."""
+    model = robot.model
+    q0 = robot.q_home
+    model.update(q0, np.zeros(model.nv))
+    contacts = ContactSet.from_robot(
+        robot, SOLES, mu=mu, kp=kp_contact, kd=2.0 * np.sqrt(kp_contact)
+    )
+    tasks = [
+        ComAttractor("com", model.com(), kp=com_kp, cov=1e-2),
+        Posture("posture", q0[7:], kp=100.0, cov=1.0),
+    ]
+    prior = DefaultPrior(kd=0.0, sigma=10.0)
+    return WholeBodyController(model, prior, tasks, solver, contacts=contacts, dt=DT, **options)
+
+
+def _moving_state(robot, seed=0, scale=1.0):
+    """Home, the joints moved by up to 0.05 scale rad, velocities of 0.1 scale (the feet not
+    exactly still)."""
+    rng = np.random.default_rng(seed)
+    q = robot.q_home.copy()
+    q[7:] += scale * rng.uniform(-0.05, 0.05, q.size - 7)
+    qd = 0.1 * scale * rng.standard_normal(robot.model.nv)
+    return q, qd
+
+
+def _kkt(problem) -> np.ndarray:
+    """The minimiser of the Bayesian objective subject to A x = b, from its KKT system
+    (numpy; the inequalities left out)."""
+    Si = np.linalg.inv(problem.prior.cov)
+    P = Si + problem.J.T @ np.linalg.solve(problem.S, problem.J)
+    r = Si @ problem.prior.mean + problem.J.T @ np.linalg.solve(problem.S, problem.b)
+    A, b = problem.limits.A, problem.limits.b
+    n, k = P.shape[0], A.shape[0]
+    K = np.block([[P, A.T], [A, np.zeros((k, k))]])
+    return np.linalg.solve(K, np.concatenate((r, b)))[:n]
+
+
+def test_problem_over_x(icub):
+    """The prior is (joint prior, N(f_static, σ_f² I)); each task's J is its term's J with
+    zero columns for f; the equalities are the dynamics rows and the contact rows reduced to
+    the row space of J_c (8 corners of two rigid soles: rank 12, not 24); the inequalities are
+    the friction rows and the finite torque limits."""
+    ctrl = _controller(icub)
+    model = icub.model
+    nv, nf = model.nv, 24
+    q, qd = _moving_state(icub)
+    p = ctrl.problem(0.0, q, qd)
+    assert ctrl.nx == nv + nf == p.n
+    weight = model.total_mass * 9.81
+    f_static = p.prior.mean[nv:].reshape(8, 3)
+    np.testing.assert_allclose(f_static, np.tile([0.0, 0.0, weight / 8], (8, 1)), rtol=1e-12)
+    np.testing.assert_allclose(p.prior.cov[nv:, nv:], (weight / 8) ** 2 * np.eye(nf))
+    np.testing.assert_array_equal(p.prior.cov[:nv, nv:], 0.0)
+    g = ctrl.prior.compute_prior(model, 0.0)
+    np.testing.assert_array_equal(p.prior.mean[:nv], g.mean)
+    for task, term in zip(ctrl.tasks, p.tasks):
+        ref = task.compute_term(model, 0.0)
+        assert term.name == ref.name
+        np.testing.assert_array_equal(term.J[:, :nv], ref.J)
+        np.testing.assert_array_equal(term.J[:, nv:], 0.0)
+        np.testing.assert_array_equal(term.target.mean, ref.target.mean)
+    rows = ctrl.contacts.rows(model)
+    A, b = p.limits.A, p.limits.b
+    assert A.shape == (6 + 12, nv + nf) and np.linalg.matrix_rank(A) == 18
+    np.testing.assert_array_equal(A[:6], rows.A_dyn)
+    np.testing.assert_array_equal(b[:6], rows.b_dyn)
+    # the reduced contact rows span the row space of J_c, and nothing more
+    Jr = A[6:, :nv]
+    np.testing.assert_array_equal(A[6:, nv:], 0.0)
+    assert np.linalg.matrix_rank(np.vstack((Jr, rows.J))) == 12
+    tau_max = model.tau_max[6:]
+    n_tau = 2 * int(np.isfinite(tau_max).sum())
+    assert p.limits.G.shape == (rows.G.shape[0] + n_tau, nv + nf)
+    np.testing.assert_array_equal(p.limits.G[: rows.G.shape[0]], rows.G)
+
+
+def test_qp_and_bayesian_equal_the_kkt_solution(icub):
+    """At a moving state where no inequality is active, qp (rows as Limits) and bayesian
+    (rows as exact zero-covariance terms) both give the KKT solution of the objective with
+    the equality rows."""
+    q, qd = _moving_state(icub, seed=1, scale=0.1)
+    qp = _controller(icub, "qp")
+    p = qp.problem(0.0, q, qd)
+    ref = _kkt(p)
+    x_qp = qp.solver.solve(p).qdd
+    assert np.all(p.limits.G @ x_qp < p.limits.h)  # no inequality active
+    np.testing.assert_allclose(x_qp, ref, rtol=1e-6, atol=1e-6 * np.abs(ref).max())
+    bayes = _controller(icub, "bayesian")
+    assert bayes.mode == "terms" or bayes.mode == "equalities"
+    _, _, sol = bayes.step(0.0, q, qd)
+    np.testing.assert_allclose(sol.qdd, ref, rtol=1e-6, atol=1e-6 * np.abs(ref).max())
+    assert sol.info["equality_residual"] < 1e-9
+
+
+@pytest.mark.parametrize("solver", WHOLE_BODY_SOLVERS)
+def test_step_satisfies_the_dynamics(icub, solver):
+    """The command (q̈, τ, f) satisfies the whole equation M q̈ + h = Sᵀ τ + J_cᵀ f, evaluated
+    by a second formulation (Pinocchio's recursive Newton-Euler, not the M and h the rows are
+    made of); at rest, where the contact rows are consistent, all 24 unreduced rows hold."""
+    model = icub.model
+    ctrl = _controller(icub, solver, kp_contact=0.0)
+    for q, qd in (_moving_state(icub, seed=2), (icub.q_home, np.zeros(model.nv))):
+        qdd, tau, sol = ctrl.step(0.0, q, qd)
+        f = sol.info["forces"].reshape(-1)
+        rows = ctrl.last_rows
+        gen = model.selection.T @ tau + rows.J.T @ f
+        lhs = model.inverse_dynamics(qdd)  # RNEA
+        np.testing.assert_allclose(lhs, gen, atol=1e-8 * max(1.0, np.abs(gen).max()))
+    np.testing.assert_allclose(rows.J @ qdd, rows.b_contact, atol=1e-9)
+
+
+def test_inconsistent_contact_rows_in_least_squares(icub):
+    """With the feet turning (q̇ ≠ 0), the 24 corner rows J_c q̈ = b are inconsistent (the
+    centripetal terms of a rotating rigid body); the reduced rows keep their least-squares
+    part: the residual J_c q̈ − b is orthogonal to the range of J_c."""
+    ctrl = _controller(icub, "qp", kp_contact=0.0)
+    q, qd = _moving_state(icub, seed=3)
+    qd *= 10.0
+    _, _, sol = ctrl.step(0.0, q, qd)
+    rows = ctrl.last_rows
+    qdd = sol.qdd[: icub.model.nv]
+    r = rows.J @ qdd - rows.b_contact
+    lstsq, *_ = np.linalg.lstsq(rows.J, rows.b_contact, rcond=None)
+    r_min = rows.J @ lstsq - rows.b_contact
+    assert np.linalg.norm(r_min) > 1e-3  # inconsistent indeed
+    np.testing.assert_allclose(np.linalg.norm(r), np.linalg.norm(r_min), rtol=1e-7)
+    np.testing.assert_allclose(rows.J.T @ r, 0.0, atol=1e-8 * np.linalg.norm(rows.b_contact))
+
+
+def test_cones_qp_keeps_bayesian_counts(icub):
+    """A sideways centre-of-mass demand on a slippery floor (μ = 0.05): qp's forces stay in
+    the pyramids and above zero; bayesian's (the cones are not expressible in closed form)
+    leave the cones, which the tick reports and counts (margins as computed by hand)."""
+    model = icub.model
+    q, qd = icub.q_home, np.zeros(model.nv)
+    model.update(q, qd)
+    shifted = ComAttractor("com", model.com() + [0.0, 0.05, 0.0], kp=100.0, cov=1e-4)
+    for solver in ("qp", "bayesian"):
+        base = _controller(icub, solver, mu=0.05)
+        ctrl = WholeBodyController(
+            model, base.prior, [shifted, base.tasks[1]], solver, contacts=base.contacts, dt=DT
+        )
+        _, _, sol = ctrl.step(0.0, q, qd)
+        f = sol.info["forces"]
+        contacts = ctrl.contacts
+        by_hand = np.array([0.05 * fc[2] - np.linalg.norm(fc[:2]) for fc in f])  # normals are +z
+        np.testing.assert_allclose(sol.info["cone_margin"], by_hand, atol=1e-9)
+        if solver == "qp":
+            G, h = contacts.friction_rows()
+            assert np.all(G @ f.reshape(-1) <= h + 1e-9 * np.abs(f).max())
+            assert not sol.info["cone_violated"] and ctrl.n_cone_violations == 0
+        else:
+            assert sol.info["cone_violated"] and ctrl.n_cone_violations == 1
+            assert by_hand.min() < -1.0
+
+
+def _touching(roll: Rollout) -> set[str]:
+    """Bodies of the robot that touched the world (floor) during the run."""
+    out = set()
+    for a, b in roll.contact_pairs():
+        out |= {a, b} - {"world"}
+    return out
+
+
+def _check_forces(ctrl, roll: Rollout, scale: float) -> None:
+    G, h = ctrl.contacts.friction_rows()
+    f = roll.forces.reshape(roll.n_ticks, -1)
+    assert np.all(f @ G.T <= h + 1e-7 * scale)  # the pyramid, f_n >= 0
+    assert roll.forces[:, :, 2].min() >= -1e-7 * scale
+    margins = np.array([ctrl.contacts.cone_margin(fk) for fk in roll.forces])
+    assert margins.min() >= -1e-6 * scale and roll.n_cone_violations == 0
+
+
+@pytest.mark.parametrize("solver", WHOLE_BODY_SOLVERS)
+def test_stands_five_seconds(icub, solver, tmp_path):
+    """Posture + centre of mass only: 5 s in MuJoCo, the base drops < 10 cm (the issue's fall
+    criterion; measured 0.1 mm), the joints stay within 0.05 rad of home, only the soles touch
+    the floor; qp's forces are in the cones at every tick; the record round-trips."""
+    ctrl = _controller(icub, solver)
+    roll = simulate(icub, ctrl, 5.0, record=("tasks", "contacts"))
+    q0 = icub.q_home
+    assert q0[2] - roll.q[:, 2].min() < 0.10
+    assert np.abs(roll.q[:, :3] - q0[:3]).max() < 0.01
+    assert np.abs(roll.joint_q - q0[7:]).max() < 0.05
+    assert _touching(roll) == {"l_sole", "r_sole"}
+    weight = icub.model.total_mass * 9.81
+    np.testing.assert_allclose(roll.forces[-1].sum(axis=0), [0, 0, weight], atol=0.02 * weight)
+    if ctrl.mode == "limits":
+        _check_forces(ctrl, roll, weight)
+    assert roll.n_cone_violations == ctrl.n_cone_violations
+    if solver == "qp":
+        roll.save(tmp_path / "stand.npz")
+        back = Rollout.load(tmp_path / "stand.npz")
+        np.testing.assert_array_equal(back.forces, roll.forces)
+        assert back.force_frames == ctrl.contacts.frames == roll.force_frames
+        np.testing.assert_array_equal(back.cone_violated, roll.cone_violated)
+
+
+def _push(robot, ctrl, force, duration_after):
+    """Stand 0.2 s, push the hip sideways (``force`` [N] along +y on ``root_link`` for 0.15 s
+    through MuJoCo's ``xfrc_applied``), then run ``duration_after`` [s]."""
+    plant = robot.plant(DT)
+    body = mujoco.mj_name2id(plant.model, mujoco.mjtObj.mjOBJ_BODY, "root_link")
+    rolls = [simulate(plant, ctrl, 0.2)]
+    plant.data.xfrc_applied[body, 1] = force
+    rolls.append(simulate(plant, ctrl, 0.15))
+    plant.data.xfrc_applied[body] = 0.0
+    if duration_after:
+        rolls.append(simulate(plant, ctrl, duration_after))
+    return rolls
+
+
+def test_push_recovery(icub):
+    """qp: a 60 N sideways push on the hip for 0.15 s moves the centre of mass by > 1 cm;
+    2 s later it is back within 2 mm, the base never dropped, only the soles touched the
+    floor, and the forces stayed in the cones. bayesian under the same push commands
+    pulling forces (f_n < 0, outside the cones: counted), which the floor cannot give."""
+    weight = icub.model.total_mass * 9.81
+    ctrl = _controller(icub, "qp")
+    rolls = _push(icub, ctrl, 60.0, 2.0)
+    com0 = rolls[0].task_positions["com"][0]
+    com = np.concatenate([r.task_positions["com"] for r in rolls])
+    assert np.abs(com[:, 1] - com0[1]).max() > 0.01
+    assert np.abs(com[-1] - com0).max() < 0.002
+    q = np.concatenate([r.q for r in rolls])
+    assert icub.q_home[2] - q[:, 2].min() < 0.10
+    assert set().union(*map(_touching, rolls)) == {"l_sole", "r_sole"}
+    for r in rolls:
+        _check_forces(ctrl, r, weight)
+    if "bayesian" in available_solvers():
+        bayes = _controller(icub, "bayesian")
+        pushed = _push(icub, bayes, 60.0, 0.0)[1]
+        assert pushed.n_cone_violations > 0
+        assert pushed.forces[:, :, 2].min() < 0.0
+
+
+def test_bad_input(icub):
+    model = icub.model
+    contacts = ContactSet.from_robot(icub, SOLES)
+    prior = DefaultPrior()
+    with pytest.raises(InvalidInputError) as exc:
+        WholeBodyController(model, prior, [], "damped", contacts=contacts, dt=DT)
+    assert exc.value.param == "solver"
+    with pytest.raises(InvalidInputError) as exc:
+        WholeBodyController(model, prior, [], "qp", contacts=[PointContact("l_sole")], dt=DT)
+    assert exc.value.param == "contacts"
+    with pytest.raises(InvalidInputError) as exc:
+        WholeBodyController(
+            model,
+            prior,
+            [],
+            "bayesian",
+            Limits(G=np.zeros((1, 59)), h=[1.0]),
+            contacts=contacts,
+            dt=DT,
+        )
+    assert exc.value.param == "limits"
+    with pytest.raises(ShapeError):
+        WholeBodyController(model, prior, [], "qp", contacts=contacts, dt=DT, tau_max=np.ones(3))
+    with pytest.raises(InvalidInputError):
+        WholeBodyController(model, prior, [], "qp", contacts=contacts, dt=DT, force_sigma=0.0)
+    with pytest.raises(InvalidInputError):
+        WholeBodyController(model, prior, [], "qp", contacts=contacts, dt=DT, torque_limits="no")
+    ctrl = WholeBodyController(
+        model, prior, [], "qp", Limits(G=np.zeros((1, 35)), h=[1.0]), contacts=contacts, dt=DT
+    )
+    with pytest.raises(ShapeError) as exc:
+        ctrl.step(0.0, icub.q_home, np.zeros(model.nv))
+    assert exc.value.param == "limits"
