@@ -95,6 +95,7 @@ def test_problem_over_x(icub):
     rows = ctrl.contacts.rows(model)
     A, b = p.limits.A, p.limits.b
     assert A.shape == (6 + 12, nv + nf) and np.linalg.matrix_rank(A) == 18
+    assert [k for k, _ in ctrl._groups_cache] == ["body", "body"]  # one per sole
     np.testing.assert_array_equal(A[:6], rows.A_dyn)
     np.testing.assert_array_equal(b[:6], rows.b_dyn)
     # the reduced contact rows span the row space of J_c, and nothing more
@@ -142,16 +143,40 @@ def test_step_satisfies_the_dynamics(icub, solver):
     np.testing.assert_allclose(rows.J @ qdd, rows.b_contact, atol=1e-9)
 
 
-def test_inconsistent_contact_rows_in_least_squares(icub):
-    """With the feet turning (q̇ ≠ 0), the 24 corner rows J_c q̈ = b are inconsistent (the
+MIXED = (
+    "l_sole_front_left",
+    "l_sole_front_right",
+    "l_sole_back_left",
+    "l_sole_back_right",
+    "r_sole_front_left",
+    "r_sole_back_right",
+    "r_gripper",
+)
+
+
+@pytest.mark.parametrize("frames", [None, MIXED], ids=["soles", "mixed"])
+def test_inconsistent_contact_rows_in_least_squares(icub, frames):
+    """With the feet turning (q̇ ≠ 0), the corner rows J_c q̈ = b are inconsistent (the
     centripetal terms of a rotating rigid body); the reduced rows keep their least-squares
-    part: the residual J_c q̈ − b is orthogonal to the range of J_c."""
+    part: the residual J_c q̈ − b is orthogonal to the range of J_c, and as small as numpy's
+    lstsq makes it. "mixed": four corners of one sole (reduced as a rigid body), two of the
+    other (rank 5) and a hand point (reduced by an SVD)."""
     ctrl = _controller(icub, "qp", kp_contact=0.0)
+    if frames is not None:
+        contacts = ContactSet([PointContact(f, 0.8) for f in frames])
+        ctrl = WholeBodyController(
+            icub.model, ctrl.prior, ctrl.tasks, "qp", contacts=contacts, dt=DT
+        )
+        assert [k for k, _ in ctrl._groups_cache] == ["body", "svd", "svd"]
     q, qd = _moving_state(icub, seed=3)
     qd *= 10.0
-    _, _, sol = ctrl.step(0.0, q, qd)
+    p = ctrl.problem(0.0, q, qd)
     rows = ctrl.last_rows
-    qdd = sol.qdd[: icub.model.nv]
+    A = p.limits.A
+    rank = np.linalg.matrix_rank(rows.J)
+    assert A.shape[0] == 6 + rank == np.linalg.matrix_rank(A)
+    x = _kkt(p)
+    qdd = x[: icub.model.nv]
     r = rows.J @ qdd - rows.b_contact
     lstsq, *_ = np.linalg.lstsq(rows.J, rows.b_contact, rcond=None)
     r_min = rows.J @ lstsq - rows.b_contact

@@ -190,6 +190,9 @@ class WholeBodyController(Controller):
             raise InvalidInputError("tau_max", "expected torque limits >= 0 [N m]")
         self._tau_max = tmax
         self._tau_rows = np.flatnonzero(np.isfinite(tmax))
+        self._groups_cache = self._groups(model)
+        self._normals = np.array([c.normal for c in contacts.contacts])  # (nc, 3)
+        self._mu = np.array([c.mu for c in contacts.contacts])  # (nc,)
         self._auto_anchor = contacts.anchors is None
         self._anchored = False
         self.last_rows = None
@@ -233,16 +236,65 @@ class WholeBodyController(Controller):
         )
 
     # ------------------------------------------------------------------ the problem
+    def _groups(self, model) -> list[tuple[str, np.ndarray]]:
+        """The contact points grouped by the rigid body that carries them (their Pinocchio
+        parent joint): ``("body", indices)`` for three or more non-collinear points, whose
+        3 k rows have rank 6; ``("svd", indices)`` for the others (one point: its 3 rows;
+        two: rank 5), reduced by an SVD every tick."""
+        pm = getattr(model, "pin_model", None)
+        frames = self._contacts.frames
+        if pm is None:  # a stand-in model: one SVD of all the rows
+            return [("svd", np.arange(len(frames)))]
+        by_joint: dict[int, list[int]] = {}
+        for i, frame in enumerate(frames):
+            fr = pm.frames[model.frame_id(frame)]
+            by_joint.setdefault(int(fr.parentJoint), []).append(i)
+        groups = []
+        for idx in by_joint.values():
+            local = np.array(
+                [pm.frames[model.frame_id(frames[i])].placement.translation for i in idx]
+            )  # positions in the parent joint's frame: constant
+            span = local[1:] - local[0]
+            rigid = len(idx) >= 3 and np.linalg.matrix_rank(span, tol=1e-6) >= 2
+            groups.append(("body" if rigid else "svd", np.array(idx, dtype=np.intp)))
+        return groups
+
     def _equalities(self, rows) -> tuple[np.ndarray, np.ndarray]:
-        """``(A (nu + r, nx), b)``: the dynamics rows and the contact rows reduced to the
-        row space of ``J_c`` (rank r)."""
-        U, s, Vt = np.linalg.svd(rows.J, full_matrices=False)
-        r = int(np.count_nonzero(s > RANK_RTOL * s[0])) if s.size and s[0] > 0 else 0
-        nv, nx = self._nv, self._nx
-        A = np.zeros((self._nu + r, nx))
-        A[: self._nu] = rows.A_dyn
-        A[self._nu :, :nv] = s[:r, None] * Vt[:r]
-        b = np.concatenate((rows.b_dyn, U[:, :r].T @ rows.b_contact))
+        """``(A (nu + r, nx), b)``: the dynamics rows, and the contact rows reduced to their
+        least-squares equivalent of full row rank r.
+
+        For the k ≥ 3 points of one rigid body, ``J_g = C_g J_6`` with ``J_6`` the body's
+        (6, nv) Jacobian at the points' centroid ``c`` and ``C_g = [I, −[r_i]×]`` (3 k, 6),
+        ``r_i = p_i − c``: the rows ``C_gᵀ J_g q̈ = C_gᵀ b_g`` (the summed rows ``Σ J_i`` and
+        the moment rows ``Σ r_i × J_i``, 6 of them) are the normal equations of the least-
+        squares solution of ``J_g q̈ = b_g``, exact where the rows are consistent. Other
+        points are reduced by an SVD of their rows (rank ``RANK_RTOL``).
+        """
+        nv, nu = self._nv, self._nu
+        nc = self._contacts.nc
+        J3 = rows.J.reshape(nc, 3, nv)
+        b3 = rows.b_contact.reshape(nc, 3)
+        parts_A, parts_b = [rows.A_dyn[:, :nv]], [rows.b_dyn]
+        model = self._model
+        frames = self._contacts.frames
+        for kind, idx in self._groups_cache:
+            if kind == "body":
+                p = np.array([model.frame_position(frames[i]) for i in idx])
+                r = p - p.mean(axis=0)
+                Jg, bg = J3[idx], b3[idx]  # (k, 3, nv), (k, 3)
+                parts_A += [Jg.sum(axis=0), np.cross(r[:, :, None], Jg, axis=1).sum(axis=0)]
+                parts_b += [bg.sum(axis=0), np.cross(r, bg).sum(axis=0)]
+            else:
+                Jg = J3[idx].reshape(-1, nv)
+                bg = b3[idx].reshape(-1)
+                U, sv, Vt = np.linalg.svd(Jg, full_matrices=False)
+                k = int(np.count_nonzero(sv > RANK_RTOL * sv[0])) if sv.size and sv[0] > 0 else 0
+                parts_A.append(sv[:k, None] * Vt[:k])
+                parts_b.append(U[:, :k].T @ bg)
+        b = np.concatenate(parts_b)
+        A = np.zeros((b.shape[0], self._nx))
+        A[:, :nv] = np.concatenate(parts_A)
+        A[:nu, nv:] = rows.A_dyn[:, nv:]
         return A, b
 
     def _build(self, t: float) -> Problem:
@@ -359,7 +411,7 @@ class WholeBodyController(Controller):
         c3 = perf_counter()
         x = sol.qdd
         A, b = self._A, self._b
-        scale = np.linalg.norm(A, axis=1) * float(np.linalg.norm(x)) + np.abs(b)
+        scale = np.sqrt(np.einsum("ij,ij->i", A, A)) * math.sqrt(float(x @ x)) + np.abs(b)
         with np.errstate(invalid="ignore", divide="ignore"):
             res = np.abs(A @ x - b) / np.where(scale > 0, scale, 1.0)
         worst = float(res.max(initial=0.0))
@@ -375,7 +427,9 @@ class WholeBodyController(Controller):
         tau = rows.tau_A @ x + rows.tau_b  # (na,)
         nv = self._nv
         f = x[nv:].reshape(-1, 3)
-        margin = self._contacts.cone_margin(f)
+        fn = np.einsum("ij,ij->i", f, self._normals)  # (nc,) normal forces [N]
+        ft = f - fn[:, None] * self._normals
+        margin = self._mu * fn - np.sqrt(np.einsum("ij,ij->i", ft, ft))  # cone_margin(f)
         violated = bool((margin < -CONE_TOL).any())
         self.n_ticks += 1
         self.n_cone_violations += violated
