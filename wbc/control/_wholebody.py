@@ -191,6 +191,7 @@ class WholeBodyController(Controller):
         self._tau_max = tmax
         self._tau_rows = np.flatnonzero(np.isfinite(tmax))
         self._groups_cache = self._groups(model)
+        self._prepare_reduction()
         self._normals = np.array([c.normal for c in contacts.contacts])  # (nc, 3)
         self._mu = np.array([c.mu for c in contacts.contacts])  # (nc,)
         self._auto_anchor = contacts.anchors is None
@@ -259,6 +260,33 @@ class WholeBodyController(Controller):
             groups.append(("body" if rigid else "svd", np.array(idx, dtype=np.intp)))
         return groups
 
+    def _prepare_reduction(self) -> None:
+        """The constant parts of the reduction of the contact rows (:meth:`_equalities`):
+        ``T`` (6 G, nf) with ``T J_c`` the summed and moment rows of the G rigid bodies."""
+        body = [idx for kind, idx in self._groups_cache if kind == "body"]
+        self._svd_groups = [idx for kind, idx in self._groups_cache if kind == "svd"]
+        nf = self._contacts.nf
+        T = np.zeros((6 * len(body), nf))
+        pts, avg_rows, skew = [], [], []
+        # [r]× = [[0, −z, y], [z, 0, −x], [−y, x, 0]]: flat positions in T of −z, y, z, −x, −y, x
+        for g, idx in enumerate(body):
+            for i in idx:
+                T[6 * g : 6 * g + 3, 3 * i : 3 * i + 3] = np.eye(3)
+                r0, c0 = 6 * g + 3, 3 * i
+                cells = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
+                skew += [(r0 + a) * nf + c0 + b for a, b in cells]
+                pts.append(int(i))
+                avg_rows.append(g)
+        self._T = T
+        self._body_points = tuple(self._contacts.frames[i] for i in pts)
+        G = len(body)
+        avg = np.zeros((G, len(pts)))
+        for j, g in enumerate(avg_rows):
+            avg[g, j] = 1.0
+        avg /= np.maximum(avg.sum(axis=1, keepdims=True), 1.0)
+        self._centroid = avg[avg_rows] if pts else np.zeros((0, 0))  # (k, k): p → its centroid
+        self._skew = np.array(skew, dtype=np.intp)
+
     def _equalities(self, rows) -> tuple[np.ndarray, np.ndarray]:
         """``(A (nu + r, nx), b)``: the dynamics rows, and the contact rows reduced to their
         least-squares equivalent of full row rank r.
@@ -271,26 +299,23 @@ class WholeBodyController(Controller):
         points are reduced by an SVD of their rows (rank ``RANK_RTOL``).
         """
         nv, nu = self._nv, self._nu
-        nc = self._contacts.nc
-        J3 = rows.J.reshape(nc, 3, nv)
-        b3 = rows.b_contact.reshape(nc, 3)
         parts_A, parts_b = [rows.A_dyn[:, :nv]], [rows.b_dyn]
-        model = self._model
-        frames = self._contacts.frames
-        for kind, idx in self._groups_cache:
-            if kind == "body":
-                p = np.array([model.frame_position(frames[i]) for i in idx])
-                r = p - p.mean(axis=0)
-                Jg, bg = J3[idx], b3[idx]  # (k, 3, nv), (k, 3)
-                parts_A += [Jg.sum(axis=0), np.cross(r[:, :, None], Jg, axis=1).sum(axis=0)]
-                parts_b += [bg.sum(axis=0), np.cross(r, bg).sum(axis=0)]
-            else:
-                Jg = J3[idx].reshape(-1, nv)
-                bg = b3[idx].reshape(-1)
-                U, sv, Vt = np.linalg.svd(Jg, full_matrices=False)
-                k = int(np.count_nonzero(sv > RANK_RTOL * sv[0])) if sv.size and sv[0] > 0 else 0
-                parts_A.append(sv[:k, None] * Vt[:k])
-                parts_b.append(U[:, :k].T @ bg)
+        if self._body_points:
+            model = self._model
+            P = np.array([model.frame_position(f) for f in self._body_points])  # (k, 3)
+            R = P - self._centroid @ P  # r_i = p_i − c
+            x, y, z = R[:, 0], R[:, 1], R[:, 2]
+            T = self._T.copy()
+            T.flat[self._skew] = np.stack((-z, y, z, -x, -y, x), axis=1).ravel()
+            parts_A.append(T @ rows.J)
+            parts_b.append(T @ rows.b_contact)
+        for idx in self._svd_groups:
+            rsel = (3 * idx[:, None] + np.arange(3)).ravel()
+            Jg, bg = rows.J[rsel], rows.b_contact[rsel]
+            U, sv, Vt = np.linalg.svd(Jg, full_matrices=False)
+            k = int(np.count_nonzero(sv > RANK_RTOL * sv[0])) if sv.size and sv[0] > 0 else 0
+            parts_A.append(sv[:k, None] * Vt[:k])
+            parts_b.append(U[:, :k].T @ bg)
         b = np.concatenate(parts_b)
         A = np.zeros((b.shape[0], self._nx))
         A[:, :nv] = np.concatenate(parts_A)
