@@ -71,7 +71,8 @@ def _kkt(problem) -> np.ndarray:
 def test_problem_over_x(icub):
     """The prior is (joint prior, N(f_static, σ_f² I)); each task's J is its term's J with
     zero columns for f; the equalities are the dynamics rows and the contact rows reduced to
-    the row space of J_c (8 corners of two rigid soles: rank 12, not 24); the inequalities are
+    the row space of J_c (8 corners of two rigid soles: rank 12, not 24), every row scaled to
+    unit norm; the inequalities are
     the friction rows and the finite torque limits."""
     ctrl = _controller(icub)
     model = icub.model
@@ -96,8 +97,10 @@ def test_problem_over_x(icub):
     A, b = p.limits.A, p.limits.b
     assert A.shape == (6 + 12, nv + nf) and np.linalg.matrix_rank(A) == 18
     assert [k for k, _ in ctrl._groups_cache] == ["body", "body"]  # one per sole
-    np.testing.assert_array_equal(A[:6], rows.A_dyn)
-    np.testing.assert_array_equal(b[:6], rows.b_dyn)
+    np.testing.assert_allclose(np.linalg.norm(A, axis=1), 1.0, rtol=1e-14)  # unit rows
+    norms = np.linalg.norm(rows.A_dyn, axis=1)
+    np.testing.assert_allclose(A[:6], rows.A_dyn / norms[:, None], rtol=1e-14, atol=1e-16)
+    np.testing.assert_allclose(b[:6], rows.b_dyn / norms, rtol=1e-14)
     # the reduced contact rows span the row space of J_c, and nothing more
     Jr = A[6:, :nv]
     np.testing.assert_array_equal(A[6:, nv:], 0.0)
@@ -110,7 +113,7 @@ def test_problem_over_x(icub):
 
 def test_qp_and_bayesian_equal_the_kkt_solution(icub):
     """At a moving state where no inequality is active, qp (rows as Limits) and bayesian
-    (rows as exact zero-covariance terms) both give the KKT solution of the objective with
+    (rows as near-exact terms, or equalities) both give the KKT solution of the objective with
     the equality rows."""
     q, qd = _moving_state(icub, seed=1, scale=0.1)
     qp = _controller(icub, "qp")
@@ -252,6 +255,33 @@ def test_stands_five_seconds(icub, solver, tmp_path):
         np.testing.assert_array_equal(back.forces, roll.forces)
         assert back.force_frames == ctrl.contacts.frames == roll.force_frames
         np.testing.assert_array_equal(back.cone_violated, roll.cone_violated)
+
+
+@pytest.mark.parametrize("solver", [s for s in ("qp", "bayesian") if s in WHOLE_BODY_SOLVERS])
+def test_g1_stands(solver):
+    """The same controller on the Unitree G1 (its two feet, four points each): 5 s, the base
+    within 1 cm (measured 0.8 mm), the joints within 0.05 rad, only the feet (the ankle roll
+    links) touch the floor, Σ f = weight; qp's forces in the cones at every tick."""
+    robot = get_robot("g1")
+    model = robot.model
+    q0 = robot.q_home
+    model.update(q0, np.zeros(model.nv))
+    contacts = ContactSet.from_robot(robot, ("left_foot", "right_foot"), mu=0.8, kp=100.0, kd=20.0)
+    tasks = [
+        ComAttractor("com", model.com(), kp=100.0, cov=1e-2),
+        Posture("posture", q0[7:], kp=100.0, cov=1.0),
+    ]
+    ctrl = WholeBodyController(
+        model, DefaultPrior(kd=0.0, sigma=10.0), tasks, solver, contacts=contacts, dt=DT
+    )
+    roll = simulate(robot, ctrl, 5.0, record=("contacts",))
+    assert np.abs(roll.q[:, :3] - q0[:3]).max() < 0.01
+    assert np.abs(roll.joint_q - q0[7:]).max() < 0.05
+    assert _touching(roll) == {"left_ankle_roll_link", "right_ankle_roll_link"}
+    weight = model.total_mass * 9.81
+    np.testing.assert_allclose(roll.forces[-1].sum(axis=0), [0, 0, weight], atol=0.02 * weight)
+    if ctrl.mode == "limits":
+        _check_forces(ctrl, roll, weight)
 
 
 def _push(robot, ctrl, force, duration_after):

@@ -17,9 +17,12 @@ Every tick (math of ``wbc.robots._contacts``; docs/tasks.md "Whole-body control"
 How the rows reach the solver depends on what it supports: a solver with limits (``qp``,
 ``hqp``) gets ``Limits(G, h, A, b)``; a solver with equalities only gets ``Limits(A, b)``; any
 other solver (``bayesian`` before its equality support, ``nullspace``) gets the equalities as
-the first two tasks, ``dynamics`` and ``contacts``, with a zero covariance (exact: the
-covariance form of the Bayesian update conditions on them exactly, and ``nullspace`` puts
-them at the top of its hierarchy). Where the inequalities are dropped, every tick checks the
+the first two tasks, ``dynamics`` and ``contacts``, of unit rows with the variance
+:data:`EQUALITY_VARIANCE` (1e-10): near-exact (the residual is ≈ 1e-12 of a row's scale,
+and every answer is checked), and ``nullspace`` puts them at the top of its hierarchy.
+Not zero: at rest the contact rows have a zero right-hand side and q̈ ≈ 0, so their rows
+have no scale for ``bayesian``'s backward-error check to measure rounding against, and it
+refuses the answer. Where the inequalities are dropped, every tick checks the
 forces against the exact friction cones (``ContactSet.cone_margin``) and counts the ticks
 where some force leaves its cone. ``damped`` is refused: it regularises the task means and
 cannot hold the dynamics rows. Every answer's equality residual is checked.
@@ -43,7 +46,7 @@ from wbc.robots import ContactSet
 from wbc.solvers import Gaussian, Limits, Problem, Solver, TaskTerm
 from wbc.tasks import Prior, Task
 
-__all__ = ["CONE_TOL", "EQUALITY_TOL", "WholeBodyController"]
+__all__ = ["CONE_TOL", "EQUALITY_TOL", "EQUALITY_VARIANCE", "WholeBodyController"]
 
 #: Largest relative residual of the equality rows accepted from a solver: per row,
 #: ``|A_i x − b_i| / (‖A_i‖ ‖x‖ + |b_i|)``.
@@ -56,6 +59,12 @@ RANK_RTOL = 1e-9
 #: A force counts as outside its friction cone where ``cone_margin < -CONE_TOL`` [N] (the
 #: rounding of a solver's answer on the cone's boundary is not a violation).
 CONE_TOL = 1e-6
+
+#: Variance of the equality rows handed to a solver as terms (``"terms"`` mode), on rows
+#: scaled to unit norm: the rows then hold to ≈ 1e-12 of their scale (measured on the iCub
+#: and the G1 standing) while ``bayesian``'s checks accept the answers at rest (module
+#: docstring).
+EQUALITY_VARIANCE = 1e-10
 
 #: How the rows are handed to a solver (``WholeBodyController.mode``).
 MODES = ("limits", "equalities", "terms")
@@ -296,7 +305,8 @@ class WholeBodyController(Controller):
         ``r_i = p_i − c``: the rows ``C_gᵀ J_g q̈ = C_gᵀ b_g`` (the summed rows ``Σ J_i`` and
         the moment rows ``Σ r_i × J_i``, 6 of them) are the normal equations of the least-
         squares solution of ``J_g q̈ = b_g``, exact where the rows are consistent. Other
-        points are reduced by an SVD of their rows (rank ``RANK_RTOL``).
+        points are reduced by an SVD of their rows (rank ``RANK_RTOL``). Every row is then
+        scaled to unit norm.
         """
         nv, nu = self._nv, self._nu
         parts_A, parts_b = [rows.A_dyn[:, :nv]], [rows.b_dyn]
@@ -320,7 +330,12 @@ class WholeBodyController(Controller):
         A = np.zeros((b.shape[0], self._nx))
         A[:, :nv] = np.concatenate(parts_A)
         A[:nu, nv:] = rows.A_dyn[:, nv:]
-        return A, b
+        # unit rows: the dynamics rows are in [N], the contact rows in [m/s²] and the moment
+        # rows in [m²/s²]; scaled alike, a near-exact term is as well conditioned as the
+        # geometry allows (the solution set is the same)
+        norms = np.sqrt(np.einsum("ij,ij->i", A, A))
+        norms[norms == 0.0] = 1.0
+        return A / norms[:, None], b / norms
 
     def _build(self, t: float) -> Problem:
         model = self._model
@@ -352,24 +367,12 @@ class WholeBodyController(Controller):
         self.last_rows_time = perf_counter() - c1
         if self._mode == "terms":
             nu = self._nu
-            eq = (
-                [
-                    TaskTerm.trusted(
-                        "dynamics",
-                        A[:nu],
-                        np.zeros(nu),
-                        Gaussian.trusted(b[:nu], np.zeros((nu, nu))),
-                    ),
-                ]
-                if nu
-                else []
-            )
-            r = A.shape[0] - nu
-            eq.append(
-                TaskTerm.trusted(
-                    "contacts", A[nu:], np.zeros(r), Gaussian.trusted(b[nu:], np.zeros((r, r)))
-                )
-            )
+            eps = EQUALITY_VARIANCE
+            eq = []
+            for name, lo, hi in (("dynamics", 0, nu), ("contacts", nu, A.shape[0])):
+                if hi > lo:
+                    target = Gaussian.trusted(b[lo:hi], eps * np.eye(hi - lo))
+                    eq.append(TaskTerm.trusted(name, A[lo:hi], np.zeros(hi - lo), target))
             problem = Problem(prior, eq + terms)
         elif self._mode == "equalities":
             problem = Problem(prior, terms, Limits(A=A, b=b))
