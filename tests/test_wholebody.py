@@ -322,6 +322,39 @@ def test_push_recovery(icub):
         assert pushed.forces[:, :, 2].min() < 0.0
 
 
+def test_joint_limits_bind(icub):
+    """A posture reference beyond a joint's limit (l_shoulder_yaw to 2.0 rad, limit 1.745):
+    with ``joint_limits`` every commanded q̈ keeps the one-step prediction
+    ``q + q̇ dt + ½ q̈ dt²`` within the limit and the joint stops there (MuJoCo's step
+    overshoots the prediction by O(dt²)); without, the commands drive it past the limit
+    (MuJoCo's own joint limit then stops it, 1.6 cm beyond)."""
+    model = icub.model
+    j = model.actuated_joint_names.index("l_shoulder_yaw")
+    q_max = model.q_max[7 + j]
+    for flag in (True, False):
+        base = _controller(icub, "qp")
+        ref = icub.q_home[7:].copy()
+        ref[j] = 2.0
+        posture = Posture("posture", ref, kp=100.0, cov=1.0)
+        ctrl = WholeBodyController(
+            model,
+            base.prior,
+            [base.tasks[0], posture],
+            "qp",
+            contacts=base.contacts,
+            dt=DT,
+            joint_limits=flag,
+        )
+        roll = simulate(icub, ctrl, 1.0, record=())
+        q, qd, qdd = roll.q[:, 7 + j], roll.qd[:, 6 + j], roll.qdd[:, 6 + j]
+        predicted = q + qd * DT + 0.5 * qdd * DT**2
+        if flag:
+            assert predicted.max() <= q_max + 1e-9
+            assert q.max() <= q_max + 2e-3
+        else:
+            assert predicted.max() > q_max + 1e-3
+
+
 def test_bad_input(icub):
     model = icub.model
     contacts = ContactSet.from_robot(icub, SOLES)
@@ -347,8 +380,10 @@ def test_bad_input(icub):
         WholeBodyController(model, prior, [], "qp", contacts=contacts, dt=DT, tau_max=np.ones(3))
     with pytest.raises(InvalidInputError):
         WholeBodyController(model, prior, [], "qp", contacts=contacts, dt=DT, force_sigma=0.0)
-    with pytest.raises(InvalidInputError):
-        WholeBodyController(model, prior, [], "qp", contacts=contacts, dt=DT, torque_limits="no")
+    for flag in ("torque_limits", "joint_limits"):
+        with pytest.raises(InvalidInputError) as exc:
+            WholeBodyController(model, prior, [], "qp", contacts=contacts, dt=DT, **{flag: "no"})
+        assert exc.value.param == flag
     ctrl = WholeBodyController(
         model, prior, [], "qp", Limits(G=np.zeros((1, 35)), h=[1.0]), contacts=contacts, dt=DT
     )

@@ -43,7 +43,7 @@ from wbc._validation import as_positive
 from wbc.control._controller import Command, Controller, _time, _with_context
 from wbc.errors import InvalidInputError, NotPSDError, ShapeError, SolverError
 from wbc.robots import ContactSet
-from wbc.solvers import Gaussian, Limits, Problem, Solver, TaskTerm
+from wbc.solvers import Gaussian, Limits, Problem, Solver, TaskTerm, joint_limits
 from wbc.tasks import Prior, Task
 
 __all__ = ["CONE_TOL", "EQUALITY_TOL", "EQUALITY_VARIANCE", "WholeBodyController"]
@@ -115,6 +115,10 @@ class WholeBodyController(Controller):
     torque_limits : bool, keyword-only
         Add ``−tau_max ≤ τ(x) ≤ tau_max`` for the actuated joints with finite limits
         (default True; only where the solver takes inequalities).
+    joint_limits : bool, keyword-only
+        Bound the actuated joints' q̈ so that their positions and velocities stay within the
+        model's limits over the next step (:func:`wbc.solvers.joint_limits`: ``q_min``,
+        ``q_max``, ``qd_max``; only where the solver takes inequalities). Default False.
     tau_max : float or (na,), optional, keyword-only
         Torque limits [N m] instead of the model's.
     force_sigma : float, optional, keyword-only
@@ -135,6 +139,7 @@ class WholeBodyController(Controller):
         contacts: ContactSet,
         dt: float | None = None,
         torque_limits: bool = True,
+        joint_limits: bool = False,
         tau_max=None,
         force_sigma: float | None = None,
         solver_options: dict | None = None,
@@ -152,10 +157,9 @@ class WholeBodyController(Controller):
             raise InvalidInputError(
                 "contacts", f"expected a wbc.robots.ContactSet, got {type(contacts).__name__}"
             )
-        if not isinstance(torque_limits, bool | np.bool_):
-            raise InvalidInputError(
-                "torque_limits", f"expected True or False, got {torque_limits!r}"
-            )
+        for name, flag in (("torque_limits", torque_limits), ("joint_limits", joint_limits)):
+            if not isinstance(flag, bool | np.bool_):
+                raise InvalidInputError(name, f"expected True or False, got {flag!r}")
         # The base class checks the model, prior, tasks, solver and dt; the limits over x are
         # kept here (the base class would check them against a solver over q̈).
         super().__init__(model, prior, tasks, solver, None, dt=dt, solver_options=solver_options)
@@ -188,6 +192,13 @@ class WholeBodyController(Controller):
         self.force_sigma = as_positive("force_sigma", force_sigma)
         self._f_cov = self.force_sigma**2 * np.eye(nf)
         self._torque_limits = bool(torque_limits)
+        self._joint_limits = bool(joint_limits)
+        nu = self._nu
+        self._q_lim = (
+            np.asarray(model.q_min)[nu + 1 if nu else 0 :],
+            np.asarray(model.q_max)[nu + 1 if nu else 0 :],
+            np.asarray(model.qd_max)[nu:],
+        )
         tmax = np.asarray(model.tau_max, dtype=float)[self._nu :] if tau_max is None else tau_max
         try:
             tmax = np.broadcast_to(np.asarray(tmax, dtype=float), (self._na,)).copy()
@@ -382,7 +393,22 @@ class WholeBodyController(Controller):
                 i = self._tau_rows
                 Gs += [rows.tau_A[i], -rows.tau_A[i]]
                 hs += [self._tau_max[i] - rows.tau_b[i], self._tau_max[i] + rows.tau_b[i]]
-            lim = Limits(G=np.concatenate(Gs), h=np.concatenate(hs), A=A, b=b)
+            lo = hi = None
+            if self._joint_limits:
+                nu, nq0 = self._nu, self._nu + 1 if self._nu else 0
+                jl = joint_limits(
+                    model.q[nq0:],
+                    model.qd[nu:],
+                    self._dt,
+                    q_min=self._q_lim[0],
+                    q_max=self._q_lim[1],
+                    qd_max=self._q_lim[2],
+                )
+                lo, hi = np.full(nx, -np.inf), np.full(nx, np.inf)
+                lo[nu:nv], hi[nu:nv] = jl.qdd_min, jl.qdd_max
+            lim = Limits(
+                qdd_min=lo, qdd_max=hi, G=np.concatenate(Gs), h=np.concatenate(hs), A=A, b=b
+            )
             user = self._limits
             if user is not None and not isinstance(user, Limits):
                 user = user(model, t, self._dt)
@@ -425,7 +451,10 @@ class WholeBodyController(Controller):
         else:
             model.update(q, qd, check=False)
         c1 = perf_counter()
-        problem = self._build(t)
+        try:
+            problem = self._build(t)
+        except SolverError as exc:  # joint_limits: a state no acceleration brings back
+            raise _with_context(exc, f"at t = {t:.6g} s") from exc
         c2 = perf_counter()
         try:
             sol = self._solver.solve(problem)
