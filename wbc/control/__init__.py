@@ -29,6 +29,15 @@ solver_options=None)``
     solve, dynamics). A non-finite term raises ``NonFiniteError`` naming the task and field
     (``"reach.target.mean"``); a solver failure raises its ``SolverError`` (same type) with
     the time in the message.
+``WholeBodyController(model, prior, tasks=(), solver="qp", limits=None, *, contacts, dt=None,
+torque_limits=True, joint_limits=False, tau_max=None, force_sigma=None, solver_options=None)``
+    A floating base in contact (a :class:`~wbc.robots.ContactSet`): one Problem over
+    ``x = (q̈, f)`` (the prior with ``N(f_static, σ_f² I)`` on the forces, the tasks padded
+    with zero columns, the floating-base dynamics and the contact rows as equalities, the
+    friction pyramids and torque limits as inequalities where the solver takes them);
+    ``step`` returns ``(qdd (nv,), tau (na,), solution)``, ``solution.info["forces"]``
+    (nc, 3) [N], ``"cone_violated"``; ``n_cone_violations`` counts the ticks whose forces
+    leave a friction cone. ``simulate`` records the forces (``Rollout.forces``).
 ``RobotLimits(position=True, velocity=True, torque=True, tau_max=None, qdd_max=None)``
     A ``limits`` callable from the model's joint, velocity and torque limits over one step.
 ``simulate(robot_or_plant, controller, duration, *, q0=None, qd0=None,
