@@ -12,11 +12,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from wbc.control import Rollout, WholeBodyController, simulate
+from wbc.control import Controller, Rollout, WholeBodyController, simulate
 from wbc.errors import InvalidInputError, ShapeError
 from wbc.robots import ContactSet, PointContact, get_robot
 from wbc.solvers import Limits, available_solvers
-from wbc.tasks import ComAttractor, DefaultPrior, Posture
+from wbc.tasks import Attractor, ComAttractor, DefaultPrior, Posture
 
 SOLES = ("l_sole", "r_sole")
 DT = 0.004  # [s]
@@ -155,6 +155,31 @@ MIXED = (
     "r_sole_back_right",
     "r_gripper",
 )
+
+
+def test_fixed_base_contact():
+    """A fixed base (the Panda) with its hand held on a surface: no dynamics rows (nu = 0),
+    the force prior's mean zero; the base carries the weight, nothing asks for a force, so
+    f = 0 and τ = M q̈ + h (RNEA); the hand does not accelerate although a task pulls it
+    down."""
+    robot = get_robot("panda")
+    model = robot.model
+    q, qd = robot.q_home, np.zeros(model.nv)
+    model.update(q, qd)
+    contacts = ContactSet([PointContact("panda_hand_tcp", mu=0.5)])
+    down = model.frame_position("panda_hand_tcp") - [0.0, 0.0, 0.05]
+    press = Attractor("press", "panda_hand_tcp", down, kp=100.0)
+    ctrl = WholeBodyController(model, DefaultPrior(), [press], "qp", contacts=contacts, dt=0.002)
+    assert ctrl.nx == model.nv + 3
+    np.testing.assert_array_equal(ctrl.f_static, 0.0)
+    qdd, tau, sol = ctrl.step(0.0, q, qd)
+    rows = ctrl.last_rows
+    assert rows.A_dyn.shape[0] == 0
+    np.testing.assert_allclose(sol.info["forces"], 0.0, atol=1e-9)
+    np.testing.assert_allclose(model.inverse_dynamics(qdd), tau, atol=1e-8)
+    np.testing.assert_allclose(rows.J @ qdd, -rows.drift, atol=1e-9)
+    free_qdd, _, _ = Controller(model, DefaultPrior(), [press], "qp", dt=0.002).step(0.0, q, qd)
+    assert (rows.J @ free_qdd + rows.drift)[2] < -1.0  # without the contact it goes down
 
 
 @pytest.mark.parametrize("frames", [None, MIXED], ids=["soles", "mixed"])

@@ -4,7 +4,8 @@ Every tick (math of ``wbc.robots._contacts``; docs/tasks.md "Whole-body control"
 
 * the prior over ``x``: the joint prior over ``q̈`` (nv,) and, independent of it, a prior
   over the contact forces ``f`` (3 nc,): ``N(f_static, σ_f² I)``, ``f_static`` the robot's
-  weight shared equally between the nc contact points (each ``m |g| / nc`` against gravity);
+  weight shared equally between the nc contact points (each ``m |g| / nc`` against gravity;
+  zero on a fixed base, whose base carries the weight);
 * the tasks: each task's term ``ẍ = J q̈ + bias`` with ``J`` (m, nv) padded by zero columns for
   ``f`` (m, nx);
 * the equalities ``A x = b``: the floating-base dynamics rows ``[M_u, −J_{c,u}ᵀ] x = −h_u``
@@ -123,7 +124,7 @@ class WholeBodyController(Controller):
         Torque limits [N m] instead of the model's.
     force_sigma : float, optional, keyword-only
         σ_f [N] of the force prior; default ``m |g| / nc`` (one contact's share of the
-        weight).
+        weight; also on a fixed base, where the prior's mean is zero).
     solver_options : dict, optional, keyword-only
         For a solver given by name.
     """
@@ -186,7 +187,8 @@ class WholeBodyController(Controller):
         self._nx = nv + nf
         weight = float(model.total_mass) * float(np.linalg.norm(model.gravity))
         up = -np.asarray(model.gravity, dtype=float) / np.linalg.norm(model.gravity)
-        self._f_static = np.tile(weight / nc * up, nc)  # (nf,)
+        share = weight / nc if self._nu else 0.0  # a fixed base carries the weight itself
+        self._f_static = np.tile(share * up, nc)  # (nf,)
         if force_sigma is None:
             force_sigma = weight / nc
         self.force_sigma = as_positive("force_sigma", force_sigma)
