@@ -78,11 +78,22 @@ _REFUSED = {
 
 
 def _mode_of(solver: Solver) -> str:
+    """``"limits"`` for a solver with limits; ``"equalities"`` for one that declares
+    ``supports_equalities``, or, where it declares nothing, that solves a probe problem with
+    one equality row (``x ~ N(0, 1)``, ``x = 0.5``) to the right answer; else ``"terms"``."""
     if solver.supports_limits:
         return "limits"
-    if getattr(solver, "supports_equalities", False):
-        return "equalities"
-    return "terms"
+    declared = getattr(solver, "supports_equalities", None)
+    if declared is not None:
+        return "equalities" if declared else "terms"
+    probe = Problem(
+        Gaussian(np.zeros(1), np.eye(1)), (), Limits(A=np.ones((1, 1)), b=np.full(1, 0.5))
+    )
+    try:
+        x = solver.solve(probe).qdd
+    except (InvalidInputError, SolverError):
+        return "terms"
+    return "equalities" if abs(float(np.asarray(x).reshape(-1)[0]) - 0.5) < 1e-9 else "terms"
 
 
 class WholeBodyController(Controller):
