@@ -312,6 +312,12 @@ class WholeBodyController(Controller):
                 avg_rows.append(g)
         self._T = T
         self._body_points = tuple(self._contacts.frames[i] for i in pts)
+        model = self._model
+        self._body_ids = (
+            tuple(model.frame_id(f) for f in self._body_points)
+            if getattr(model, "pin_data", None) is not None
+            else ()
+        )
         G = len(body)
         avg = np.zeros((G, len(pts)))
         for j, g in enumerate(avg_rows):
@@ -336,7 +342,12 @@ class WholeBodyController(Controller):
         parts_A, parts_b = [rows.A_dyn[:, :nv]], [rows.b_dyn]
         if self._body_points:
             model = self._model
-            P = np.array([model.frame_position(f) for f in self._body_points])  # (k, 3)
+            oMf = getattr(model, "pin_data", None)
+            if oMf is not None:  # the frames' placements of the update, read directly
+                oMf = oMf.oMf
+                P = np.array([oMf[i].translation for i in self._body_ids])  # (k, 3)
+            else:
+                P = np.array([model.frame_position(f) for f in self._body_points])
             R = P - self._centroid @ P  # r_i = p_i − c
             x, y, z = R[:, 0], R[:, 1], R[:, 2]
             T = self._T.copy()
