@@ -29,9 +29,10 @@ def icub():
     return get_robot("icub_standing")
 
 
-def _controller(robot, solver="qp", *, mu=0.8, kp_contact=100.0, com_kp=100.0, **options):
+def _controller(robot, solver="qp", *, mu=0.8, kp_contact=100.0, com_kp=100.0, com=True, **options):
     """The standing controller of the tests: a damping-free prior, the centre of mass held
-    where it is at home (cov 1e-2), a weak posture on every actuated joint (cov 1)."""
+    where it is at home (cov 1e-2; ``com=False``: none), a weak posture on every actuated
+    joint (cov 1)."""
     model = robot.model
     q0 = robot.q_home
     model.update(q0, np.zeros(model.nv))
@@ -42,6 +43,8 @@ def _controller(robot, solver="qp", *, mu=0.8, kp_contact=100.0, com_kp=100.0, *
         ComAttractor("com", model.com(), kp=com_kp, cov=1e-2),
         Posture("posture", q0[7:], kp=100.0, cov=1.0),
     ]
+    if not com:
+        tasks = tasks[1:]
     prior = DefaultPrior(kd=0.0, sigma=10.0)
     return WholeBodyController(model, prior, tasks, solver, contacts=contacts, dt=DT, **options)
 
@@ -259,13 +262,13 @@ def _check_forces(ctrl, roll: Rollout, scale: float) -> None:
 
 @pytest.mark.parametrize("solver", WHOLE_BODY_SOLVERS)
 def test_stands_five_seconds(icub, solver, tmp_path):
-    """Posture + centre of mass only: 5 s in MuJoCo (``nullspace``, not named by the issue:
-    2 s), the base drops < 10 cm (the issue's fall criterion; measured 0.13 mm), the joints
-    stay within 0.05 rad of home, only the soles touch the floor; qp's forces are in the
-    cones at every tick; the record round-trips."""
-    ctrl = _controller(icub, solver)
+    """The issue's test: a posture task only (no balance task), 5 s in MuJoCo
+    (``nullspace``, not named by the issue: 2 s); the base drops < 10 cm (the issue's fall
+    criterion; measured 0.43 mm), the joints stay within 0.05 rad of home, only the soles
+    touch the floor; qp's forces are in the cones at every tick; the record round-trips."""
+    ctrl = _controller(icub, solver, com=False)
     duration = 2.0 if solver == "nullspace" else 5.0
-    roll = simulate(icub, ctrl, duration, record=("tasks", "contacts"))
+    roll = simulate(icub, ctrl, duration, record=("contacts",))
     q0 = icub.q_home
     assert q0[2] - roll.q[:, 2].min() < 0.10
     assert np.abs(roll.q[:, :3] - q0[:3]).max() < 0.01
