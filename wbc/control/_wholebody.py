@@ -10,14 +10,16 @@ Every tick (math of ``wbc.robots._contacts``; docs/tasks.md "Whole-body control"
   ``f`` (m, nx);
 * the equalities ``A x = b``: the floating-base dynamics rows ``[M_u, −J_{c,u}ᵀ] x = −h_u``
   and the stabilised contact rows ``[J_c, 0] x = −J̇_c q̇ − kp e − kd ė``, the latter reduced to
-  their row space (the four corners of a rigid sole give 12 rows of rank 6: an SVD of ``J_c``
-  keeps ``U_rᵀ J_c``, ``U_rᵀ b``, the least-squares part of the right-hand side);
+  full row rank (the four corners of a rigid sole give 12 rows of rank 6: their summed and
+  moment rows, the normal equations of their least-squares solution; other points by an SVD;
+  :meth:`WholeBodyController._equalities`), every row scaled to unit norm;
 * the inequalities ``G x ≤ h``: the friction pyramids and unilateral normal forces, the
   actuated torque limits ``|τ(x)| ≤ tau_max``, and any user limits over ``x``.
 
 How the rows reach the solver depends on what it supports: a solver with limits (``qp``,
-``hqp``) gets ``Limits(G, h, A, b)``; a solver with equalities only gets ``Limits(A, b)``; any
-other solver (``bayesian`` before its equality support, ``nullspace``) gets the equalities as
+``hqp``) gets ``Limits(G, h, A, b)``; a solver with equalities only (``bayesian`` with its
+equality support: it declares ``supports_equalities``, or solves a one-row probe problem
+right) gets ``Limits(A, b)``; any other solver (``nullspace``) gets the equalities as
 the first two tasks, ``dynamics`` and ``contacts``, of unit rows with the variance
 :data:`EQUALITY_VARIANCE` (1e-10): near-exact (the residual is ≈ 1e-12 of a row's scale,
 and every answer is checked), and ``nullspace`` puts them at the top of its hierarchy.
