@@ -12,7 +12,9 @@ A :class:`Problem` holds a prior over the joint accelerations ``qdd`` and an ord
 name       what it computes
 ========== =======================================================================
 bayesian   closed-form Bayesian combination (paper Sec. III), one-step or recursive
+           (``A x = b`` limits held exactly; inequalities refused: use qp or hqp)
 qp         the same objective as a QP with :class:`Limits` on any qpsolvers backend
+hqp        strict hierarchy with the limits at every level: a lexicographic cascade of QPs
 nullspace  strict null-space hierarchy, weighted by the prior covariance ``Σ_q``
 damped     λI-regularised least squares on the task means ("standard approach")
 ========== =======================================================================
@@ -23,8 +25,14 @@ for the library's own control loop, which produces float64 arrays of matching sh
 
 Failures raise :class:`wbc.errors.SolverError` (or :class:`~wbc.errors.InfeasibleError`,
 :class:`~wbc.errors.SolverTimeoutError`); a solver never returns an unchecked vector:
-``bayesian`` and ``qp`` check every answer against its own optimality conditions and raise
-with status ``"inaccurate"`` what they cannot answer to tolerance (docs/solvers.md).
+``bayesian``, ``qp`` and ``hqp`` (each of its levels) check every answer against its own
+optimality conditions and raise with status ``"inaccurate"`` what they cannot answer to
+tolerance (docs/solvers.md).
+
+A Problem is over a decision vector of size n_x: ``qdd`` for a fixed base, ``x = (q̈, f)``
+with contact forces for a floating one; :class:`Limits` carry its hard equalities
+``A x = b`` (which ``bayesian`` holds exactly) beside ``G x <= h`` and bounds (which need
+``qp`` or ``hqp``).
 To add a solver, subclass :class:`Solver`, set ``name``, implement ``solve`` and decorate
 the class with :func:`register_solver`.
 """
@@ -32,6 +40,7 @@ the class with :func:`register_solver`.
 # Importing the solver modules registers them.
 from wbc.solvers._bayesian import BayesianSolver
 from wbc.solvers._damped import DampedSolver
+from wbc.solvers._hqp import HQPSolver
 from wbc.solvers._nullspace import NullspaceSolver
 from wbc.solvers._qp import QPSolver, available_backends
 from wbc.solvers._registry import Solver, available_solvers, get_solver, register_solver
@@ -50,6 +59,7 @@ __all__ = [
     "BayesianSolver",
     "DampedSolver",
     "Gaussian",
+    "HQPSolver",
     "Limits",
     "NullspaceSolver",
     "Problem",
