@@ -328,13 +328,13 @@ def _push(robot, ctrl, force, duration_after):
     return rolls
 
 
-def test_push_recovery(icub):
-    """qp: a 60 N sideways push on the hip for 0.15 s moves the centre of mass by > 1 cm;
-    2 s later it is back within 2 mm, the base never dropped, only the soles touched the
-    floor, and the forces stayed in the cones. bayesian under the same push commands
-    pulling forces (f_n < 0, outside the cones: counted), which the floor cannot give."""
+@pytest.mark.parametrize("solver", [s for s in ("qp", "hqp") if s in WHOLE_BODY_SOLVERS])
+def test_push_recovery(icub, solver):
+    """A 60 N sideways push on the hip for 0.15 s moves the centre of mass by > 1 cm; 2 s
+    later it is back within 2 mm, the base never dropped, only the soles touched the floor,
+    and the forces stayed in the cones (the solvers with inequalities)."""
     weight = icub.model.total_mass * 9.81
-    ctrl = _controller(icub, "qp")
+    ctrl = _controller(icub, solver)
     rolls = _push(icub, ctrl, 60.0, 2.0)
     com0 = rolls[0].task_positions["com"][0]
     com = np.concatenate([r.task_positions["com"] for r in rolls])
@@ -345,11 +345,19 @@ def test_push_recovery(icub):
     assert set().union(*map(_touching, rolls)) == {"l_sole", "r_sole"}
     for r in rolls:
         _check_forces(ctrl, r, weight)
-    if "bayesian" in available_solvers():
-        bayes = _controller(icub, "bayesian")
-        pushed = _push(icub, bayes, 60.0, 0.0)[1]
-        assert pushed.n_cone_violations > 0
-        assert pushed.forces[:, :, 2].min() < 0.0
+
+
+@pytest.mark.skipif("bayesian" not in WHOLE_BODY_SOLVERS, reason="no bayesian")
+def test_push_bayesian_pulls():
+    """bayesian under the same push commands pulling forces (f_n < 0, outside the cones:
+    counted), which the floor cannot give (it cannot express unilateral forces)."""
+    icub = get_robot("icub_standing")
+    bayes = _controller(icub, "bayesian")
+    pushed = _push(icub, bayes, 60.0, 0.0)[1]
+    assert pushed.n_cone_violations > 0
+    assert pushed.forces[:, :, 2].min() < 0.0
+    margins = np.array([bayes.contacts.cone_margin(fk) for fk in pushed.forces])
+    assert pushed.n_cone_violations == int(np.count_nonzero((margins < -1e-6).any(axis=1)))
 
 
 def test_joint_limits_bind(icub):
