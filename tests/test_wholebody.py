@@ -287,7 +287,9 @@ def test_stands_five_seconds(icub, solver, tmp_path):
         np.testing.assert_array_equal(back.cone_violated, roll.cone_violated)
 
 
-@pytest.mark.parametrize("solver", [s for s in ("qp", "bayesian") if s in WHOLE_BODY_SOLVERS])
+@pytest.mark.parametrize(
+    "solver", [s for s in ("qp", "bayesian", "hqp") if s in WHOLE_BODY_SOLVERS]
+)
 def test_g1_stands(solver):
     """The same controller on the Unitree G1 (its two feet, four points each): 3 s, the base
     within 1 cm (measured 0.8 mm), the joints within 0.05 rad, only the feet (the ankle roll
