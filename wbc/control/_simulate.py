@@ -167,7 +167,7 @@ def simulate(
     CONE = np.zeros(N, dtype=bool) if frames else None
     every = max(1, N // 10)
     step = controller.step
-    if getattr(step, "__func__", None) is Controller.step:  # not overridden
+    if getattr(step, "__func__", None) in (Controller.step, WholeBodyController.step):
         step = functools.partial(step, check=False)  # the plant's states are finite float64
 
     for k in range(N):

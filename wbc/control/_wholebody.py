@@ -119,8 +119,9 @@ class WholeBodyController(Controller):
     solver : Solver or str
         Default ``"qp"``. ``"damped"`` is refused (module docstring).
     contacts : ContactSet, keyword-only
-        The active contacts (required). With ``contacts.kp > 0`` and no anchors, the first
-        tick anchors them where the points are (:meth:`reset` forgets them).
+        The active contacts (required). With ``contacts.kp > 0`` and no anchors given, the
+        first tick anchors them where the points are (``contacts.hold(model)``: the set is
+        changed), and the first tick after :meth:`reset` anchors them again.
     dt : float, keyword-only
         Control step [s] (required unless a ProMP controller sets it, as for
         :class:`Controller`).
