@@ -12,6 +12,8 @@ from wbc.errors import InvalidInputError, ShapeError, UnknownNameError
 
 REACHED = 0.03  # [m] a hand at its own target time with learned priorities (observed 1.5, 2.2 cm)
 AWAY = 0.05  # [m] the other hand at that time (observed 13.5, 7.2 cm)
+LIMITED = ("limits.kind=damper",)
+HQP = ("solver=hqp", "+solver.options.tol=1e-5", *LIMITED)
 
 
 def cfg(*overrides):
@@ -84,6 +86,15 @@ def test_malformed_config():
     with pytest.raises(InvalidInputError) as e:
         run.check_config(cfg("hands.left.knots=[[1.0,0.4,0.1,0.7,0.01],[2.0,0.4,0.1,0.7,0.01]]"))
     assert e.value.param == "hands.left.knots"
+    with pytest.raises(UnknownNameError) as e:
+        run.check_config(cfg("solver=qp", "limits.kind=soft"))
+    assert e.value.param == "limits.kind"
+    with pytest.raises(InvalidInputError) as e:  # bayesian cannot enforce inequalities
+        run.check_config(cfg("limits.kind=damper"))
+    assert e.value.param == "limits.kind"
+    with pytest.raises(InvalidInputError) as e:
+        run.check_config(cfg("solver=qp", "limits.kind=damper", "limits.margin_deg=0"))
+    assert e.value.param == "limits.margin_deg"
     with pytest.raises(InvalidInputError) as e:  # 90 cm in front: the expert refuses every path
         run.run(cfg("hands.left.target=[0.9,0.1,0.8]", "demos.max_redraws=3"), quiet=True)
     assert e.value.param == "hands.left.knots"
@@ -100,3 +111,73 @@ def test_a_fixed_hierarchy_realises_both_commands_in_either_order(records):
         np.testing.assert_allclose(a["distance"][h], b["distance"][h], atol=1e-6)
     learned = records["learned"]["error_at_time"]
     assert sum(learned.values()) < sum(a["error_at_time"].values())
+
+
+def test_damper_limits_keep_a_joint_inside_its_range_less_the_margin():
+    # an independent double integrator driven by the most aggressive acceleration the bounds
+    # allow (towards the lower end, from rest and from speed) never passes q_min + margin,
+    # and the bounds never cross, whatever q and qd
+    class Joint:
+        q_min, q_max = np.array([-1.0]), np.array([0.5])
+        tau_max = np.array([np.inf])
+
+    lim = run.DamperLimits(kp=100.0, margin=0.05, torque=False)
+    j = Joint()
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        j.q, j.qd = rng.uniform(-1.5, 1.0, 1), rng.uniform(-20, 20, 1)
+        b = lim(j, 0.0, 0.005)
+        assert b.qdd_min[0] < b.qdd_max[0]
+    j.q, j.qd = np.array([j.q_max[0] - 0.05]), np.array([0.0])
+    assert abs(lim(j, 0.0, 0.005).qdd_max[0]) < 1e-12  # at rest on the margin: no push outwards
+    dt = 1e-4
+    for qd0 in (0.0, -1.0):
+        q, qd, low = np.array([0.3]), np.array([qd0]), np.inf
+        for _ in range(int(3.0 / dt)):
+            j.q, j.qd = q, qd
+            a = lim(j, 0.0, dt).qdd_min
+            q, qd = q + qd * dt + 0.5 * a * dt**2, qd + a * dt
+            low = min(low, float(q[0]))
+        assert low > j.q_min[0] + 0.05 - 1e-3
+        assert low < j.q_min[0] + 0.05 + 1e-2  # and it does get there (the bound is not loose)
+
+
+@pytest.fixture(scope="module")
+def limited():
+    runs = {
+        "qp": run.run(cfg("solver=qp", *LIMITED), quiet=True),
+        "left": run.run(cfg(*HQP), quiet=True),
+        "right": run.run(cfg(*HQP, "order=[right,left]"), quiet=True),
+    }
+    for r in runs.values():
+        assert r["failure"] == ""
+    return runs
+
+
+def test_a_limit_respecting_hierarchy_sacrifices_the_lower_hand(limited, records):
+    # hqp with the joint-range and torque limits at level 0: the first hand is met within
+    # 1.5 cm (observed 0.69, 1.33), the second missed by more than 3.5 cm (4.24, 4.03);
+    # with the same limits qp's learned weights meet both within 2.5 cm (1.55, 1.64), and
+    # bayesian (no limits in the solver) within REACHED
+    other = {"left": "right", "right": "left"}
+    for first in ("left", "right"):
+        e = limited[first]["error_at_time"]
+        assert limited[first]["order"] == [first, other[first]]
+        assert e[first] < 0.015
+        assert e[other[first]] > 0.035
+        assert e[other[first]] > 2 * limited["qp"]["error_at_time"][other[first]]
+    assert max(limited["qp"]["error_at_time"].values()) < 0.025
+    assert max(records["learned"]["error_at_time"].values()) < REACHED
+    # the limit-aware rows stay (nearly) within the ranges (observed 0.00°, 0.21°, 0.29°
+    # past one), the limit-blind learned run is pressed into MuJoCo's limits (1.36°)
+    for r in limited.values():
+        assert r["past_limit_deg"] < 0.5
+    assert records["learned"]["past_limit_deg"] > 1.0
+
+
+def test_one_step_position_limits_become_infeasible():
+    # RobotLimits lets a shoulder reach its limit at speed and then asks for a stop within
+    # one 5 ms step: beyond its torque limit, so level 0 is infeasible (t = 0.915 s)
+    r = run.run(cfg("solver=hqp", "+solver.options.tol=1e-5", "limits.kind=one_step"), quiet=True)
+    assert r["failure"].startswith("InfeasibleError")
+    assert "level 0" in r["failure"]

@@ -19,7 +19,12 @@ stochastic: false          # sample the hands' commands from their Gaussians (rn
 trial: 0                   # the trial number of a sampled run
 trials: 5                  # sampled runs that python -m experiments.icub_v_b reports
 robust: true               # robust tracking of the hand ProMPs (paper Sec. III-D)
-order: [left, right]       # task order (nullspace only)
+order: [left, right]       # task order: the hierarchy of nullspace and hqp
+limits:                    # joint-range and torque limits in the solver (qp and hqp only)
+  kind: none               # none | damper (run.DamperLimits) | one_step (wbc.control.RobotLimits)
+  kp: 100.0                # [1/s^2] damper stiffness (kd = 2 sqrt(kp)): approach a limit at 10 rad/s
+  margin_deg: 2.0          # [deg] kept from each end of every joint's range (damper)
+  torque: true             # also |M qdd + h| <= tau_max
 shares_every: 10           # ticks between two weight_shares evaluations
 demos:                     # the IK expert's demonstrations, one hand at a time
   n_demos: 10

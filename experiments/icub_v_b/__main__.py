@@ -1,7 +1,9 @@
 """iCub Sec. V-B for every solver: ``python -m experiments.icub_v_b [--solvers ...] [overrides]``.
 
 Runs :func:`experiments.icub_v_b.run.run` for each solver (default: bayesian, damped,
-nullspace in both task orders; an override ``solver=<name>`` runs that one only), for
+nullspace in both task orders, qp with the joint-range and torque limits of
+``run.DamperLimits``, hqp in both orders with the same limits and once with the one-step
+``RobotLimits``; an override ``solver=<name>`` runs that one only), for
 ``bayesian`` also the priority ablations (``time_average``, ``equal``, ``literal``) and
 ``trials`` runs with sampled commands, then writes ``<out>/summary.json`` (versioned, with
 the configurations), ``<out>/icub_v_b.md`` (the table), ``<out>/distance.png`` (each
@@ -29,7 +31,11 @@ from wbc._io import atomic_open, save_json
 from wbc.errors import WbcError
 from wbc.promp import PRIORITY_ABLATIONS
 
-SOLVERS = ("bayesian", "damped", "nullspace")
+SOLVERS = ("bayesian", "damped", "nullspace", "qp", "hqp")
+# qp and hqp run with the joint-range and torque limits (run.DamperLimits); hqp's band width
+# 1e-5: at daqp's default 1e-9 a level below an active limit is not found (docs/results.md)
+LIMITED = ["limits.kind=damper"]
+HQP = ["+solver.options.tol=1e-5", *LIMITED]
 SUMMARY_KIND = "wbc.experiments.icub_v_b.summary"
 SUMMARY_VERSION = 2
 SERIES = ("q", "times", "distance", "shares", "share_times", "hand_sd")
@@ -45,13 +51,13 @@ def markdown(records: dict[str, dict], sampled: list[dict] | None = None) -> str
     lines = [
         "| run | left hand at t₁: error [cm] | right hand at t₁ [cm] | right hand at t₂: "
         "error [cm] | left hand at t₂ [cm] | peak \\|τ\\|/τ_max (joint), saturated ticks "
-        "| torso Δq max [°] "
+        "| torso Δq max [°] | past a limit [°] "
         "| solve [µs] |",
-        "|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in records.items():
         if r["failure"]:
-            lines.append(f"| {name} | failed: {r['failure']} | | | | | | |")
+            lines.append(f"| {name} | failed: {r['failure']} | | | | | | | |")
             continue
         e, o = r["error_at_time"], r["other_at_time"]
         cells = [
@@ -62,6 +68,7 @@ def markdown(records: dict[str, dict], sampled: list[dict] | None = None) -> str
             f"{r['peak_torque_ratio']:.2f} ({r['peak_torque_joint']}), "
             f"{r['limits']['saturated_ticks']}",
             f"{max(r['torso_max_dq_deg'].values()):.1f}",
+            f"{r['past_limit_deg']:.2f}",
             f"{r['mean_solve_time_us']:.0f}",
         ]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
@@ -75,7 +82,7 @@ def markdown(records: dict[str, dict], sampled: list[dict] | None = None) -> str
         lines.append(
             f"| bayesian, learned, sampled ({len(ok)} of {len(sampled)}, mean ± sd) | "
             f"{ms('error_at_time', 'left')} | {ms('other_at_time', 'left', nd=1)} | "
-            f"{ms('error_at_time', 'right')} | {ms('other_at_time', 'right', nd=1)} | | | |"
+            f"{ms('error_at_time', 'right')} | {ms('other_at_time', 'right', nd=1)} | | | | |"
         )
     return "\n".join(lines) + "\n"
 
@@ -211,6 +218,15 @@ def main(argv: list[str] | None = None) -> int:
                 cfgs["nullspace (right > left)"] = compose_cfg(
                     ["solver=nullspace", "order=[right,left]", *overrides]
                 )
+            elif s == "hqp":
+                for order in ("left,right", "right,left"):
+                    c = compose_cfg(["solver=hqp", f"order=[{order}]", *HQP, *overrides])
+                    cfgs[f"hqp ({order.replace(',', ' > ')}), damper limits"] = c
+                cfgs["hqp (left > right), one_step limits"] = compose_cfg(
+                    ["solver=hqp", "+solver.options.tol=1e-5", "limits.kind=one_step", *overrides]
+                )
+            elif s == "qp":
+                cfgs["qp, damper limits"] = compose_cfg(["solver=qp", *LIMITED, *overrides])
             else:
                 cfgs["bayesian, learned" if s == "bayesian" else s] = compose_cfg(
                     [f"solver={s}", *overrides]

@@ -2,6 +2,8 @@
 
     python -m experiments.icub_v_b.run solver=qp
     python -m experiments.icub_v_b.run solver=nullspace order=[right,left]
+    python -m experiments.icub_v_b.run solver=hqp order=[right,left] limits.kind=damper \
+        +solver.options.tol=1e-5
 
 The paper (Sec. V-B, Fig. 4): "We defined a target for each hand of the robot to be reached
 with high accuracy at different time points. The hip of the robot should remain fixed for
@@ -20,8 +22,13 @@ maintaining balance." Here the importance over time is learned from demonstratio
    robust tracking; their priorities are the learned ones (the spread of the demonstrations
    through ``K_ref``) or an ablation (``priorities``, ``wbc.promp.ablate_priorities``);
    ``stochastic: true`` samples their commands (seeded by ``seed`` and ``trial``).
-4. Tasks in the order ``order`` (used by ``nullspace`` only), then ``posture`` (``Posture``
-   towards ``q_home``); prior ``DefaultPrior``. The robot starts at rest in ``q_home``.
+4. Tasks in the order ``order`` (the hierarchy of ``nullspace`` and ``hqp``), then
+   ``posture`` (``Posture`` towards ``q_home``); prior ``DefaultPrior``. The robot starts at
+   rest in ``q_home``. ``limits.kind`` (``qp`` and ``hqp`` only): ``none``; ``damper``
+   (:class:`DamperLimits`: each joint's acceleration bounded so that it approaches its
+   range, less a margin, no faster than a critically damped PD, plus the torque limits); or
+   ``one_step`` (:class:`wbc.control.RobotLimits`: stay within the range over the next
+   control step, and the torque limits).
 5. Measured at every tick: each hand's distance to its target [m]; at each hand's own time
    its error and the other hand's distance; the torque over the joint's limit, the torso
    excursion and the ``head`` displacement; every ``shares_every`` ticks each task's share
@@ -37,18 +44,68 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from experiments._common import hydra_cli
-from wbc.control import Controller, simulate
+from wbc.control import Controller, RobotLimits, simulate
 from wbc.demonstrations import inverse_kinematics_path, smooth_path
 from wbc.errors import InvalidInputError, ShapeError, SolverError, UnknownNameError, WbcError
 from wbc.promp import PRIORITY_ABLATIONS, ProMP, ProMPController, ablate_priorities
 from wbc.robots import get_robot
-from wbc.solvers import available_solvers, weight_shares
+from wbc.solvers import Limits, available_solvers, get_solver, torque_limits, weight_shares
 from wbc.tasks import DefaultPrior, FrameProMPTask, Posture
 
 ROBOT = "icub"
 HANDS = ("left", "right")
 TORSO = slice(0, 3)  # torso_pitch, torso_roll, torso_yaw
 SAMPLE_RATE = 50.0  # [Hz] of the demonstrations
+LIMIT_KINDS = ("none", "damper", "one_step")
+
+
+class DamperLimits:
+    """Joint-range and torque limits for ``qp`` / ``hqp`` in a velocity-damper form.
+
+    ``kp (q_min + m − q) − kd q̇ ≤ q̈ ≤ kp (q_max − m − q) − kd q̇`` with ``kd = 2 √kp``:
+    where a bound is active the joint moves like a critically damped PD towards its range
+    less the margin ``m`` and never overshoots it, whatever the control step (the one-step
+    form of :func:`wbc.solvers.joint_limits` lets a joint arrive at its limit at speed and
+    then asks for a stop within one step, which the torque limits cannot give). The two
+    bounds never cross (their gap is ``kp (q_max − q_min − 2 m) > 0`` for any ``q, q̇``).
+    With ``torque``, also ``−tau_max ≤ M q̈ + h ≤ tau_max``.
+
+    Parameters
+    ----------
+    kp : float
+        [1/s²] stiffness of the bound (``kd = 2 √kp`` [1/s]).
+    margin : float
+        [rad] kept from each end of the range (less than half of every range).
+    torque : bool
+        Also the model's torque limits.
+    """
+
+    def __init__(self, kp: float, margin: float, torque: bool = True):
+        self.kp, self.kd, self.margin, self.torque = kp, 2.0 * np.sqrt(kp), margin, torque
+
+    def __call__(self, model, t: float, dt: float) -> Limits:
+        q, qd = model.q, model.qd
+        lo = self.kp * (model.q_min + self.margin - q) - self.kd * qd
+        hi = self.kp * (model.q_max - self.margin - q) - self.kd * qd
+        lo = np.where(np.isfinite(model.q_min), lo, -np.inf)
+        hi = np.where(np.isfinite(model.q_max), hi, np.inf)
+        lim = Limits(qdd_min=lo, qdd_max=hi)
+        if self.torque:
+            tmax = model.tau_max
+            lim = lim & torque_limits(model.mass_matrix(), model.nonlinear_effects(), -tmax, tmax)
+        return lim
+
+
+def robot_limits(robot, cfg: DictConfig):
+    """The ``limits`` callable for the Controller from ``cfg.limits`` (None for ``none``)."""
+    kind = str(cfg.limits.kind)
+    if kind == "none":
+        return None
+    if kind == "one_step":
+        return RobotLimits(position=True, velocity=True, torque=bool(cfg.limits.torque))
+    return DamperLimits(
+        float(cfg.limits.kp), np.radians(float(cfg.limits.margin_deg)), bool(cfg.limits.torque)
+    )
 
 
 def check_config(cfg: DictConfig) -> None:
@@ -66,6 +123,22 @@ def check_config(cfg: DictConfig) -> None:
         raise UnknownNameError("priorities", str(cfg.priorities), list(PRIORITY_ABLATIONS))
     if not isinstance(cfg.stochastic, bool):
         raise InvalidInputError("stochastic", f"expected true or false, got {cfg.stochastic!r}")
+    kind = str(cfg.limits.kind)
+    if kind not in LIMIT_KINDS:
+        raise UnknownNameError("limits.kind", kind, list(LIMIT_KINDS))
+    if kind != "none" and not get_solver(str(cfg.solver.name)).supports_limits:
+        raise InvalidInputError(
+            "limits.kind", f"{kind!r}: solver {cfg.solver.name} cannot enforce limits (qp, hqp)"
+        )
+    if not isinstance(cfg.limits.torque, bool):
+        raise InvalidInputError(
+            "limits.torque", f"expected true or false, got {cfg.limits.torque!r}"
+        )
+    for key in ("limits.kp", "limits.margin_deg"):
+        if not float(OmegaConf.select(cfg, key)) > 0:
+            raise InvalidInputError(
+                key, f"expected a positive number, got {OmegaConf.select(cfg, key)}"
+            )
     if sorted(cfg.order) != sorted(HANDS):
         raise InvalidInputError(
             "order", f"expected a permutation of {list(HANDS)}, got {cfg.order}"
@@ -192,6 +265,7 @@ def build_controller(robot, cfg: DictConfig, ctrls: dict[str, ProMPController]) 
         DefaultPrior(kd=float(cfg.prior.kd), sigma=float(cfg.prior.sigma)),
         tasks,
         str(cfg.solver.name),
+        robot_limits(robot, cfg),
         dt=float(cfg.dt),
         solver_options=options,
     )
@@ -228,8 +302,10 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
         roll, failure = None, f"{type(exc).__name__}: {exc}"
     wall = time.perf_counter() - t0
     name = str(cfg.solver.name)
-    if name == "nullspace":
+    if name in ("nullspace", "hqp"):
         name += " (" + " > ".join(cfg.order) + ")"
+    if str(cfg.limits.kind) != "none":
+        name += f", {cfg.limits.kind} limits"
     record = {
         "solver": str(cfg.solver.name),
         "name": name,
@@ -237,6 +313,7 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
         "stochastic": bool(cfg.stochastic),
         "trial": int(cfg.trial),
         "order": list(cfg.order),
+        "limits_kind": str(cfg.limits.kind),
         "options": options,
         "failure": failure,
         "wall_time_s": wall,
@@ -259,6 +336,9 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
     peak = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
     head = frame_path(robot.model, "head", roll.q)  # top of the torso, 23 cm above the hip
     torso_dq = np.abs(roll.q[:, TORSO] - roll.q[0, TORSO]).max(axis=0)
+    m = robot.model
+    excess = np.maximum(roll.q - m.q_max, m.q_min - roll.q)  # (N, 17) [rad] > 0: past a limit
+    near = excess > -np.radians(1.0)  # within 1° of an end of its range, or past it
     idx = np.arange(0, times.shape[0], int(cfg.shares_every))
     rows = [weight_shares(ctrl.problem(float(times[k]), roll.q[k], roll.qd[k])) for k in idx]
     share_t = times[idx]
@@ -273,6 +353,10 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
             "limits": roll.limits_summary(),
             "peak_torque_joint": robot.joint_names[peak[1]],
             "peak_torque_time": float(times[peak[0]]),
+            "past_limit_deg": float(np.degrees(max(0.0, excess.max()))),
+            "at_limit_at_time": {
+                h: [robot.joint_names[j] for j in np.flatnonzero(near[tick[h]])] for h in HANDS
+            },
             "torso_max_dq_deg": dict(
                 zip(robot.joint_names[TORSO], np.degrees(torso_dq).tolist(), strict=True)
             ),
