@@ -128,6 +128,9 @@ def test_damper_limits_keep_a_joint_inside_its_range_less_the_margin():
         j.q, j.qd = rng.uniform(-1.5, 1.0, 1), rng.uniform(-20, 20, 1)
         b = lim(j, 0.0, 0.005)
         assert b.qdd_min[0] < b.qdd_max[0]
+    with pytest.raises(InvalidInputError) as e:  # the range is 1.5 rad: margins up to 0.75
+        run.DamperLimits(kp=100.0, margin=0.75, torque=False)(j, 0.0, 0.005)
+    assert e.value.param == "limits.margin_deg"
     j.q, j.qd = np.array([j.q_max[0] - 0.05]), np.array([0.0])
     assert abs(lim(j, 0.0, 0.005).qdd_max[0]) < 1e-12  # at rest on the margin: no push outwards
     dt = 1e-4

@@ -85,6 +85,14 @@ class DamperLimits:
 
     def __call__(self, model, t: float, dt: float) -> Limits:
         q, qd = model.q, model.qd
+        span = model.q_max - model.q_min
+        finite = np.isfinite(span)
+        if np.any(finite & (2.0 * self.margin >= span)):
+            raise InvalidInputError(
+                "limits.margin_deg",
+                f"{np.degrees(self.margin):g}° is not less than half of every joint's range "
+                f"(the narrowest is {np.degrees(span[finite].min()):g}°)",
+            )
         lo = self.kp * (model.q_min + self.margin - q) - self.kd * qd
         hi = self.kp * (model.q_max - self.margin - q) - self.kd * qd
         lo = np.where(np.isfinite(model.q_min), lo, -np.inf)
