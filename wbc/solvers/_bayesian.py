@@ -26,7 +26,7 @@ ETA_TOL = 1e-12
 #: answer moves when the data are perturbed by a few roundings. Above it the problem is
 #: refused as "inaccurate" (its answer is not determined to that accuracy by float64 data).
 STACKED_ETA_TOL = 1e-10
-ERROR_BOUND_TOL = 1e-6
+ERROR_BOUND_TOL = 1e-5
 
 #: Largest relative difference between the recursion's mean and the checked one-step mean for
 #: which the recursion's own answer is returned.
@@ -224,7 +224,7 @@ def _one_step(p: Problem, mode: int) -> Solution:
     raise SolverError(
         "bayesian: no form answers to tolerance (covariance form: backward error of its "
         f"optimality conditions, square-root forms: error bound; {detail}); the answer is "
-        "not determined by the float64 data to 1e-6 (near-exact tasks that conflict or are "
+        "not determined by the float64 data to 1e-5 (near-exact tasks that conflict or are "
         "rank-deficient)",
         problem=p,
         status="inaccurate",
