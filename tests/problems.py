@@ -118,8 +118,8 @@ def whitened_reference(problem: Problem) -> np.ndarray:
     return (mu + Lq @ z).astype(float)
 
 
-def _ld_qr_r(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Householder QR of A (p, c), p >= c, in long double: the first c columns of Q and R."""
+def _ld_qr(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Full Householder QR of A (p, c), p >= c, in long double: Q (p, p), R (c, c)."""
     A = np.array(A, dtype=_LD)
     p, c = A.shape
     Q = np.eye(p, dtype=_LD)
@@ -132,7 +132,13 @@ def _ld_qr_r(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         v /= np.sqrt(v @ v)
         A[k:, k:] -= 2 * np.outer(v, v @ A[k:, k:])
         Q[:, k:] -= 2 * np.outer(Q[:, k:] @ v, v)
-    return Q[:, :c], A[:c, :c]
+    return Q, A[:c, :c]
+
+
+def _ld_qr_r(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Thin Householder QR of A (p, c), p >= c, in long double: Q's first c columns, R."""
+    Q, R = _ld_qr(A)
+    return Q[:, : R.shape[0]], R
 
 
 def reference(problem: Problem) -> tuple[np.ndarray, float]:

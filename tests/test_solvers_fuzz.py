@@ -24,7 +24,7 @@ import collections
 
 import numpy as np
 import pytest
-from problems import _ld_cholesky, _ld_forward, reference
+from problems import _ld_cholesky, _ld_forward, _ld_qr, reference
 
 from wbc.errors import SolverError
 from wbc.solvers import Gaussian, Limits, Problem, TaskTerm, available_backends, get_solver
@@ -83,23 +83,6 @@ def fuzz_limits(rng: np.random.Generator, p: Problem, free: np.ndarray) -> Limit
     G *= np.where(G @ free >= 0, 1.0, -1.0)[:, None]
     h = (G @ free) * rng.uniform(0.3, 0.9, k) + 1e-3
     return Limits(qdd_min=lo, qdd_max=hi, G=G if k else None, h=h if k else None)
-
-
-def _ld_qr(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Full Householder QR of A (p, c), p >= c, in long double: Q (p, p), R (c, c)."""
-    A = np.array(A, dtype=_LD)
-    p, c = A.shape
-    Q = np.eye(p, dtype=_LD)
-    for k in range(c):
-        v = A[k:, k].copy()
-        nv = np.sqrt(v @ v)
-        if nv == 0:
-            continue
-        v[0] += nv if v[0] >= 0 else -nv
-        v /= np.sqrt(v @ v)
-        A[k:, k:] -= 2 * np.outer(v, v @ A[k:, k:])
-        Q[:, k:] -= 2 * np.outer(Q[:, k:] @ v, v)
-    return Q, A[:c, :c]
 
 
 def _ld_lstsq(A: np.ndarray, y: np.ndarray) -> np.ndarray:
