@@ -5,10 +5,30 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hydra import compose, initialize_config_dir
+from hydra.errors import HydraException
 
-from experiments.singularity import report, run
-from experiments.singularity.__main__ import config
+from experiments._app import CONF_DIR
+from experiments.singularity import EXPERIMENT, report, run
 from wbc.errors import InvalidInputError, UnknownNameError
+
+
+def config(overrides):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        return compose(config_name="singularity", overrides=list(overrides))
+
+
+def run_all(overrides) -> dict:
+    """Every cell of the reduced experiment, as the app runs them (one config per cell)."""
+    base = config(overrides)
+    runs, robots = {}, {}
+    for cell in EXPERIMENT.cells(base, []):
+        cfg = config([*overrides, *cell])
+        runs[(cfg.case, cfg.reach, cfg.method)] = run.run_cell(cfg)
+        spec = cfg.case_defs[cfg.case].robot
+        robots[str(cfg.case)] = run.robot_of(spec.name, dict(spec.options))
+    return {"runs": runs, "robots": robots}
+
 
 REDUCED = [
     "cases=[planar3]",
@@ -31,12 +51,12 @@ REDUCED7 = [
 
 @pytest.fixture(scope="module")
 def results():
-    return run.run(config(REDUCED), quiet=True)
+    return run_all(REDUCED)
 
 
 @pytest.fixture(scope="module")
 def results7():
-    return run.run(config(REDUCED7), quiet=True)
+    return run_all(REDUCED7)
 
 
 def test_strict_hierarchy_breaks_past_the_singularity_and_bayesian_does_not(results):
@@ -93,12 +113,11 @@ def test_table_and_figure_are_written(results, results7, tmp_path):
 
 def test_bad_config_raises_typed_errors():
     with pytest.raises(UnknownNameError):
-        run.run(config([*REDUCED, "methods.bayesian_I=[bayesian,diagonal]"]), quiet=True)
+        run_all([*REDUCED, "methods.bayesian_I=[bayesian,diagonal]"])
     with pytest.raises(InvalidInputError) as exc:
-        run.run(config([*REDUCED, "case_defs.planar3.reaches=[]"]), quiet=True)
+        run_all([*REDUCED, "case_defs.planar3.reaches=[]"])
     assert exc.value.param == "case_defs.planar3.reaches"
     with pytest.raises(UnknownNameError):
-        run.run(config([*REDUCED, "cases=[planar5]"]), quiet=True)
-    with pytest.raises(InvalidInputError) as exc:
-        run.run(config([*REDUCED, "task1.robust=maybe"]), quiet=True)
-    assert exc.value.param == "task1.robust"
+        run_all([*REDUCED, "cases=[planar5]"])
+    with pytest.raises(HydraException, match="robust"):  # the schema: a boolean
+        config([*REDUCED, "task1.robust=maybe"])

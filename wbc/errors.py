@@ -10,8 +10,19 @@ from __future__ import annotations
 from typing import Any
 
 
+def _rebuild(cls: type, args: tuple, state: dict) -> WbcError:
+    exc = cls.__new__(cls)
+    Exception.__init__(exc, *args)
+    exc.__dict__.update(state)
+    return exc
+
+
 class WbcError(Exception):
-    """Base class of every error raised by wbc."""
+    """Base class of every error raised by wbc. Every one pickles (it crosses process
+    boundaries: a sweep's worker reports it to its driver) with its attributes."""
+
+    def __reduce__(self):
+        return (_rebuild, (type(self), self.args, dict(self.__dict__)))
 
 
 class InvalidInputError(WbcError, ValueError):

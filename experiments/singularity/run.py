@@ -33,6 +33,8 @@ never fatal).
 
 from __future__ import annotations
 
+import functools
+import json
 import time
 
 import numpy as np
@@ -76,8 +78,6 @@ def check_config(cfg: DictConfig) -> None:
             raise InvalidInputError(
                 key, f"expected a positive number, got {OmegaConf.select(cfg, key)}"
             )
-    if not isinstance(cfg.task1.robust, bool):
-        raise InvalidInputError("task1.robust", f"expected true or false, got {cfg.task1.robust!r}")
     if not list(cfg.cases):
         raise InvalidInputError("cases", "expected at least one case of case_defs")
     for case in cfg.cases:
@@ -179,48 +179,35 @@ def run_one(cfg, case, robot, pm: ProMP, solver: str, weighting: str, options: d
     return rec
 
 
-def run_case(cfg: DictConfig, name: str, *, quiet: bool = False) -> dict:
-    """All reaches × methods of ``case_defs.<name>``: runs keyed by (case, reach, method)."""
-    case = cfg.case_defs[name]
-    robot = get_robot(case.robot.name, **OmegaConf.to_container(case.robot.options))
+@functools.lru_cache(maxsize=8)
+def _robot(name: str, options: str):
+    return get_robot(name, **json.loads(options))
+
+
+def robot_of(name: str, options: dict):
+    """``get_robot(name, **options)``, built once per process (the cells of one worker)."""
+    return _robot(str(name), json.dumps(dict(options), sort_keys=True))
+
+
+def run_cell(cfg: DictConfig) -> dict:
+    """One cell: the case ``cfg.case``, the reach ``cfg.reach`` [m], the method ``cfg.method``."""
+    check_config(cfg)
+    if cfg.case not in cfg.case_defs:
+        raise UnknownNameError("case", str(cfg.case), list(cfg.case_defs))
+    ms = methods(cfg)
+    if cfg.method not in ms:
+        raise UnknownNameError("method", str(cfg.method), list(ms))
+    case = cfg.case_defs[cfg.case]
+    robot = robot_of(case.robot.name, OmegaConf.to_container(case.robot.options))
     if len(case.q_start) != robot.model.nv:
         raise InvalidInputError(
-            f"case_defs.{name}.q_start", f"expected {robot.model.nv} angles [rad]"
+            f"case_defs.{cfg.case}.q_start", f"expected {robot.model.nv} angles [rad]"
         )
     robot.model.update(np.asarray(list(case.q_start), float), np.zeros(robot.model.nv))
     x_home = robot.model.frame_position("ee")[:2].copy()
-    ms = methods(cfg)
-    runs = {}
-    n, k = len(case.reaches) * len(ms), 0
-    for reach in case.reaches:
-        pm = task_promp(cfg, x_home, float(reach))
-        for method, (solver, weighting, options) in ms.items():
-            k += 1
-            rec = run_one(cfg, case, robot, pm, solver, weighting, options)
-            runs[(str(name), float(reach), method)] = rec
-            if not quiet:
-                status = rec["failure"][:90] or (
-                    f"peak qdd {rec['peak_qdd']:10.1f} rad/s²  peak tau {rec['peak_tau']:9.1f} "
-                    f"N m  ee rms {1e3 * rec['ee_error_rms']:6.1f} mm  "
-                    f"min σ(J) {rec['min_sigma_J']:.4f}"
-                )
-                print(
-                    f"[{name} {k:2d}/{n}] reach {float(reach):.2f} m  {method:16s} {status}",
-                    flush=True,
-                )
-    return {"runs": runs, "x_home": x_home, "robot": robot}
-
-
-def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
-    """Every case of ``cfg.cases``: ``runs`` keyed by (case, reach, method), and per case
-    its robot and home position (``robots``, ``x_home``)."""
-    check_config(cfg)
-    runs, robots, homes = {}, {}, {}
-    for name in cfg.cases:
-        res = run_case(cfg, str(name), quiet=quiet)
-        runs.update(res["runs"])
-        robots[str(name)], homes[str(name)] = res["robot"], res["x_home"]
-    return {"runs": runs, "robots": robots, "x_home": homes}
+    pm = task_promp(cfg, x_home, float(cfg.reach))
+    solver, weighting, options = ms[cfg.method]
+    return run_one(cfg, case, robot, pm, solver, weighting, options)
 
 
 def pseudo_inverse_norms(robot, lam: float, angles: np.ndarray) -> dict[str, np.ndarray]:
