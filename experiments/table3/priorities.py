@@ -46,16 +46,16 @@ def direction_shares(covs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 def _primitive(cfg: DictConfig, robot, prims, prim: str) -> dict:
     """The curves of one primitive's panel column."""
+    from experiments.table3.report import solver_defaults
     from wbc.control import simulate
     from wbc.solvers import weight_shares
 
-    c = OmegaConf.merge(
-        cfg,
-        {"primitive": prim, "adapt": True, "stochastic": False, "priority": "learned"},
-    )
+    c = OmegaConf.create(OmegaConf.to_container(cfg, resolve=True))  # plain: any solver
+    c.merge_with({"primitive": prim, "adapt": True, "stochastic": False, "priority": "learned"})
     c.mismatch.enabled = False
+    c.solver = {"name": "bayesian", "options": solver_defaults("bayesian")}
     obj, goal, lib = run.conditioned_library(c, prims, 0)
-    dt = float(c.dt)
+    dt = c.dt
     grid = None
     z_share = {}
     for mode in run.PRIORITIES:
@@ -119,10 +119,8 @@ def figure(cfg: DictConfig, path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from wbc.robots import get_robot
-
-    robot = get_robot(cfg.robot.name)
-    prims = run.load_library(cfg, robot)
+    robot = run.robot_named(cfg.robot.name)
+    prims = run.load_library(cfg)
     fig, axes = plt.subplots(3, len(scene.PRIMITIVES), figsize=(15, 10.5), squeeze=False)
     colors = {"learned": "k", "time_average": "tab:green", "equal": "tab:gray", "literal": "C3"}
     task_colors = {"library": "tab:blue", "avoidance": "tab:red", "prior": "tab:gray"}

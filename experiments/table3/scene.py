@@ -27,6 +27,7 @@ WALL_POS = np.array([0.42, 0.0, 0.10])  # [m] centre of the wall
 WALL_HALF = np.array([0.015, 0.25, 0.10])  # [m] half extents
 OBSTACLE = "obstacle"
 CAMERA = "table3"  # a camera beside the wall, looking along it
+CLOSE_CAMERA = "table3_close"  # the other side, closer: the wall edge-on, the whole arm
 
 
 def sample_object(rng: np.random.Generator) -> np.ndarray:
@@ -37,6 +38,15 @@ def sample_object(rng: np.random.Generator) -> np.ndarray:
 def target(primitive: str, obj: np.ndarray) -> np.ndarray:
     """Where the end effector ends for ``primitive`` with its object at ``obj`` (x, y)."""
     return np.array([obj[0], obj[1], TARGET_HEIGHT[primitive]])
+
+
+def _look_at(world, name: str, *, eye, at, fovy: float) -> None:
+    """A camera ``name`` at ``eye`` [m] looking at ``at`` [m], the image upright (fovy [deg])."""
+    eye, at = np.asarray(eye, float), np.asarray(at, float)
+    fwd = (at - eye) / np.linalg.norm(at - eye)
+    right = np.cross(fwd, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    world.add_camera(name=name, pos=eye, xyaxes=[*right, *np.cross(right, fwd)], fovy=fovy)
 
 
 def build_spec(
@@ -50,6 +60,7 @@ def build_spec(
     right = np.cross(fwd, [0.0, 0.0, 1.0])
     right /= np.linalg.norm(right)
     world.add_camera(name=CAMERA, pos=eye, xyaxes=[*right, *np.cross(right, fwd)], fovy=50)
+    _look_at(world, CLOSE_CAMERA, eye=[0.38, -1.15, 0.48], at=[0.38, 0.0, 0.33], fovy=45)
     if obstacle:
         world.add_geom(
             name=OBSTACLE,
