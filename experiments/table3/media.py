@@ -59,6 +59,9 @@ def save_video(path: Path, frames: Sequence[np.ndarray], fps: float = VIDEO_FPS)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".mp4", dir=path.parent)
     os.close(fd)
+    mask = os.umask(0)
+    os.umask(mask)
+    os.chmod(tmp, 0o666 & ~mask)  # as open() would (mkstemp makes it 0600)
     try:
         writer = imageio_ffmpeg.write_frames(
             tmp,
