@@ -7,6 +7,7 @@ wbc.solvers  Problem / Solution and the solvers (``bayesian``, ``qp``, ``nullspa
 wbc.robots   Robot models (Pinocchio for the controller, MuJoCo for simulation).
 wbc.tasks    What a task contributes at one instant (ProMP tasks, attractors, posture, priors).
 wbc.control  The control loop (Controller, simulate) and its record (Rollout).
+wbc.viz      Frames of a recorded rollout (MuJoCo's renderer), MP4 videos, frame grids.
 wbc.demonstrations  The demonstration expert for simulated robots (paths + inverse kinematics).
 wbc.errors   The exception hierarchy (every error the library raises derives from WbcError).
 """

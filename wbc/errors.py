@@ -88,3 +88,7 @@ class SolverTimeoutError(SolverError):
 
 class SimulationError(WbcError, RuntimeError):
     """The simulated state or a command became non-finite or otherwise invalid."""
+
+
+class MediaError(WbcError, RuntimeError):
+    """Encoding or writing an image or a video failed (the encoder's message attached)."""
