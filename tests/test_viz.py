@@ -8,6 +8,7 @@ ffmpeg's own decoding (the binary imageio-ffmpeg ships), the grid with the PNG r
 from __future__ import annotations
 
 import os
+import pickle
 import re
 import stat
 import subprocess
@@ -264,7 +265,9 @@ def test_video_round_trip(tmp_path):
     path = save_video(frames, tmp_path / "sub" / "run.mp4", fps=12.5)
     assert path == tmp_path / "sub" / "run.mp4"
     assert os.listdir(path.parent) == ["run.mp4"]  # no temporary file left
-    assert stat.S_IMODE(path.stat().st_mode) == 0o644
+    mask = os.umask(0)
+    os.umask(mask)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~mask  # as open() would make it
     meta, decoded = _decode(path)
     assert meta["codec"] == "h264" and meta["pix_fmt"].startswith("yuv420p")
     assert meta["size"] == (96, 64) and meta["fps"] == pytest.approx(12.5)
@@ -338,8 +341,9 @@ def test_video_encoder_failure_leaves_the_old_file(tmp_path, monkeypatch):
     path = save_video(_pattern(3), tmp_path / "v.mp4")
     old = path.read_bytes()
     monkeypatch.setattr(viz, "_ffmpeg", lambda: "false")  # exits 1 at once
-    with pytest.raises(MediaError, match="exit 1"):
+    with pytest.raises(MediaError, match="exit 1") as info:
         save_video(_pattern(5), path)
+    assert str(pickle.loads(pickle.dumps(info.value))) == str(info.value)  # crosses workers
     assert path.read_bytes() == old
     assert os.listdir(tmp_path) == ["v.mp4"]
 

@@ -75,7 +75,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from wbc._io import atomic_open
+from wbc._io import _umask, atomic_open
 from wbc._validation import as_array, as_number, as_positive
 from wbc.control._rollout import Rollout
 from wbc.errors import InvalidInputError, MediaError, ShapeError, UnknownNameError
@@ -97,8 +97,6 @@ DEFAULT_FPS = 30.0
 FPS_DENOMINATOR = 1001
 #: x264's constant rate factor by default: 0 lossless, 51 worst; 18 is visually lossless.
 DEFAULT_CRF = 18
-#: Permissions of the files written (a temporary file is created 0600).
-FILE_MODE = 0o644
 
 
 # ------------------------------------------------------------------------------ cameras
@@ -527,7 +525,7 @@ def save_video(frames, path, fps: float = DEFAULT_FPS, *, crf: int = DEFAULT_CRF
                 raise MediaError(f"ffmpeg failed writing {str(p)!r} (exit {code}): {msg}")
         with open(tmp, "rb+") as fh:
             os.fsync(fh.fileno())
-        os.chmod(tmp, FILE_MODE)  # mkstemp's 0600 would hide the video from other users
+        os.chmod(tmp, 0o666 & ~_umask())  # as open() would (mkstemp makes it 0600)
         os.replace(tmp, p)
     finally:
         if os.path.exists(tmp):
@@ -639,7 +637,6 @@ def frames_grid(
     try:
         with atomic_open(p) as fh:
             fig.savefig(fh, format="png", dpi=dpi)
-        os.chmod(p, FILE_MODE)
     except OSError as exc:
         raise InvalidInputError("path", f"cannot write {str(p)!r} ({exc})") from exc
     return p
