@@ -9,7 +9,7 @@ STAMP  := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 export PYTHONDONTWRITEBYTECODE =
 
-.PHONY: demo reproduce lasa test lint bench bench-tick venv clean
+.PHONY: demo reproduce lasa test lint bench bench-tick venv ray clean
 
 venv: $(STAMP)
 
@@ -52,6 +52,12 @@ bench: $(STAMP)
 
 bench-tick: $(STAMP)
 	$(PY) benchmarks/bench_tick.py
+
+# The optional Ray launcher (hydra/launcher=ray): see pyproject.toml's `ray` extra for why
+# hydra-ray-launcher is installed without its own dependency pins.
+ray: $(STAMP)
+	$(PY) -m pip install --quiet "ray[default]==2.60.0"
+	$(PY) -m pip install --quiet --no-deps "hydra-ray-launcher==1.2.2"
 
 clean:
 	rm -rf $(VENV) results .pytest_cache .ruff_cache

@@ -30,11 +30,13 @@ import importlib
 import json
 import logging
 import math
+import multiprocessing
 import os
 import pkgutil
 import re
 import shutil
 import sys
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from contextlib import contextmanager
@@ -61,6 +63,57 @@ ALWAYS_OUT_OF_KEY = ("out", "hydra")
 HASH_CHARS = 12
 #: Verbs of the command line (the first argument after the experiment's name).
 VERBS = ("run", "cell", "report")
+
+
+# --------------------------------------------------------------------------- workers
+
+#: How often a worker checks that its driver is still there [s].
+PARENT_POLL_S = 0.2
+_watching = False
+
+
+def end_with_parent(period: float = PARENT_POLL_S) -> bool:
+    """In a worker process (a joblib/loky or multiprocessing child, e.g. of a sweep or of
+    Hydra's joblib launcher), end it within ``period`` [s] of its parent's end.
+
+    A loky worker otherwise finishes its current job, and may take the next, after the
+    driver was killed (SIGTERM, SIGINT, even SIGKILL, which no handler sees): the orphans
+    ran for over 90 s and wrote beside a rerun. A daemon thread polls the parent and calls
+    ``os._exit(1)`` once it is gone (a file being written is left as its temporary file:
+    :func:`wbc._io.atomic_open` never exposes a half-written one). Started once per process,
+    when this module is imported in a child process (every experiment's job imports it) and
+    by the drivers' job functions; a no-op in a main process (a driver is not tied to its
+    shell). Returns whether a watch was started by this call.
+    """
+    global _watching
+    parent = multiprocessing.parent_process()
+    if parent is None or _watching or parent.pid is None:
+        return False
+    ppid = int(parent.pid)
+    direct = os.getppid() == ppid  # not e.g. through a forkserver
+
+    def alive() -> bool:
+        if direct:
+            return os.getppid() == ppid  # re-parented once the parent is gone
+        try:
+            os.kill(ppid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:
+            return True
+        return True
+
+    def watch() -> None:
+        while alive():
+            time.sleep(period)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="wbc-end-with-parent", daemon=True).start()
+    _watching = True
+    return True
+
+
+end_with_parent()  # in a launcher's worker process: from its first job on
 
 
 # --------------------------------------------------------------------------- the contract
@@ -444,8 +497,6 @@ def job(cfg: DictConfig) -> dict:
     """Hydra's task function: one cell, in its run folder (``hydra.runtime.output_dir``).
     Returns the run as plain data (it crosses process boundaries)."""
     from hydra.core.hydra_config import HydraConfig
-
-    from experiments._common import end_with_parent
 
     end_with_parent()  # a worker of a killed driver ends
     exp = get_experiment(str(cfg.experiment))

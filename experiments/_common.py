@@ -10,11 +10,7 @@ import inspect
 import json
 import logging
 import math
-import multiprocessing
-import os
 import sys
-import threading
-import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -37,53 +33,7 @@ CONF_DIR = Path(__file__).resolve().parent / "conf"
 NOT_IN_RECORD_KEY = ("n_reproductions", "out", "hydra")
 
 
-#: How often a worker checks that its driver is still there [s].
-PARENT_POLL_S = 0.2
-_watching = False
-
-
-def end_with_parent(period: float = PARENT_POLL_S) -> bool:
-    """In a worker process (a joblib/loky or multiprocessing child, e.g. of a sweep or of
-    Hydra's joblib launcher), end it within ``period`` [s] of its parent's end.
-
-    A loky worker otherwise finishes its current job, and may take the next, after the
-    driver was killed (SIGTERM, SIGINT, even SIGKILL, which no handler sees): the orphans
-    ran for over 90 s and wrote beside a rerun. A daemon thread polls the parent and calls
-    ``os._exit(1)`` once it is gone (a file being written is left as its temporary file:
-    :func:`wbc._io.atomic_open` never exposes a half-written one). Started once per process,
-    when this module is imported in a child process (every experiment's job imports it) and
-    by the drivers' job functions; a no-op in a main process (a driver is not tied to its
-    shell). Returns whether a watch was started by this call.
-    """
-    global _watching
-    parent = multiprocessing.parent_process()
-    if parent is None or _watching or parent.pid is None:
-        return False
-    ppid = int(parent.pid)
-    direct = os.getppid() == ppid  # not e.g. through a forkserver
-
-    def alive() -> bool:
-        if direct:
-            return os.getppid() == ppid  # re-parented once the parent is gone
-        try:
-            os.kill(ppid, 0)
-        except ProcessLookupError:
-            return False
-        except PermissionError:
-            return True
-        return True
-
-    def watch() -> None:
-        while alive():
-            time.sleep(period)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="wbc-end-with-parent", daemon=True).start()
-    _watching = True
-    return True
-
-
-end_with_parent()  # in a sweep's worker: from its first job on
+from experiments._app import end_with_parent  # noqa: E402  (moved; this module goes)
 
 
 def hydra_cli(config_name: str, run: Callable[[DictConfig], object]) -> Callable[[], None]:

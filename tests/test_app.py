@@ -7,6 +7,7 @@ seed (bayesian and damped on the 3-link arm near full extension)."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -286,3 +287,33 @@ def test_check_solvers_knows_backend_options():
     with pytest.raises(UnknownNameError, match="backend_options") as err:
         _app.check_solvers({"a": {"solver": {"name": "qp", "options": {"eps_abs": 1e-9}}}})
     assert err.value.param == "a.solver.options.eps_abs"
+
+
+def test_the_worked_example_of_docs_experiments_runs_as_written(tmp_path):
+    text = (ROOT / "docs" / "experiments.md").read_text()
+    code = text.split("<!-- worked-example -->\n```python\n", 1)[1].split("```", 1)[0]
+    (tmp_path / "mylab").mkdir()
+    (tmp_path / "mylab" / "__init__.py").write_text("")
+    (tmp_path / "mylab" / "reach.py").write_text(code)
+    env = {**os.environ, "MUJOCO_GL": "egl", "PYTHONPATH": f"{tmp_path}{os.pathsep}{ROOT}"}
+
+    def run(*args):
+        return subprocess.run(
+            [sys.executable, "-m", "experiments", "mylab.reach", *args],
+            cwd=ROOT,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+
+    out = tmp_path / "out"
+    proc = run("gains=[1,3]", f"out={out}", "hydra.launcher.n_jobs=2")
+    assert proc.returncode == 0, proc.stderr
+    table = (out / "reach.md").read_text()
+    # x(T) = 1 - exp(-k T), T = 1 s: the analytic value, not the code's own
+    assert f"| 1 | {1 - math.exp(-1):.3f} |" in table and f"| 3 | {1 - math.exp(-3):.3f} |" in table
+    proc = run("gains=[1,3]", f"out={out}", "hydra.launcher.n_jobs=2")
+    assert proc.stdout.count("(reused)") == 2
+    proc = run("gain=fast", f"out={out}")
+    assert proc.returncode != 0 and "gain" in proc.stderr
