@@ -38,7 +38,12 @@ def _result(script: str):
 
 def test_every_example_is_tested():
     scripts = {p.name for p in EXAMPLES.glob("*.py")} - {"common.py"}
-    assert scripts == {"ur5_reach_pose.py", "solver_swap.py", "own_robot.py"}
+    assert scripts == {
+        "ur5_reach_pose.py",
+        "solver_swap.py",
+        "own_robot.py",
+        "standing_humanoid.py",
+    }
 
 
 def test_ur5_reach_pose():
@@ -64,6 +69,16 @@ def test_own_robot():
     r = _result("own_robot.py")
     assert r["nv"] == 7
     assert r["position_error_m"] < 5e-3 and r["orientation_error_rad"] < 0.02
+
+
+def test_standing_humanoid_recovers_a_push():
+    r = _result("standing_humanoid.py")
+    assert r["solver"] == "qp" and r["push_N"] == 60.0
+    # the push moves the centre of mass (measured 1.8 cm) and it comes back (0.2 mm)
+    assert r["com_peak_shift_m"] > 0.01 and r["com_final_error_m"] < 0.002
+    assert r["base_drop_m"] < 0.10  # the fall criterion of issue 8: it did not fall
+    # qp's forces stay in the linearised friction cones at every tick
+    assert r["cone_violation_ticks"] == 0 and r["min_cone_margin_N"] > -1e-6
 
 
 def test_readme_loop_runs_as_written(tmp_path):
