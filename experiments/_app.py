@@ -596,6 +596,35 @@ def _hydra_settings(name: str, verb: str) -> list[str]:
     return settings
 
 
+#: Hydra's flags that take a value (``--cfg job``); ``--info`` takes one of its choices.
+_VALUE_FLAGS = (
+    "--cfg", "-c", "--package", "-p", "--config-path", "-cp", "--config-name", "-cn",
+    "--config-dir", "-cd", "--experimental-rerun",
+)  # fmt: skip
+_INFO_CHOICES = ("all", "config", "defaults", "defaults-tree", "plugins", "searchpath")
+
+
+def _split_flags(args: Sequence[str]) -> tuple[list[str], list[str]]:
+    """Hydra's flags (with their values) apart from the overrides."""
+    flags, overrides = [], []
+    it = iter(range(len(args)))
+    for i in it:
+        a = args[i]
+        if not a.startswith("-"):
+            overrides.append(a)
+            continue
+        flags.append(a)
+        nxt = args[i + 1] if i + 1 < len(args) else None
+        if (
+            nxt is not None
+            and "=" not in a
+            and (a in _VALUE_FLAGS or (a == "--info" and nxt in _INFO_CHOICES))
+        ):
+            flags.append(nxt)
+            next(it)
+    return flags, overrides
+
+
 def _usage() -> str:
     return (
         "usage: python -m experiments <name> [run|cell|report] [--fresh] [Hydra overrides]\n"
@@ -623,10 +652,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     if verb == "report":
         return _report_main(exp, rest)
-    flags = [a for a in rest if a.startswith("-")]  # Hydra's (--cfg job, -m, --help)
-    rest = [a for a in rest if not a.startswith("-")]
+    flags, overrides = _split_flags(rest)
+    rest = overrides
     if verb == "run":
-        flags = ["--multirun", *(f for f in flags if f not in ("-m", "--multirun"))]
+        flags = [f for f in flags if f not in ("-m", "--multirun")]
+        shows = ("--cfg", "-c", "--info", "-i", "--help", "-h", "--hydra-help")
+        if not any(f in shows or f.startswith("--shell-completion") for f in flags):
+            flags.insert(0, "--multirun")  # every cell a job of the launcher
     if fresh:
         os.environ["WBC_FRESH"] = "1"
     status = {"code": 0}
