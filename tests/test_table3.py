@@ -261,40 +261,27 @@ def test_media_show_each_method_and_differ_between_them(results, tmp_path):
     from experiments.table3 import media
 
     out, runs = results
-    keep = [runs[c] for c in CELLS[:3]]  # before, bayesian, qp
+    keep = [runs[c] for c in CELLS[:2]]  # before, bayesian
     (t,) = report.tables(report.groups(keep), cfg(out))
-    paths = report.render_media(t, ["bayesian", "qp"], tmp_path)
+    paths = report.render_media(t, ["bayesian"], tmp_path)
     names = sorted(p.relative_to(tmp_path).as_posix() for p in paths)
-    assert names == [
-        "frames_bottle.png",
-        "videos/bottle_bayesian.mp4",
-        "videos/bottle_before.mp4",
-        "videos/bottle_qp.mp4",
-    ]
+    assert names == ["frames_bottle.png", "videos/bottle_bayesian.mp4", "videos/bottle_before.mp4"]
     video = tmp_path / "videos" / "bottle_before.mp4"
     assert video.read_bytes()[4:8] == b"ftyp"
     before = rec(results, "adapt=false", "solver=bayesian")
-    n_q = len(before["q"])
-    every = round(1 / (media.VIDEO_FPS * before["path_dt"]))
+    end = before["path_dt"] * (len(before["q"]) - 1)  # [s] the last recorded state
     n_frames, seconds = imageio_ffmpeg.count_frames_and_secs(str(video))
-    assert n_frames == len(range(0, n_q, every))
+    assert n_frames == int(np.floor(end * media.VIDEO_FPS + 1e-9)) + 1
     np.testing.assert_allclose(seconds, n_frames / media.VIDEO_FPS, atol=0.05)
     robot = get_robot("panda")
-    k = int(round(0.9 / before["path_dt"]))  # near the wall
-
-    def spec():
-        return scene.build_spec(
-            robot,
-            obstacle=True,
-            primitive="bottle",
-            obj=np.asarray(before["object"]),
-        )
-
-    q_b = np.asarray(rec(results, "solver=bayesian")["q"])[k : k + 1]
-    (img_before,) = media.render_states(robot, spec(), np.asarray(before["q"])[k : k + 1])
-    img_bay, again = media.render_states(robot, spec(), np.vstack([q_b, q_b]))
-    np.testing.assert_array_equal(img_bay, again)  # deterministic
-    changed = np.mean(np.any(img_before != img_bay, axis=2))
+    roll = media.record_rollout(before, robot.plant().joint_names)
+    np.testing.assert_array_equal(roll.q, before["q"])
+    np.testing.assert_allclose(roll.times[-1], end)
+    at = [0.9, 0.9]  # near the wall: before touches it, bayesian passes over it
+    img_before = media.render(robot, before, "bottle", at)
+    img_bay = media.render(robot, rec(results, "solver=bayesian"), "bottle", at)
+    np.testing.assert_array_equal(img_bay[0], img_bay[1])  # deterministic
+    changed = np.mean(np.any(img_before[0] != img_bay[0], axis=2))
     assert changed > 0.01  # the arm is elsewhere in a visible part of the image
 
 

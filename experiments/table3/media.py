@@ -1,118 +1,66 @@
-"""Frames and videos of Table III's reproductions, rendered offscreen by MuJoCo.
+"""Frames and videos of Table III's reproductions, through :mod:`wbc.viz`.
 
-The report replays the joint positions a cell recorded (``q`` every ``path_dt`` [s]) in the
-reproduction's scene (wall, object) and renders them from :data:`scene.CLOSE_CAMERA`, a
-camera beside the wall looking along it, close enough that the hand's height over the wall
-and its end above the object can be told apart between methods.
+A cell records the joint positions ``q`` every ``path_dt`` [s] (:func:`run.reproduce`); the
+report puts them, at rest, into the reproduction's scene (wall, object) and renders them
+offscreen (:func:`wbc.viz.render_rollout`, contact points marked) from
+:data:`scene.CLOSE_CAMERA`: beside the wall, looking along it, so that the wall is seen
+edge-on and the hand's height over it and its end above the object tell the methods apart.
 """
 
 from __future__ import annotations
 
-import os
-import tempfile
-from collections.abc import Sequence
-from pathlib import Path
-
 import numpy as np
 
 from experiments.table3 import scene
-from wbc._io import atomic_open
-from wbc.errors import InvalidInputError
+from wbc.control import Rollout
+from wbc.viz import frames_grid, render_rollout, save_video
+
+__all__ = ["HEIGHT", "VIDEO_FPS", "WIDTH", "frames_grid", "record_rollout", "render", "save_video"]
 
 WIDTH, HEIGHT = 480, 360  # [px] of a rendered frame
-VIDEO_FPS = 25.0  # [1/s]
-#: Offscreen rendering in software (no GPU): shadow map and anti-aliasing that cost a tenth
-#: of MuJoCo's defaults (4096, 4 samples) per frame and still look like it.
+VIDEO_FPS = 25.0  # [1/s] of simulated time
+#: Offscreen rendering in software (no GPU): a shadow map a quarter of MuJoCo's default
+#: side (4096) costs a tenth of the time per frame (about 15 ms instead of 0.2 s).
 SHADOW_SIZE = 1024
-OFF_SAMPLES = 4
 
 
-def render_states(
-    robot, spec, qs: np.ndarray, *, camera: str = scene.CLOSE_CAMERA, size=(WIDTH, HEIGHT)
-) -> list[np.ndarray]:
-    """Images (H, W, 3) uint8 of the scene ``spec`` with the robot at each row of ``qs``
-    (M, nv) [rad], at rest, from ``camera``."""
+def record_rollout(record: dict, joint_names) -> Rollout:
+    """The recorded motion of a cell's ``record`` as a :class:`wbc.control.Rollout`: the
+    joint positions ``q`` (M, n) [rad] at ``k · path_dt`` [s], at rest (velocities,
+    accelerations and torques are not recorded: zeros)."""
+    q = np.asarray(record["q"], dtype=float)
+    zeros = np.zeros_like(q)
+    dt = float(record["path_dt"])
+    return Rollout(
+        times=dt * np.arange(q.shape[0]),
+        q=q,
+        qd=zeros,
+        qdd=zeros,
+        tau=zeros,
+        joint_names=tuple(joint_names),
+        dt=dt,
+    )
+
+
+def render(robot, record: dict, primitive: str, times=None, *, fps: float = VIDEO_FPS):
+    """Frames (n, HEIGHT, WIDTH, 3) uint8 of ``record`` (a cell of ``primitive``) in its
+    scene at ``times`` [s] (``None``: ``fps`` frames a second), contact points marked."""
+    spec = scene.build_spec(
+        robot, obstacle=True, primitive=primitive, obj=np.asarray(record["object"])
+    )
     spec.visual.quality.shadowsize = SHADOW_SIZE
-    spec.visual.quality.offsamples = OFF_SAMPLES
     plant = robot.plant(spec=spec)
     try:
-        out = []
-        for q in np.asarray(qs, dtype=float):
-            plant.reset(q)
-            out.append(plant.render(camera=camera, width=size[0], height=size[1]))
-        return out
+        roll = record_rollout(record, plant.joint_names)
+        return render_rollout(
+            plant,
+            roll,
+            times,
+            fps=fps,
+            camera=scene.CLOSE_CAMERA,
+            width=WIDTH,
+            height=HEIGHT,
+            contacts=True,
+        )
     finally:
         plant.close()
-
-
-def save_video(path: Path, frames: Sequence[np.ndarray], fps: float = VIDEO_FPS) -> Path:
-    """Write ``frames`` (each (H, W, 3) uint8, all one size) as an H.264 MP4 at ``fps``
-    through imageio-ffmpeg, atomically (written beside ``path``, then moved onto it)."""
-    import imageio_ffmpeg
-
-    if not frames:
-        raise InvalidInputError("frames", "expected at least one frame")
-    h, w = frames[0].shape[:2]
-    if any(f.shape != (h, w, 3) for f in frames):
-        raise InvalidInputError("frames", f"expected every frame of shape ({h}, {w}, 3)")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".mp4", dir=path.parent)
-    os.close(fd)
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(tmp, 0o666 & ~mask)  # as open() would (mkstemp makes it 0600)
-    try:
-        writer = imageio_ffmpeg.write_frames(
-            tmp,
-            (w, h),
-            fps=fps,
-            codec="libx264",
-            pix_fmt_out="yuv420p",
-            macro_block_size=8,
-            ffmpeg_log_level="error",
-        )
-        writer.send(None)
-        for frame in frames:
-            writer.send(np.ascontiguousarray(frame, dtype=np.uint8))
-        writer.close()
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
-
-
-def frames_grid(
-    images: Sequence[Sequence[np.ndarray]],
-    rows: Sequence[str],
-    cols: Sequence[str],
-    path: Path,
-    title: str = "",
-) -> Path:
-    """``images[r][c]`` in a grid, row labels on the left, column labels on top (PNG)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    n_r, n_c = len(rows), len(cols)
-    fig, axes = plt.subplots(n_r, n_c, figsize=(2.9 * n_c, 2.3 * n_r + 0.5), squeeze=False)
-    for r in range(n_r):
-        for c in range(n_c):
-            ax = axes[r, c]
-            ax.imshow(images[r][c])
-            ax.set_xticks([])
-            ax.set_yticks([])
-            if r == 0:
-                ax.set_title(cols[c], fontsize=10)
-            if c == 0:
-                ax.set_ylabel(rows[r], fontsize=10)
-    if title:
-        fig.suptitle(title, fontsize=11)
-    fig.tight_layout()
-    with atomic_open(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=90)
-    plt.close(fig)
-    return Path(path)

@@ -753,42 +753,39 @@ FRAME_TIMES = (0.5, 0.9, 1.3, 2.0)  # [s] of the frames
 MEDIA_PRIMITIVE = "bottle"
 
 
-def _media_spec(robot, obj):
-    return scene.build_spec(robot, obstacle=True, primitive=MEDIA_PRIMITIVE, obj=obj)
-
-
 def render_media(t: Table, solvers: list[str], out: Path) -> list[Path]:
     """Frames of the lowest ``rep`` of each main method of the bottle (one row a method, at
-    :data:`FRAME_TIMES`) from the close side camera, and a video of each."""
+    :data:`FRAME_TIMES`, the last one clipped to the end of the motion) from the close side
+    camera, contact points marked, and an MP4 of each (``videos/bottle_<method>.mp4``)."""
     from experiments.table3 import media, run
 
-    rows, names, written = [], [], []
+    rows, written = {}, []
     for method in _main_methods(t, solvers):
         g = t.find(MEDIA_PRIMITIVE, method)
         if g is None or "q" not in g.records[0]:
             continue
-        rec, config = g.records[0], g.runs[0].config
-        robot = run.robot_named(config["robot"]["name"])
-        obj = np.asarray(rec["object"])
-        q = np.asarray(rec["q"])
-        step = float(rec["path_dt"])
-        ks = [min(int(round(tt / step)), q.shape[0] - 1) for tt in FRAME_TIMES]
-        rows.append(media.render_states(robot, _media_spec(robot, obj), q[ks]))
-        names.append(f"{_legend(method, t, MEDIA_PRIMITIVE)}\nrep {g.reps[0]}")
-        every = max(1, int(round(1.0 / (media.VIDEO_FPS * step))))
-        frames = media.render_states(robot, _media_spec(robot, obj), q[::every])
-        fps = 1.0 / (every * step)
-        written.append(
-            media.save_video(out / "videos" / f"{MEDIA_PRIMITIVE}_{method}.mp4", frames, fps)
+        rec = g.records[0]
+        robot = run.robot_named(g.runs[0].config["robot"]["name"])
+        end = float(rec["path_dt"]) * (len(rec["q"]) - 1)
+        times = [min(tt, end) for tt in FRAME_TIMES]
+        rows[f"{_legend(method, t, MEDIA_PRIMITIVE)}\nrep {g.reps[0]}"] = media.render(
+            robot, rec, MEDIA_PRIMITIVE, times
         )
+        frames = media.render(robot, rec, MEDIA_PRIMITIVE)  # VIDEO_FPS frames a second
+        path = out / "videos" / f"{MEDIA_PRIMITIVE}_{method}.mp4"
+        written.append(media.save_video(frames, path, fps=media.VIDEO_FPS))
     if rows:
-        cols = [f"t = {tt:.1f} s" for tt in FRAME_TIMES]
-        title = (
-            f"Table III, {MEDIA_PRIMITIVE}: the same object (seed {t.base['seed']}), each "
-            "method; the wall edge-on in the middle"
-        )
         written.insert(
-            0, media.frames_grid(rows, names, cols, out / f"frames_{MEDIA_PRIMITIVE}.png", title)
+            0,
+            media.frames_grid(
+                rows,
+                out / f"frames_{MEDIA_PRIMITIVE}.png",
+                titles=[f"t = {tt:.1f} s" for tt in FRAME_TIMES],
+                suptitle=(
+                    f"Table III, {MEDIA_PRIMITIVE}: the same object (seed {t.base['seed']}), "
+                    "each method; the wall edge-on in the middle, contacts marked"
+                ),
+            ),
         )
     return written
 
