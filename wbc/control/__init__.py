@@ -38,6 +38,14 @@ torque_limits=True, joint_limits=False, tau_max=None, force_sigma=None, solver_o
     ``step`` returns ``(qdd (nv,), tau (na,), solution)``, ``solution.info["forces"]``
     (nc, 3) [N], ``"cone_violated"``; ``n_cone_violations`` counts the ticks whose forces
     leave a friction cone. ``simulate`` records the forces (``Rollout.forces``).
+``PlacoController(robot, tasks=(), *, contacts, dt, urdf=None, torque_limits=True,
+tau_max=None, torque_cost=1e-3, mirror_model=True)``
+    The peer: PlaCo's ``DynamicsSolver`` on the same robot (URDF), contacts (a
+    ``ContactSet``: a sole's four corners as one planar contact, a hand as a point contact)
+    and targets (``PlacoPositionTask``, ``PlacoComTask``, ``PlacoPostureTask``: constants or
+    functions of time, e.g. ``promp_target(promp)``, soft with hand-set weights);
+    ``step`` returns ``(qdd (nv,), tau (na,), solution)``, ``solution.info["wrenches"]``,
+    ``"forces"``, ``"cone_violated"``. docs/tasks.md "PlaCo as the peer".
 ``RobotLimits(position=True, velocity=True, torque=True, tau_max=None, qdd_max=None)``
     A ``limits`` callable from the model's joint, velocity and torque limits over one step.
 ``simulate(robot_or_plant, controller, duration, *, q0=None, qd0=None,
@@ -61,6 +69,14 @@ See docs/tasks.md.
 """
 
 from wbc.control._controller import TIMING_FIELDS, Command, Controller, RobotLimits
+from wbc.control._placo import (
+    PlacoComTask,
+    PlacoController,
+    PlacoPositionTask,
+    PlacoPostureTask,
+    placo_urdf,
+    promp_target,
+)
 from wbc.control._rollout import (
     LIMITS_SUMMARY_KEYS,
     ROLLOUT_FORMAT,
@@ -81,8 +97,14 @@ __all__ = [
     "TIMING_FIELDS",
     "Command",
     "Controller",
+    "PlacoComTask",
+    "PlacoController",
+    "PlacoPositionTask",
+    "PlacoPostureTask",
     "RobotLimits",
     "Rollout",
     "WholeBodyController",
+    "placo_urdf",
+    "promp_target",
     "simulate",
 ]

@@ -12,6 +12,7 @@ from time import perf_counter
 import numpy as np
 
 from wbc.control._controller import Controller, _with_context
+from wbc.control._placo import PlacoController
 from wbc.control._rollout import CHANNELS, ROLLOUT_TIMING, Rollout
 from wbc.control._wholebody import WholeBodyController
 from wbc.errors import InvalidInputError, SimulationError, SolverError, WbcError
@@ -161,13 +162,17 @@ def simulate(
     c_bodies: list[tuple[str, str]] = []
     c_dist: list[float] = []
     c_pos: list[np.ndarray] = []
-    whole = isinstance(controller, WholeBodyController)
+    whole = isinstance(controller, WholeBodyController | PlacoController)
     frames = tuple(controller.contacts.frames) if whole else ()
     FORCES = np.empty((N, len(frames), 3)) if frames else None
     CONE = np.zeros(N, dtype=bool) if frames else None
     every = max(1, N // 10)
     step = controller.step
-    if getattr(step, "__func__", None) in (Controller.step, WholeBodyController.step):
+    if getattr(step, "__func__", None) in (
+        Controller.step,
+        WholeBodyController.step,
+        PlacoController.step,
+    ):
         step = functools.partial(step, check=False)  # the plant's states are finite float64
 
     for k in range(N):
