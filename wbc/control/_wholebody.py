@@ -315,12 +315,7 @@ class WholeBodyController(Controller):
                 avg_rows.append(g)
         self._T = T
         self._body_points = tuple(self._contacts.frames[i] for i in pts)
-        model = self._model
-        self._body_ids = (
-            tuple(model.frame_id(f) for f in self._body_points)
-            if getattr(model, "pin_data", None) is not None
-            else ()
-        )
+        self._body_index = np.array(pts, dtype=np.intp)
         G = len(body)
         avg = np.zeros((G, len(pts)))
         for j, g in enumerate(avg_rows):
@@ -344,13 +339,10 @@ class WholeBodyController(Controller):
         nv, nu = self._nv, self._nu
         parts_A, parts_b = [rows.A_dyn[:, :nv]], [rows.b_dyn]
         if self._body_points:
-            model = self._model
-            oMf = getattr(model, "pin_data", None)
-            if oMf is not None:  # the frames' placements of the update, read directly
-                oMf = oMf.oMf
-                P = np.array([oMf[i].translation for i in self._body_ids])  # (k, 3)
-            else:
-                P = np.array([model.frame_position(f) for f in self._body_points])
+            P = rows.positions  # the points' positions where the rows computed them
+            if P is None:
+                P = self._contacts.positions(self._model)
+            P = P[self._body_index]  # (k, 3)
             R = P - self._centroid @ P  # r_i = p_i − c
             x, y, z = R[:, 0], R[:, 1], R[:, 2]
             T = self._T.copy()
@@ -372,7 +364,9 @@ class WholeBodyController(Controller):
         # rows in [m²/s²]; scaled alike, a near-exact term is as well conditioned as the
         # geometry allows (the solution set is the same)
         norms = np.sqrt(np.einsum("ij,ij->i", A, A))
-        norms[norms == 0.0] = 1.0
+        unit = norms > 0.0
+        norms[~unit] = 1.0
+        self._A_norm = unit.astype(float)  # the scaled rows' norms: 1 (0 for a zero row)
         return A / norms[:, None], b / norms
 
     def _build(self, t: float) -> Problem:
@@ -495,10 +489,15 @@ class WholeBodyController(Controller):
         c3 = perf_counter()
         x = sol.qdd
         A, b = self._A, self._b
-        scale = np.sqrt(np.einsum("ij,ij->i", A, A)) * math.sqrt(float(x @ x)) + np.abs(b)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            res = np.abs(A @ x - b) / np.where(scale > 0, scale, 1.0)
-        worst = float(res.max(initial=0.0))
+        xx = float(x @ x)
+        if math.isfinite(xx):  # per row |A_i x − b_i| / (‖A_i‖ ‖x‖ + |b_i|), ‖A_i‖ = 1 or 0
+            scale = self._A_norm * math.sqrt(xx) + np.abs(b)
+            scale[scale == 0.0] = 1.0
+            res = np.abs(A @ x - b)
+            res /= scale
+            worst = float(res.max(initial=0.0))
+        else:
+            worst = math.inf
         if not worst <= EQUALITY_TOL:
             raise SolverError(
                 f"at t = {t:.6g} s: solver {self._solver.name!r} returned an x = (q̈, f) that "

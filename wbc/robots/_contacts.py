@@ -24,15 +24,20 @@ no unactuated rows (0 rows of dynamics; every joint actuated).
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from wbc._validation import as_vector
 from wbc.errors import InvalidInputError, ShapeError, UnknownNameError
+from wbc.robots._pin import pin
+
+#: Pinocchio's world-aligned frame (the axes of every contact row).
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 __all__ = ["ContactSet", "PointContact", "WholeBodyRows", "friction_pyramid"]
 
@@ -151,6 +156,9 @@ class WholeBodyRows:
         The contact Jacobian ``J_c`` and ``J̇_c q̇`` [m/s²].
     frames
         The contact frames, in the order of ``f``.
+    positions (nc, 3) or None
+        The contact points' positions [m] where the rows used them (the anchors' term), else
+        None (:meth:`ContactSet.positions` computes them).
     """
 
     nv: int
@@ -158,7 +166,6 @@ class WholeBodyRows:
     nf: int
     A_dyn: np.ndarray
     b_dyn: np.ndarray
-    A_contact: np.ndarray
     b_contact: np.ndarray
     G: np.ndarray
     h: np.ndarray
@@ -167,12 +174,26 @@ class WholeBodyRows:
     J: np.ndarray
     drift: np.ndarray
     frames: tuple[str, ...]
-    A_eq: np.ndarray = field(init=False)
-    b_eq: np.ndarray = field(init=False)
+    positions: np.ndarray | None = None
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "A_eq", np.vstack((self.A_dyn, self.A_contact)))
-        object.__setattr__(self, "b_eq", np.concatenate((self.b_dyn, self.b_contact)))
+    # A_contact, A_eq and b_eq are made on first access (a control tick reads J and the
+    # right-hand sides; the stacked matrices are for inspection and tests).
+    @functools.cached_property
+    def A_contact(self) -> np.ndarray:
+        """``[J_c, 0]`` (nf, nx)."""
+        A = np.zeros((self.nf, self.nv + self.nf))
+        A[:, : self.nv] = self.J
+        return A
+
+    @functools.cached_property
+    def A_eq(self) -> np.ndarray:
+        """``[A_dyn; A_contact]`` (nu + nf, nx)."""
+        return np.vstack((self.A_dyn, self.A_contact))
+
+    @functools.cached_property
+    def b_eq(self) -> np.ndarray:
+        """``[b_dyn; b_contact]`` (nu + nf,)."""
+        return np.concatenate((self.b_dyn, self.b_contact))
 
     @property
     def nx(self) -> int:
@@ -281,6 +302,8 @@ class ContactSet:
                 rhs.append(np.array([contact.f_max]))
         self._G_f = np.vstack(rows)
         self._h = np.concatenate(rhs)
+        self._G_cache: dict[int, np.ndarray] = {}
+        self._ids_cache: tuple | None = None
 
     @classmethod
     def from_robot(
@@ -361,41 +384,92 @@ class ContactSet:
             out[c] = contact.mu * fn - float(np.linalg.norm(f[c] - fn * n))
         return out
 
+    def _frame_ids(self, model) -> tuple[int, ...] | None:
+        """The contact frames' Pinocchio indices in ``model`` (cached per model), or None for
+        a model without ``pin_model`` / ``pin_data`` (a stand-in: its public methods are
+        used)."""
+        cache = self._ids_cache
+        if cache is not None and cache[0] is model:
+            return cache[1]
+        if getattr(model, "pin_model", None) is None or getattr(model, "pin_data", None) is None:
+            return None
+        pm = model.pin_model
+        ids = tuple(int(model.frame_id(f)) for f in self._frames)
+        parents = np.array([int(pm.frames[i].parentJoint) for i in ids])
+        joints = tuple(int(j) for j in dict.fromkeys(parents.tolist()))
+        local = np.array([pm.frames[i].placement.translation for i in ids])  # (nc, 3)
+        groups = tuple((j, np.flatnonzero(parents == j)) for j in joints)
+        self._ids_cache = (model, ids, groups, local)
+        return ids
+
+    def positions(self, model) -> np.ndarray:
+        """The contact points' positions (nc, 3) [m] at the model's last update (from the
+        placements of their parent joints: one Pinocchio read per rigid body)."""
+        if self._frame_ids(model) is None:
+            return np.array([model.frame_position(f) for f in self._frames])
+        _, _, groups, local = self._ids_cache
+        oMi = model.pin_data.oMi
+        P = np.empty((self.nc, 3))
+        for j, idx in groups:
+            M = oMi[j]
+            P[idx] = local[idx] @ M.rotation.T + M.translation
+        return P
+
+    def _G(self, nv: int) -> np.ndarray:
+        """``[0, G_f]`` (ng, nv + nf), constant for a given nv (read-only)."""
+        G = self._G_cache.get(nv)
+        if G is None:
+            G = np.zeros((self._G_f.shape[0], nv + self.nf))
+            G[:, nv:] = self._G_f
+            G.setflags(write=False)
+            self._G_cache[nv] = G
+        return G
+
     def rows(self, model) -> WholeBodyRows:
         """The :class:`WholeBodyRows` at the state of ``model``'s last ``update``."""
         nv = int(model.nv)
         nu = int(model.n_base) if getattr(model, "is_floating", False) else 0
-        J = np.vstack([model.frame_jacobian(f) for f in self._frames])  # (nf, nv)
-        drift = np.concatenate([model.frame_bias(f) for f in self._frames])  # (nf,)
-        M, hq = model.mass_matrix(), model.nonlinear_effects()
         nf = self.nf
-        JT = J.T  # (nv, nf)
-        A_dyn = np.hstack((M[:nu], -JT[:nu]))
-        b_dyn = -hq[:nu]
+        ids = self._frame_ids(model)
+        J = np.empty((nf, nv))
+        drift = np.empty(nf)
+        if ids is not None:  # Pinocchio directly: what frame_jacobian / frame_bias return
+            pm, pd = model.pin_model, model.pin_data
+            for k, fid in enumerate(ids):
+                J[3 * k : 3 * k + 3] = pin.getFrameJacobian(pm, pd, fid, _LWA)[:3]
+                drift[3 * k : 3 * k + 3] = pin.getFrameClassicalAcceleration(
+                    pm, pd, fid, _LWA
+                ).linear
+        else:
+            for k, f in enumerate(self._frames):
+                J[3 * k : 3 * k + 3] = model.frame_jacobian(f)
+                drift[3 * k : 3 * k + 3] = model.frame_bias(f)
+        M, hq = model.mass_matrix(), model.nonlinear_effects()
+        MJ = np.empty((nv, nv + nf))  # [M, −J_cᵀ]: its first nu rows are A_dyn, the rest tau_A
+        MJ[:, :nv] = M
+        np.negative(J.T, out=MJ[:, nv:])
         target = -drift
         if self.kd > 0.0:
-            target = target - self.kd * (J @ model.qd)
+            target -= self.kd * (J @ model.qd)
+        P = None
         if self.kp > 0.0 and self._anchors is not None:
-            p = np.concatenate([model.frame_position(f) for f in self._frames])
-            target = target - self.kp * (p - self._anchors.reshape(-1))
-        A_contact = np.hstack((J, np.zeros((nf, nf))))
-        G = np.hstack((np.zeros((self._G_f.shape[0], nv)), self._G_f))
-        tau_A = np.hstack((M[nu:], -JT[nu:]))
+            P = self.positions(model)
+            target -= self.kp * (P - self._anchors).reshape(-1)
         return WholeBodyRows(
             nv=nv,
             nu=nu,
             nf=nf,
-            A_dyn=A_dyn,
-            b_dyn=b_dyn,
-            A_contact=A_contact,
+            A_dyn=MJ[:nu],
+            b_dyn=-hq[:nu],
             b_contact=target,
-            G=G,
+            G=self._G(nv),
             h=self._h.copy(),
-            tau_A=tau_A,
-            tau_b=hq[nu:].copy(),
+            tau_A=MJ[nu:],
+            tau_b=hq[nu:],
             J=J,
             drift=drift,
             frames=self._frames,
+            positions=P,
         )
 
     def __repr__(self) -> str:
