@@ -69,6 +69,10 @@ CONE_TOL = 1e-6
 #: docstring).
 EQUALITY_VARIANCE = 1e-10
 
+#: The entries of ``[r]×`` in the order of ``_prepare_reduction``'s cells: −z, y, z, −x, −y, x.
+_SKEW_AXES = np.array([2, 1, 2, 0, 1, 0])
+_SKEW_SIGNS = np.array([-1.0, 1.0, 1.0, -1.0, -1.0, 1.0])
+
 #: How the rows are handed to a solver (``WholeBodyController.mode``).
 MODES = ("limits", "equalities", "terms")
 
@@ -337,29 +341,33 @@ class WholeBodyController(Controller):
         scaled to unit norm.
         """
         nv, nu = self._nv, self._nu
-        parts_A, parts_b = [rows.A_dyn[:, :nv]], [rows.b_dyn]
-        if self._body_points:
-            P = rows.positions  # the points' positions where the rows computed them
-            if P is None:
-                P = self._contacts.positions(self._model)
-            P = P[self._body_index]  # (k, 3)
-            R = P - self._centroid @ P  # r_i = p_i − c
-            x, y, z = R[:, 0], R[:, 1], R[:, 2]
-            T = self._T.copy()
-            T.flat[self._skew] = np.stack((-z, y, z, -x, -y, x), axis=1).ravel()
-            parts_A.append(T @ rows.J)
-            parts_b.append(T @ rows.b_contact)
-        for idx in self._svd_groups:
-            rsel = (3 * idx[:, None] + np.arange(3)).ravel()
-            Jg, bg = rows.J[rsel], rows.b_contact[rsel]
-            U, sv, Vt = np.linalg.svd(Jg, full_matrices=False)
-            k = int(np.count_nonzero(sv > RANK_RTOL * sv[0])) if sv.size and sv[0] > 0 else 0
-            parts_A.append(sv[:k, None] * Vt[:k])
-            parts_b.append(U[:, :k].T @ bg)
-        b = np.concatenate(parts_b)
-        A = np.zeros((b.shape[0], self._nx))
-        A[:, :nv] = np.concatenate(parts_A)
-        A[:nu, nv:] = rows.A_dyn[:, nv:]
+        n6 = self._T.shape[0]  # 6 rows per rigid body
+        if self._svd_groups:
+            parts_A, parts_b = [rows.A_dyn[:, :nv]], [rows.b_dyn]
+            if n6:
+                T = self._moment_map(rows)
+                parts_A.append(T @ rows.J)
+                parts_b.append(T @ rows.b_contact)
+            for idx in self._svd_groups:
+                rsel = (3 * idx[:, None] + np.arange(3)).ravel()
+                Jg, bg = rows.J[rsel], rows.b_contact[rsel]
+                U, sv, Vt = np.linalg.svd(Jg, full_matrices=False)
+                k = int(np.count_nonzero(sv > RANK_RTOL * sv[0])) if sv.size and sv[0] > 0 else 0
+                parts_A.append(sv[:k, None] * Vt[:k])
+                parts_b.append(U[:, :k].T @ bg)
+            b = np.concatenate(parts_b)
+            A = np.zeros((b.shape[0], self._nx))
+            A[:, :nv] = np.concatenate(parts_A)
+            A[:nu, nv:] = rows.A_dyn[:, nv:]
+        else:  # rigid bodies only (the soles): the rows written in place
+            A = np.zeros((nu + n6, self._nx))
+            b = np.empty(nu + n6)
+            A[:nu] = rows.A_dyn
+            b[:nu] = rows.b_dyn
+            if n6:
+                T = self._moment_map(rows)
+                A[nu:, :nv] = T @ rows.J
+                b[nu:] = T @ rows.b_contact
         # unit rows: the dynamics rows are in [N], the contact rows in [m/s²] and the moment
         # rows in [m²/s²]; scaled alike, a near-exact term is as well conditioned as the
         # geometry allows (the solution set is the same)
@@ -367,7 +375,22 @@ class WholeBodyController(Controller):
         unit = norms > 0.0
         norms[~unit] = 1.0
         self._A_norm = unit.astype(float)  # the scaled rows' norms: 1 (0 for a zero row)
-        return A / norms[:, None], b / norms
+        A /= norms[:, None]
+        b /= norms
+        return A, b
+
+    def _moment_map(self, rows) -> np.ndarray:
+        """``T`` (6 G, nf) at this tick: the summed and moment rows of the rigid bodies,
+        ``r_i = p_i − c`` from the points' positions (those the rows used, else read)."""
+        P = rows.positions
+        if P is None:
+            P = self._contacts.positions(self._model)
+        P = P[self._body_index]  # (k, 3)
+        R = P - self._centroid @ P  # r_i = p_i − c
+        T = self._T.copy()
+        # [r]× = [[0, −z, y], [z, 0, −x], [−y, x, 0]]: −z, y, z, −x, −y, x at self._skew
+        T.flat[self._skew] = (R[:, _SKEW_AXES] * _SKEW_SIGNS).ravel()
+        return T
 
     def _build(self, t: float) -> Problem:
         model = self._model
