@@ -275,3 +275,28 @@ def test_fixed_base_rows():
     J = model.frame_jacobian("panda_hand_tcp")
     expected = model.inverse_dynamics(x[: model.nv]) - J.T @ x[model.nv :]
     np.testing.assert_allclose(rows.torques(x), expected, atol=1e-9)
+
+
+def test_positions_and_the_rows_that_use_them(icub):
+    """``ContactSet.positions`` (from the parent joints' placements, one read per body) is
+    every frame's own placement (Pinocchio's ``oMf``), at a random configuration, also for
+    points on three bodies out of order; the rows carry them only where the anchors' term
+    used them, and then ``b_contact`` is ``−drift − kd J q̇ − kp (p − anchor)`` by hand."""
+    model = icub.model
+    rng = np.random.default_rng(7)
+    frames = ("r_sole_back_left", "l_gripper", "l_sole_front_left", "r_sole_front_right")
+    contacts = ContactSet([PointContact(f) for f in frames], kp=100.0, kd=20.0)
+    q, qd = model.random_configuration(rng), rng.standard_normal(model.nv)
+    model.update(q, qd)
+    P = contacts.positions(model)
+    ref = np.array([model.frame_position(f) for f in frames])
+    np.testing.assert_allclose(P, ref, atol=1e-14)
+    assert contacts.rows(model).positions is None  # no anchors yet: no position term
+    anchors = ref + 0.01
+    contacts.hold(model, anchors)
+    rows = contacts.rows(model)
+    np.testing.assert_allclose(rows.positions, ref, atol=1e-14)
+    by_hand = -rows.drift - 20.0 * rows.J @ qd - 100.0 * (ref - anchors).reshape(-1)
+    np.testing.assert_allclose(rows.b_contact, by_hand, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(rows.A_eq[6:, : model.nv], rows.J)  # made on demand
+    assert not rows.G.flags.writeable  # shared between ticks

@@ -398,8 +398,13 @@ class ContactSet:
         parents = np.array([int(pm.frames[i].parentJoint) for i in ids])
         joints = tuple(int(j) for j in dict.fromkeys(parents.tolist()))
         local = np.array([pm.frames[i].placement.translation for i in ids])  # (nc, 3)
-        groups = tuple((j, np.flatnonzero(parents == j)) for j in joints)
-        self._ids_cache = (model, ids, groups, local)
+        groups = []
+        for j in joints:
+            idx = np.flatnonzero(parents == j)
+            contiguous = idx[-1] - idx[0] + 1 == idx.size
+            where = slice(int(idx[0]), int(idx[-1]) + 1) if contiguous else idx
+            groups.append((j, where, np.ascontiguousarray(local[idx])))
+        self._ids_cache = (model, ids, tuple(groups))
         return ids
 
     def positions(self, model) -> np.ndarray:
@@ -407,12 +412,13 @@ class ContactSet:
         placements of their parent joints: one Pinocchio read per rigid body)."""
         if self._frame_ids(model) is None:
             return np.array([model.frame_position(f) for f in self._frames])
-        _, _, groups, local = self._ids_cache
         oMi = model.pin_data.oMi
         P = np.empty((self.nc, 3))
-        for j, idx in groups:
+        for j, where, local in self._ids_cache[2]:
             M = oMi[j]
-            P[idx] = local[idx] @ M.rotation.T + M.translation
+            p = local @ M.rotation.T
+            p += M.translation
+            P[where] = p
         return P
 
     def _G(self, nv: int) -> np.ndarray:
