@@ -25,7 +25,8 @@ tasks as soft PlaCo tasks, weighted by the precisions above (CoM 100, hand 1000,
 update_kinematics()``), terms (the targets), solve (``DynamicsSolver.solve(False)``),
 torques (the wrenches read back, the checks). The ratios are to PlaCo's update + solve
 (the ``placo`` row's tick without this library's wrapper). The issue's reference: about
-105 µs per PlaCo solve; its targets ``bayesian`` ≤ 0.5×, ``qp`` ≤ 1.5×.
+105 µs per PlaCo solve; its targets ``bayesian`` ≤ 0.5×, ``qp`` ≤ 1.5×. ``--no-hand``
+drops the hand task on both sides (the task set of the earlier version of this benchmark).
 """
 
 from __future__ import annotations
@@ -54,21 +55,23 @@ def _contacts(robot) -> ContactSet:
     return ContactSet.from_robot(robot, ("l_sole", "r_sole"), mu=0.8, kp=100.0, kd=20.0)
 
 
-def controller(robot, solver: str) -> WholeBodyController:
+def controller(robot, solver: str, with_hand: bool = True) -> WholeBodyController:
     model = robot.model
     q0 = robot.q_home
     model.update(q0, np.zeros(model.nv))
-    hand = model.frame_position("r_gripper") + REACH
+    goal = model.frame_position("r_gripper") + REACH
     tasks = [
         ComAttractor("com", model.com(), kp=100.0, cov=1e-2),
-        Attractor("reach", "r_gripper", hand, kp=100.0, cov=1e-3),
+        Attractor("reach", "r_gripper", goal, kp=100.0, cov=1e-3),
         Posture("posture", q0[7:], kp=100.0, cov=1.0),
     ]
+    if not with_hand:
+        del tasks[1]
     prior = DefaultPrior(kd=0.0, sigma=10.0)
     return WholeBodyController(model, prior, tasks, solver, contacts=_contacts(robot), dt=DT)
 
 
-def placo_controller(robot):
+def placo_controller(robot, with_hand: bool = True):
     """The same contacts and tasks under PlaCo (weights: the tasks' precisions), or None
     where placo is not installed."""
     try:
@@ -80,12 +83,14 @@ def placo_controller(robot):
     model = robot.model
     q0 = robot.q_home
     model.update(q0, np.zeros(model.nv))
-    hand = model.frame_position("r_gripper") + REACH
+    goal = model.frame_position("r_gripper") + REACH
     tasks = [
         PlacoComTask("com", model.com(), weight=100.0, kp=100.0),
-        PlacoPositionTask("reach", "r_gripper", hand, weight=1000.0, kp=100.0),
+        PlacoPositionTask("reach", "r_gripper", goal, weight=1000.0, kp=100.0),
         PlacoPostureTask("posture", q0[7:], weight=1.0, kp=100.0),
     ]
+    if not with_hand:
+        del tasks[1]
     return PlacoController(robot, tasks, contacts=_contacts(robot), dt=DT, mirror_model=False)
 
 
@@ -109,12 +114,16 @@ def main() -> None:
     ap.add_argument("--ticks", type=int, default=250, help="states per round")
     ap.add_argument("--repeats", type=int, default=7, help="rounds")
     ap.add_argument("--solvers", nargs="+", default=["bayesian", "qp", "hqp"])
+    ap.add_argument(
+        "--no-hand", action="store_true", help="without the hand task (CoM and posture only)"
+    )
     args = ap.parse_args()
+    hand = not args.no_hand
     robot = get_robot("icub_standing")
     xs = states(robot, args.ticks)
-    ctrls = {s: controller(robot, s) for s in args.solvers}
+    ctrls = {s: controller(robot, s, hand) for s in args.solvers}
     rounds: dict[str, list[np.ndarray]] = {s: [] for s in ctrls}
-    placo = placo_controller(robot)
+    placo = placo_controller(robot, hand)
     if placo is not None:
         rounds["placo"] = []
         ctrls["placo"] = placo
@@ -136,6 +145,7 @@ def main() -> None:
             ph[:, 6] = ph[:, 0] + ph[:, 2]  # PlaCo's own calls: update + solve
             rounds[name].append(np.nanmedian(ph, axis=0))
     print(f"# whole-body tick, icub_standing (nv 35, 8 contacts, nx 59), {platform.processor()}")
+    print(f"# tasks: centre of mass, {'right hand, ' if hand else ''}posture")
     print(f"# median over {args.repeats} rounds of the median over {args.ticks} states [µs]")
     print(
         f"{'solver':10s} {'update':>8s} {'terms':>8s} {'(rows)':>8s} {'solve':>8s} "

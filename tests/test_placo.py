@@ -314,6 +314,7 @@ def test_bad_input(icub):
     cases = [
         ("robot", dict(robot=get_robot("panda"))),
         ("contacts", dict(contacts=[PointContact("l_gripper")])),
+        ("tasks", dict(tasks=3)),
         ("tasks[0]", dict(tasks=["posture"])),
         ("tasks[1]", dict(tasks=[tasks[0], PlacoComTask("com", [0.0, 0.0, 0.5])])),
         ("dt", dict(dt=0.0)),

@@ -381,7 +381,7 @@ class PlacoController(Controller):
     ):
         try:
             import placo
-        except ImportError as exc:  # pragma: no cover - placo is a declared dependency
+        except ImportError as exc:  # pragma: no cover - placo is in the dev extra
             raise ImportError(
                 "PlacoController needs the placo package (pip install placo)"
             ) from exc
@@ -399,7 +399,12 @@ class PlacoController(Controller):
                 raise InvalidInputError(flag_name, f"expected True or False, got {flag!r}")
         if isinstance(tasks, _PlacoTask):
             tasks = [tasks]
-        tasks = list(tasks)
+        try:
+            tasks = list(tasks)
+        except TypeError as exc:
+            raise InvalidInputError(
+                "tasks", f"expected a sequence of tasks, got {tasks!r}"
+            ) from exc
         names: set[str] = set()
         for i, task in enumerate(tasks):
             if not isinstance(task, _PlacoTask):
