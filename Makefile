@@ -22,11 +22,11 @@ $(STAMP): requirements.lock pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(PY) -m experiments.table3
+	$(PY) -m experiments table3
 
 # Every experiment of the paper's Sec. V with its default trial counts (about 12 minutes).
 reproduce: $(STAMP)
-	$(PY) -m experiments.table3
+	$(PY) -m experiments table3
 	$(PY) -m experiments.v_a
 	$(PY) -m experiments.v_b
 	$(PY) -m experiments.icub_v_b

@@ -454,6 +454,44 @@ def run_cell_in(exp: Experiment, cfg: DictConfig, folder: Path, overrides: Seque
         )
 
 
+def check_schema(exp: Experiment, cfg: DictConfig) -> None:
+    """The composed config has exactly the keys of the experiment's schema in every node
+    the schema types as a dataclass: Hydra lets ``+prior.kp=3`` add a key and ``~seed``
+    remove one even from a structured config; both are refused here. (Mappings the schema
+    types as ``dict`` take any entry: ``+methods.qp_I=[qp,identity]``.)
+
+    Raises
+    ------
+    UnknownNameError
+        A key the schema does not have (``param`` the dotted key, ``known`` its siblings).
+    InvalidInputError
+        A key of the schema that is missing (``param`` the dotted key).
+    """
+    _compare_schema(OmegaConf.structured(exp.schema), cfg, "")
+
+
+def _compare_schema(ref: Any, got: Any, where: str) -> None:
+    import dataclasses
+
+    if not (isinstance(ref, DictConfig) and isinstance(got, DictConfig)):
+        return
+    typed = OmegaConf.get_type(ref)
+    if typed is None or not dataclasses.is_dataclass(typed):
+        return  # a dict-typed mapping: its entries are free
+    known = [k for k in ref if k != "defaults"]
+    for key in got:
+        if key == "hydra" and not where:
+            continue
+        if key not in known:
+            path = f"{where}.{key}" if where else str(key)
+            raise UnknownNameError(path, str(key), known)
+    for key in known:
+        path = f"{where}.{key}" if where else str(key)
+        if key not in got:
+            raise InvalidInputError(path, "missing: it is a key of the schema")
+        _compare_schema(ref._get_node(key), got._get_node(key), path)
+
+
 def check_solvers(conf: Mapping, where: str = "") -> None:
     """Every solver node of a resolved config (``solver: {name, options}``, or any mapping of
     exactly those two keys) names a registered solver, and its ``options`` are options of
@@ -500,6 +538,7 @@ def job(cfg: DictConfig) -> dict:
 
     end_with_parent()  # a worker of a killed driver ends
     exp = get_experiment(str(cfg.experiment))
+    check_schema(exp, cfg)
     check_solvers(OmegaConf.to_container(cfg, resolve=True))
     hc = HydraConfig.get()
     folder = Path(hc.runtime.output_dir)

@@ -161,6 +161,8 @@ def test_report_of_an_empty_folder_is_an_error(tmp_path):
         ("seed=abc", "seed"),  # not an integer
         ("task1.robust=maybe", "robust"),  # not a boolean
         ("dt=fast", "dt"),
+        ("+prior.kp=3.0", "prior.kp"),  # Hydra's + adds keys even to a structured config
+        ("~seed", "seed"),  # and ~ removes them
     ],
 )
 def test_bad_overrides_are_refused_by_the_schema_before_anything_runs(override, message, tmp_path):

@@ -91,6 +91,7 @@ class CellSweeper(Sweeper):
                 _app.fresh_out(Path(out))
             reports.setdefault(out, base)
             task_cfg = OmegaConf.masked_copy(base, [k for k in base if k != "hydra"])
+            _app.check_schema(exp, task_cfg)
             _app.check_solvers(OmegaConf.to_container(task_cfg, resolve=True))
             if exp.prepare is not None:
                 exp.prepare(task_cfg)
