@@ -193,6 +193,10 @@ class Experiment:
     not_in_key
         Config keys (dotted) that do not change one cell's record (e.g. how many cells
         there are); ``out`` and ``hydra`` never are.
+    cell_keys
+        Config keys (dotted) that name a cell (what ``cells`` sets): the readable part of
+        its folder's name, and what :func:`variant_labels` leaves out. Empty: the cell's
+        overrides name its folder.
     doc
         The description ``--help`` prints (e.g. the package's ``__doc__``).
     """
@@ -206,6 +210,7 @@ class Experiment:
     prepare: Callable[[DictConfig], None] | None = None
     version: int = 1
     not_in_key: tuple[str, ...] = ()
+    cell_keys: tuple[str, ...] = ()
     doc: str = ""
 
     def __post_init__(self) -> None:
@@ -216,6 +221,12 @@ class Experiment:
         if not (isinstance(self.schema, type) and issubclass(self.schema, ExperimentConfig)):
             raise InvalidInputError("schema", "expected a dataclass subclassing ExperimentConfig")
         node = OmegaConf.structured(self.schema)
+        for key in (*self.not_in_key, *self.cell_keys):
+            if OmegaConf.select(node, key, default=_ABSENT) is _ABSENT:
+                raise InvalidInputError(
+                    "not_in_key" if key in self.not_in_key else "cell_keys",
+                    f"{key!r} is not a key of {self.schema.__name__}",
+                )
         node.experiment = self.name
         if OmegaConf.is_missing(node, "out"):
             node.out = f"results/{self.name.rsplit('.', 1)[-1]}"
@@ -235,17 +246,32 @@ class Experiment:
     def folder_name(self, config: Mapping, overrides: Sequence[str] = ()) -> str:
         """``<readable prefix>-<hash>``: the prefix from the cell's overrides (for people),
         the hash of :meth:`key_config` (what makes it unique)."""
-        text = json.dumps(self.key_config(config), sort_keys=True, separators=(",", ":"))
-        digest = hashlib.sha256(text.encode()).hexdigest()[:HASH_CHARS]
-        skip = {k.split(".")[0] for k in (*ALWAYS_OUT_OF_KEY, *self.not_in_key)}
+        digest = self.digest(config)
         parts = []
-        for o in reversed(list(overrides)):  # a cell's own overrides come last: name first
-            key, _, value = str(o).lstrip("+~").partition("=")
-            if key.split(".")[0] in skip or key.startswith("hydra"):
-                continue
-            parts.append(f"{key.rsplit('.', 1)[-1]}={value}" if value else key)
+        if self.cell_keys:  # from the config: the same cell always gets the same name
+            flat = _flat(json.loads(json.dumps(_plain(dict(config)))))
+            for key in self.cell_keys:
+                value = flat.get(key, OmegaConf.select(OmegaConf.create(dict(config)), key))
+                parts.append(f"{key.rsplit('.', 1)[-1]}={value}")
+        else:
+            skip = {k.split(".")[0] for k in (*ALWAYS_OUT_OF_KEY, *self.not_in_key)}
+            for o in reversed(list(overrides)):  # a cell's own overrides come last
+                if str(o).startswith("~"):
+                    continue  # a removed key is no part of a name
+                key, _, value = str(o).lstrip("+").partition("=")
+                if key.split(".")[0] in skip or key.startswith("hydra"):
+                    continue
+                parts.append(f"{key.rsplit('.', 1)[-1]}={value}" if value else key)
         prefix = re.sub(r"[^\w.=,+-]+", "_", "_".join(parts))[:80].strip("_") or "default"
         return f"{prefix}-{digest}"
+
+    def digest(self, config: Mapping) -> str:
+        """The first :data:`HASH_CHARS` hex digits of the SHA-256 of :meth:`key_config`."""
+        text = json.dumps(self.key_config(config), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()[:HASH_CHARS]
+
+
+_ABSENT = object()
 
 
 def _drop(conf: dict, path: list[str]) -> None:
@@ -325,6 +351,10 @@ def _resolver(*, _root_: DictConfig) -> str:
     exp = get_experiment(str(_root_.experiment))
     conf = {k: _root_[k] for k in _root_ if k != "hydra"}
     conf = OmegaConf.to_container(OmegaConf.create(conf), resolve=True)
+    runs = Path(str(_root_.out)) / "runs"
+    existing = sorted(runs.glob(f"*-{exp.digest(conf)}")) if runs.is_dir() else []
+    if existing:  # the same config, reached by other overrides (their order, another verb)
+        return existing[0].name
     overrides = ()
     if "hydra" in _root_ and OmegaConf.select(_root_, "hydra.overrides.task") is not None:
         overrides = tuple(_root_.hydra.overrides.task)
@@ -417,6 +447,8 @@ def run_cell_in(exp: Experiment, cfg: DictConfig, folder: Path, overrides: Seque
     config = OmegaConf.to_container(cfg, resolve=True)
     config.pop("hydra", None)
     with _locked(folder):
+        if os.environ.get("WBC_FRESH_CELL") == "1" and (folder / "record.json").exists():
+            (folder / "record.json").unlink()  # ``cell --fresh``: computed again
         if (folder / "record.json").exists():
             try:
                 return read_run(folder, exp, config)
@@ -585,7 +617,8 @@ def _flat(conf: Any, prefix: str = "") -> dict[str, Any]:
 def variant_labels(runs: Sequence[Run], cell_keys: Sequence[str] = ()) -> list[str]:
     """For each run, the config values that set it apart from the others (``"seed=1
     solver.options.backend=osqp"``; ``""`` where none does), less the ``cell_keys``
-    (dotted: the keys the experiment's rows are already named by) and any key below them.
+    (dotted: the keys the experiment's rows are already named by), the experiment's own
+    ``cell_keys`` and ``not_in_key``, and any key below them.
 
     A report groups its rows by (its own row keys, this label), so a run made with another
     seed, backend or λ than the rest becomes a row of its own and is never merged into, or
@@ -593,6 +626,9 @@ def variant_labels(runs: Sequence[Run], cell_keys: Sequence[str] = ()) -> list[s
     """
     flats = [_flat(r.config) for r in runs]
     skip = tuple(cell_keys) + ALWAYS_OUT_OF_KEY
+    names = {r.config.get("experiment") for r in runs}
+    if len(names) == 1 and (name := names.pop()) in _loaded:  # its own list-only keys
+        skip += _loaded[name].not_in_key + _loaded[name].cell_keys
 
     def skipped(key: str) -> bool:
         return any(key == s or key.startswith(s + ".") for s in skip)
@@ -630,8 +666,9 @@ def _hydra_settings(name: str, verb: str) -> list[str]:
         "hydra/hydra_logging=none",
         "hydra.job_logging.root.level=WARNING",
     ]
-    if verb == "run":
-        settings.append("hydra/sweeper=wbc_cells")
+    settings.append("hydra/sweeper=wbc_cells")
+    if verb == "cell":  # the combinations of the overrides are the cells
+        settings.append("hydra.sweeper.expand=false")
     return settings
 
 
@@ -683,39 +720,35 @@ def main(argv: Sequence[str] | None = None) -> int:
     name, rest = argv[0], argv[1:]
     verb = rest.pop(0) if rest and rest[0] in VERBS else "run"
     fresh = "--fresh" in rest
-    rest = [a for a in rest if a != "--fresh"]
+    flags, overrides = _split_flags([a for a in rest if a != "--fresh"])
     try:
         exp = get_experiment(name)
+        if verb == "report":
+            if fresh:
+                raise InvalidInputError("--fresh", "report runs nothing: there is nothing to redo")
+            return _report_main(exp, flags, overrides)
+        if any(o.split("=", 1)[0] == "hydra/sweeper" for o in overrides):
+            raise InvalidInputError(
+                "hydra/sweeper", "the app's cells are launched by its own sweeper (wbc_cells)"
+            )
     except WbcError as exc:
         print(f"error: {exc}\n{_usage()}", file=sys.stderr)
         return 2
-    if verb == "report":
-        return _report_main(exp, rest)
-    flags, overrides = _split_flags(rest)
-    rest = overrides
-    if verb == "run":
-        flags = [f for f in flags if f not in ("-m", "--multirun")]
-        shows = ("--cfg", "-c", "--info", "-i", "--help", "-h", "--hydra-help")
-        if not any(f in shows or f.startswith("--shell-completion") for f in flags):
-            flags.insert(0, "--multirun")  # every cell a job of the launcher
+    flags = [f for f in flags if f not in ("-m", "--multirun")]
+    shows = ("--cfg", "-c", "--info", "-i", "--help", "-h", "--hydra-help")
+    if not any(f in shows or f.startswith("--shell-completion") for f in flags):
+        flags.append("--multirun")  # every cell a job of the launcher, through wbc_cells
+    settings = _hydra_settings(name, verb)
     if fresh:
-        os.environ["WBC_FRESH"] = "1"
-    status = {"code": 0}
-
-    def one_cell(cfg: DictConfig):
-        try:
-            value = job(cfg)
-        except WbcError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            status["code"] = 2
-            return None
-        print(describe(exp, _as_run(value)))
-        return value
-
-    task = job if verb == "run" else one_cell  # a sweep's sweeper reports its failures
-    entry = hydra.main(config_path=str(CONF_DIR), config_name=name, version_base=None)(task)
+        if verb == "run":
+            os.environ["WBC_FRESH"] = "1"  # the sweeper, in this process, clears <out>/runs
+        else:  # the job, in whichever worker runs it, ignores a saved record
+            settings.append("+hydra.job.env_set.WBC_FRESH_CELL=1")
+    entry = hydra.main(config_path=str(CONF_DIR), config_name=name, version_base=None)(job)
     old = sys.argv
-    sys.argv = [f"experiments {name}", *flags, *_hydra_settings(name, verb), *rest]
+    # the user's flags last: an optional flag value (--info) never takes a setting
+    sys.argv = [f"experiments {name}", *settings, *overrides, *flags]
+    _SWEEP_STATUS.pop("code", None)
     try:
         entry()
     except SystemExit as exc:  # hydra's own exit (an error in the config, --help)
@@ -723,21 +756,35 @@ def main(argv: Sequence[str] | None = None) -> int:
     finally:
         sys.argv = old
         os.environ.pop("WBC_FRESH", None)
-    return status["code"] or _SWEEP_STATUS.pop("code", 0)
+    return _SWEEP_STATUS.pop("code", 0)
 
 
 #: The exit status a sweep leaves (cells that failed: 1), read by :func:`main`.
 _SWEEP_STATUS: dict[str, int] = {}
 
 
-def _report_main(exp: Experiment, overrides: list[str]) -> int:
+def _report_main(exp: Experiment, flags: list[str], overrides: list[str]) -> int:
     from hydra import compose, initialize_config_dir
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException
 
+    if any(f in ("-h", "--help") for f in flags):
+        print(
+            f"usage: python -m experiments {exp.name} report [overrides]\n"
+            f"Rebuilds {exp.name}'s tables, figures and summary.json from every run in "
+            "<out>/runs (out=... chooses the folder); runs nothing."
+        )
+        return 0
+    if flags and flags not in (["--cfg", "job"], ["-c", "job"]):
+        print(f"error: report takes overrides and --cfg job, not {flags}", file=sys.stderr)
+        return 2
     try:
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
             cfg = compose(config_name=exp.name, overrides=overrides)
+        check_schema(exp, cfg)
+        if flags:
+            print(OmegaConf.to_yaml(cfg))
+            return 0
         build_report(exp, cfg)
     except (HydraException, OmegaConfBaseException) as exc:
         print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
@@ -749,7 +796,11 @@ def _report_main(exp: Experiment, overrides: list[str]) -> int:
 
 
 def fresh_out(out: Path) -> None:
-    """``--fresh``: remove ``<out>/runs`` (every cell is computed again)."""
+    """``--fresh``: remove ``<out>/runs`` (every cell is computed again). It is first renamed
+    aside, atomically, so nothing reads or writes a half-deleted folder; do not use it while
+    another run writes to the same folder (its workers keep writing into the renamed one)."""
     runs = Path(out) / "runs"
     if runs.is_dir():
-        shutil.rmtree(runs)
+        trash = runs.with_name(f".runs.discarded-{os.getpid()}-{time.time_ns()}")
+        os.replace(runs, trash)
+        shutil.rmtree(trash, ignore_errors=True)

@@ -19,6 +19,8 @@ from experiments import _app
 from wbc.errors import FileFormatError, UnknownNameError
 
 ROOT = Path(__file__).resolve().parents[1]
+#: In-process, one cell after another: for the tests that are not about parallel runs.
+SERIAL = "hydra/launcher=basic"
 SMALL = [
     "cases=[planar3]",
     "case_defs.planar3.reaches=[2.99]",
@@ -145,8 +147,12 @@ def test_one_cell_and_its_folder(tmp_path):
     assert exp.folder_name(c) == exp.folder_name({**c, "out": "elsewhere", "cases": ["x"]})
     assert exp.folder_name(c) != exp.folder_name({**c, "dt": 0.001})
     other = json.loads(json.dumps(c))
-    other["solver"]["options"]["form"] = "recursive"
+    other["spec"]["options"]["lam"] = 0.02  # the cell's own method
     assert exp.folder_name(c)[-12:] != exp.folder_name(other)[-12:]
+    # what only lists the cells (the other methods, λ, the configured solver) is no part
+    other = json.loads(json.dumps(c))
+    other["lambdas"], other["solver"]["name"] = [0.01, 0.1], "qp"
+    assert exp.folder_name(c) == exp.folder_name(other)
 
 
 def test_report_of_an_empty_folder_is_an_error(tmp_path):
@@ -319,3 +325,64 @@ def test_the_worked_example_of_docs_experiments_runs_as_written(tmp_path):
     assert proc.stdout.count("(reused)") == 2
     proc = run("gain=fast", f"out={out}")
     assert proc.returncode != 0 and "gain" in proc.stderr
+
+
+def test_the_same_cell_is_found_by_any_overrides_verb_or_list(tmp_path):
+    """A cell's folder is found by its config's hash, whatever reached it: the overrides in
+    another order, the cell verb, a longer λ list (the other cells' own)."""
+    small = [o for o in SMALL if not o.startswith("hydra.")]
+    app("singularity", *small, SERIAL, f"out={tmp_path}")
+    assert len(records(tmp_path)) == 2
+    proc = app("singularity", *small[::-1], SERIAL, f"out={tmp_path}")
+    assert proc.stdout.count("(reused)") == 2
+    proc = app(
+        "singularity",
+        "cell",
+        *small,
+        SERIAL,
+        "method=damped_0.01",
+        "spec.solver=damped",
+        "++spec.options.lam=0.01",
+        f"out={tmp_path}",
+    )
+    assert proc.stdout.count("(reused)") == 1, proc.stdout
+    proc = app("singularity", *small, SERIAL, "lambdas=[0.01,0.1]", f"out={tmp_path}")
+    assert proc.stdout.count("(reused)") == 2 and len(records(tmp_path)) == 3
+    # cell --fresh computes that one cell again
+    proc = app("singularity", "cell", "--fresh", *small, SERIAL, f"out={tmp_path}")
+    assert "(reused)" not in proc.stdout and len(records(tmp_path)) == 3
+
+
+def test_cell_sweep_status_and_refusals(tmp_path):
+    small = [o for o in SMALL if not o.startswith("hydra.")]
+    # a sweep of cells: one method that exists, one that does not
+    proc = app(
+        "singularity",
+        "cell",
+        "-m",
+        *small,
+        SERIAL,
+        "spec.weighting=identity,diagonal",
+        f"out={tmp_path}",
+        check=False,
+    )
+    assert proc.returncode == 1 and "FAILED" in proc.stderr and "diagonal" in proc.stderr
+    assert len(records(tmp_path)) == 1
+    proc = app("singularity", *small, "hydra/sweeper=basic", f"out={tmp_path}", check=False)
+    assert proc.returncode == 2 and "wbc_cells" in proc.stderr
+    proc = app("singularity", "report", "--fresh", f"out={tmp_path}", check=False)
+    assert proc.returncode == 2 and "--fresh" in proc.stderr
+    proc = app("singularity", "report", "--help")
+    assert "Rebuilds singularity" in proc.stdout
+
+
+def test_not_in_key_and_cell_keys_must_be_keys_of_the_schema():
+    from experiments.singularity import SingularityConfig
+
+    def nothing(*args):
+        return []
+
+    with pytest.raises(_app.InvalidInputError, match="lambda"):
+        _app.Experiment(
+            "typo", SingularityConfig, nothing, nothing, nothing, not_in_key=("lambda",)
+        )

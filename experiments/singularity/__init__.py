@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
@@ -103,6 +104,15 @@ class PriorConfig:
 
 
 @dataclass
+class MethodSpec:
+    """One method: a solver, the prior's weighting, the solver's options."""
+
+    solver: str = "bayesian"
+    weighting: str = "identity"  # identity (Σ_q = I) | inertia (Σ_q = M⁻¹)
+    options: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
 class SingularityConfig(ExperimentConfig):
     defaults: list = field(default_factory=lambda: ["_self_", {"solver": "bayesian"}])
     solver: SolverConfig = field(default_factory=SolverConfig)  # the "config_<name>" method
@@ -125,10 +135,13 @@ class SingularityConfig(ExperimentConfig):
         }
     )
     include_config_solver: bool = True  # also run cfg.solver (as method "config_<name>")
-    # one cell: which case, reach [m] and method (set by `cells`)
+    # one cell: which case, reach [m] and method, and what that method is (set by `cells`
+    # from `methods`, `lambdas` and `solver`, so that a cell's record depends on its own
+    # method only: adding a λ or a method recomputes nothing else)
     case: str = "planar3"
     reach: float = 2.99
     method: str = "bayesian_I"
+    spec: MethodSpec = field(default_factory=MethodSpec)
 
 
 #: The keys a cell is named by (its row in the table).
@@ -141,12 +154,16 @@ def cells(cfg: DictConfig, done: list[Run]) -> list[list[str]]:
     from experiments.singularity import run
 
     run.check_config(cfg)
-    return [
-        [f"case={case}", f"reach={float(reach)!r}", f"method={method}"]
-        for case in cfg.cases
-        for reach in cfg.case_defs[case].reaches
-        for method in run.methods(cfg)
-    ]
+    out = []
+    for method, (solver, weighting, options) in run.methods(cfg).items():
+        spec = [f"spec.solver={solver}", f"spec.weighting={weighting}"]
+        spec += [f"++spec.options.{k}={v!r}" for k, v in sorted(options.items())]
+        out += [
+            [f"case={case}", f"reach={float(reach)!r}", f"method={method}", *spec]
+            for case in cfg.cases
+            for reach in cfg.case_defs[case].reaches
+        ]
+    return out
 
 
 def run_cell(cfg: DictConfig, folder: Path) -> dict:
@@ -161,7 +178,7 @@ def make_report(cfg: DictConfig, runs: list[Run], out: Path) -> list[Path]:
     from experiments.singularity import report as rep
     from experiments.singularity import run
 
-    labels = variant_labels(runs, CELL_KEYS)
+    labels = variant_labels(runs, (*CELL_KEYS, "spec"))
     table, robots = {}, {}
     for r, label in zip(runs, labels):
         c = r.config
@@ -196,6 +213,7 @@ EXPERIMENT = Experiment(
     report=make_report,
     describe=describe,
     version=1,
-    not_in_key=("cases",),
+    not_in_key=("cases", "methods", "lambdas", "include_config_solver", "solver"),
+    cell_keys=CELL_KEYS,
     doc=__doc__,
 )

@@ -190,13 +190,16 @@ def robot_of(name: str, options: dict):
 
 
 def run_cell(cfg: DictConfig) -> dict:
-    """One cell: the case ``cfg.case``, the reach ``cfg.reach`` [m], the method ``cfg.method``."""
+    """One cell: the case ``cfg.case``, the reach ``cfg.reach`` [m], the method ``cfg.spec``
+    (``cfg.method`` is its name)."""
     check_config(cfg)
     if cfg.case not in cfg.case_defs:
         raise UnknownNameError("case", str(cfg.case), list(cfg.case_defs))
-    ms = methods(cfg)
-    if cfg.method not in ms:
-        raise UnknownNameError("method", str(cfg.method), list(ms))
+    spec = cfg.spec
+    if spec.solver not in available_solvers():
+        raise UnknownNameError("spec.solver", str(spec.solver), available_solvers())
+    if spec.weighting not in WEIGHTINGS:
+        raise UnknownNameError("spec.weighting", str(spec.weighting), WEIGHTINGS)
     case = cfg.case_defs[cfg.case]
     robot = robot_of(case.robot.name, OmegaConf.to_container(case.robot.options))
     if len(case.q_start) != robot.model.nv:
@@ -206,8 +209,8 @@ def run_cell(cfg: DictConfig) -> dict:
     robot.model.update(np.asarray(list(case.q_start), float), np.zeros(robot.model.nv))
     x_home = robot.model.frame_position("ee")[:2].copy()
     pm = task_promp(cfg, x_home, float(cfg.reach))
-    solver, weighting, options = ms[cfg.method]
-    return run_one(cfg, case, robot, pm, solver, weighting, options)
+    options = OmegaConf.to_container(spec.options, resolve=True)
+    return run_one(cfg, case, robot, pm, str(spec.solver), str(spec.weighting), options)
 
 
 def pseudo_inverse_norms(robot, lam: float, angles: np.ndarray) -> dict[str, np.ndarray]:
