@@ -63,7 +63,7 @@ def rows(cfg: DictConfig) -> list[tuple[str, str]]:
     """The (method, priorities) of every row: the two baselines with the learned priorities,
     ``prioritised`` once per entry of ``cfg.priorities``."""
     out = [("joint_per_combination", "learned"), ("task_per_combination", "learned")]
-    return out + [("prioritised", str(p)) for p in cfg.priorities]
+    return out + [("prioritised", p) for p in cfg.priorities]
 
 
 def row_name(method: str, priorities: str) -> str:
@@ -71,34 +71,49 @@ def row_name(method: str, priorities: str) -> str:
     return method if priorities == "learned" else f"{method}/{priorities}"
 
 
-def check_config(cfg: DictConfig) -> None:
-    """Typed errors for a malformed configuration, naming the key."""
-    if cfg.robot.name != ROBOT:
-        raise UnknownNameError("robot.name", str(cfg.robot.name), [ROBOT])
+#: what one cell runs (``part``)
+PARTS = ("trial", "trace")
+
+
+def check(cfg: DictConfig) -> None:
+    """Domain checks the schema cannot express (typed errors naming the key)."""
     if cfg.solver.name not in available_solvers():
-        raise UnknownNameError("solver.name", str(cfg.solver.name), available_solvers())
+        raise UnknownNameError("solver.name", cfg.solver.name, available_solvers())
+    if cfg.robot.name != ROBOT:
+        raise UnknownNameError("robot.name", cfg.robot.name, [ROBOT])
     for key in ("duration", "dt", "expert.sample_rate"):
-        value = OmegaConf.select(cfg, key)
-        if not float(value) > 0:
+        if not (value := OmegaConf.select(cfg, key)) > 0:
             raise InvalidInputError(key, f"expected a positive number, got {value}")
-    if int(cfg.n_trials) < 1:
+    if cfg.n_trials < 1:
         raise InvalidInputError("n_trials", f"expected a positive integer, got {cfg.n_trials}")
+    if cfg.part not in PARTS:
+        raise UnknownNameError("part", cfg.part, PARTS)
+    if cfg.trial < 0:
+        raise InvalidInputError("trial", f"expected a trial index >= 0, got {cfg.trial}")
     ns = list(cfg.n_demos)
-    if not ns or any(int(n) < 2 or int(n) > MAX_DEMOS for n in ns):
+    if not ns or any(n < 2 or n > MAX_DEMOS for n in ns):
         raise InvalidInputError("n_demos", f"expected counts in [2, {MAX_DEMOS}], got {ns}")
-    pr = [str(p) for p in cfg.priorities]
+    if not 2 <= cfg.trace.n_demos <= MAX_DEMOS:
+        raise InvalidInputError(
+            "trace.n_demos", f"expected a count in [2, {MAX_DEMOS}], got {cfg.trace.n_demos}"
+        )
+    pr = list(cfg.priorities)
     if not pr or any(p not in PRIORITY_ABLATIONS for p in pr) or len(set(pr)) != len(pr):
         raise InvalidInputError(
             "priorities", f"expected distinct entries of {list(PRIORITY_ABLATIONS)}, got {pr}"
         )
-    if not float(cfg.prior_scale) > 0:
+    if not cfg.prior_scale > 0:
         raise InvalidInputError("prior_scale", f"expected a positive factor, got {cfg.prior_scale}")
-    if not isinstance(cfg.stochastic, bool):
-        raise InvalidInputError("stochastic", f"expected true or false, got {cfg.stochastic!r}")
     for side in ("left", "right"):
         t = np.asarray(OmegaConf.to_container(cfg.targets[side]), dtype=float)
         if t.ndim != 2 or t.shape[1] != 2 or t.shape[0] < 1:
             raise ShapeError(f"targets.{side}", f"expected (k, 2) end-points, got {t.shape}")
+    if tuple(cfg.trace.combination) not in combinations(cfg):
+        raise InvalidInputError(
+            "trace.combination",
+            f"expected (left, right) target indices of {combinations(cfg)}, "
+            f"got {list(cfg.trace.combination)}",
+        )
 
 
 def targets(cfg: DictConfig) -> dict[str, np.ndarray]:
@@ -117,8 +132,8 @@ def demonstrations(cfg: DictConfig, robot, rng, n: int) -> dict[tuple[int, int],
     """``n`` expert demonstrations per combination: times (T,), q (T, 13), hands (T, 2) each."""
     tg = targets(cfg)
     e = cfg.expert
-    T = float(cfg.duration)
-    t = np.linspace(0.0, T, int(round(T * float(e.sample_rate))) + 1)
+    T = cfg.duration
+    t = np.linspace(0.0, T, int(round(T * e.sample_rate)) + 1)
     start = dict(zip(HANDS, frame_positions(robot.model, robot.q_home, HANDS)))
     out = {}
     for combo in combinations(cfg):
@@ -126,17 +141,17 @@ def demonstrations(cfg: DictConfig, robot, rng, n: int) -> dict[tuple[int, int],
         for _ in range(n):
             paths = {}
             for hand, k in zip(HANDS, combo):
-                end = tg[hand][k] + float(e.sigma_end) * rng.standard_normal(2)
-                away = np.array([float(e.outward) * np.sign(start[hand][0]), 0.0])
+                end = tg[hand][k] + e.sigma_end * rng.standard_normal(2)
+                away = np.array([e.outward * np.sign(start[hand][0]), 0.0])
                 mid = 0.5 * (start[hand] + tg[hand][k]) + away
-                mid = mid + float(e.sigma_mid) * rng.standard_normal(2)
+                mid = mid + e.sigma_mid * rng.standard_normal(2)
                 paths[hand], _, _ = smooth_path([0.0, T / 2, T], [start[hand], mid, end], t)
             q = ik_path(
                 robot.model,
                 paths,
                 robot.q_home,
                 posture=robot.q_home,
-                posture_gain=float(e.posture_gain),
+                posture_gain=e.posture_gain,
             )
             demos.append({"times": t, "q": q, **paths})
         out[combo] = demos
@@ -145,15 +160,13 @@ def demonstrations(cfg: DictConfig, robot, rng, n: int) -> dict[tuple[int, int],
 
 def _controller(robot, cfg, prior, tasks) -> Controller:
     options = OmegaConf.to_container(cfg.solver.options, resolve=True) or {}
-    return Controller(
-        robot.model, prior, tasks, str(cfg.solver.name), dt=float(cfg.dt), solver_options=options
-    )
+    return Controller(robot.model, prior, tasks, cfg.solver.name, dt=cfg.dt, solver_options=options)
 
 
 def _simulate_final(robot, cfg, prior, tasks) -> tuple[np.ndarray, int]:
     """Hands (2, 2) [m] at the end of a MuJoCo run from q_home at rest, and the number of
     ticks where MuJoCo clipped a torque."""
-    roll = simulate(robot, _controller(robot, cfg, prior, tasks), float(cfg.duration), record=())
+    roll = simulate(robot, _controller(robot, cfg, prior, tasks), cfg.duration, record=())
     return frame_positions(robot.model, roll.q[-1], HANDS), roll.n_saturated
 
 
@@ -165,7 +178,7 @@ def learn(cfg: DictConfig, sub: dict[tuple[int, int], list[dict]]) -> dict:
     """The primitives of one demonstration set (``n`` per combination): ``joint`` (the prior,
     from all of them), ``hand`` {(hand, i): from every demonstration with target i},
     ``combo_hand`` {(combo, hand): from that combination's only}, ``combo_joint`` {combo}."""
-    nb, cr = int(cfg.promp.n_basis), float(cfg.promp.cov_reg)
+    nb, cr = cfg.promp.n_basis, cfg.promp.cov_reg
     tg = targets(cfg)
     return {
         "joint": fit([(d["times"], d["q"]) for ds in sub.values() for d in ds], nb, cr),
@@ -195,12 +208,12 @@ def controllers(cfg: DictConfig, prims: dict, rng=None) -> dict:
     use robust tracking (Sec. III-D) when ``promp.robust``; the joint ones never. The
     shared joint prior's priority is ``prior_scale`` times the learned one (``K_ref`` × √c:
     the same mean command and command noise, 1/c of its weight)."""
-    dt, robust = float(cfg.dt), bool(cfg.promp.robust)
+    dt, robust = cfg.dt, cfg.promp.robust
 
     def task(pm):
         return ProMPController(pm, dt, robust=robust, rng=rng)
 
-    gains = tuple(np.sqrt(float(cfg.prior_scale)) * np.asarray(DEFAULT_PRIORITY_GAINS))
+    gains = tuple(np.sqrt(cfg.prior_scale) * np.asarray(DEFAULT_PRIORITY_GAINS))
     return {
         "joint": ProMPController(prims["joint"], dt, priority_gains=gains, rng=rng),
         "hand": {k: task(pm) for k, pm in prims["hand"].items()},
@@ -230,19 +243,18 @@ def build(ctrls: dict, combo, method: str, priorities: str):
 
 
 def _rng(cfg: DictConfig, *key: int):
-    return np.random.default_rng([int(cfg.seed), *key]) if bool(cfg.stochastic) else None
+    return np.random.default_rng([cfg.seed, *key]) if cfg.stochastic else None
 
 
 def trial(cfg: DictConfig, k: int) -> list[dict]:
     """Trial ``k``: one record per (n, row, combination) with the final hand errors."""
-    cfg = OmegaConf.create(cfg) if isinstance(cfg, dict) else cfg
     robot = get_robot(ROBOT)
-    rng = np.random.default_rng([int(cfg.seed), k])
-    n_max = max(int(n) for n in cfg.n_demos)
+    rng = np.random.default_rng([cfg.seed, k])
+    n_max = max(cfg.n_demos)
     pool = demonstrations(cfg, robot, rng, n_max)
     tg = targets(cfg)
     records = []
-    for n in sorted(int(n) for n in cfg.n_demos):
+    for n in sorted(cfg.n_demos):
         ctrls = controllers(
             cfg, learn(cfg, {c: d[:n] for c, d in pool.items()}), _rng(cfg, 1, k, n)
         )
@@ -263,7 +275,7 @@ def trial(cfg: DictConfig, k: int) -> list[dict]:
                         "method": method,
                         "priorities": priorities,
                         "row": row_name(method, priorities),
-                        "stochastic": bool(cfg.stochastic),
+                        "stochastic": cfg.stochastic,
                         "combination": list(combo),
                         "truth": truth,
                         "final": final,
@@ -284,9 +296,8 @@ def trace(cfg: DictConfig, k: int, n: int, combo, priorities=("learned", "time_a
 
     Returns ``{"times": (T,), "shares": {mode: {task: (T,)}}, "sd": {hand: (T, 2)},
     "final": {mode: (2, 2)}}`` (the final hand positions [m])."""
-    cfg = OmegaConf.create(cfg) if isinstance(cfg, dict) else cfg
     robot = get_robot(ROBOT)
-    pool = demonstrations(cfg, robot, np.random.default_rng([int(cfg.seed), k]), n)
+    pool = demonstrations(cfg, robot, np.random.default_rng([cfg.seed, k]), n)
     prims = learn(cfg, pool)
     ctrls = controllers(cfg, prims, _rng(cfg, 2, k, n))
     combo = tuple(combo)
@@ -295,7 +306,7 @@ def trace(cfg: DictConfig, k: int, n: int, combo, priorities=("learned", "time_a
     for mode in priorities:
         prior, tasks = build(ctrls, combo, "prioritised", mode)
         ctrl = _controller(robot, cfg, prior, tasks)
-        roll = simulate(robot, ctrl, float(cfg.duration), record=())
+        roll = simulate(robot, ctrl, cfg.duration, record=())
         shares: dict[str, list[float]] = {}
         for t, q, qd in zip(roll.times, roll.q, roll.qd):
             for name, s in weight_shares(ctrl.problem(float(t), q, qd)).items():
