@@ -27,17 +27,17 @@ demo: $(STAMP)
 # Every experiment of the paper's Sec. V with its default trial counts (about 12 minutes).
 reproduce: $(STAMP)
 	$(PY) -m experiments.table3
-	$(PY) -m experiments.v_a
+	$(PY) -m experiments v_a
 	$(PY) -m experiments.v_b
 	$(PY) -m experiments.icub_v_b
-	$(PY) -m experiments.v_c
+	$(PY) -m experiments v_c
 	$(PY) -m experiments.v_d
 	$(PY) -m experiments singularity
-	$(PY) -m experiments.priority_models
-	$(PY) -m experiments.lasa_demo
+	$(PY) -m experiments priority_models
+	$(PY) -m experiments lasa_demo
 
 lasa: $(STAMP)
-	$(PY) -m experiments.lasa_demo
+	$(PY) -m experiments lasa_demo
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check .

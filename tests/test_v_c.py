@@ -1,28 +1,38 @@
 """Sec. V-C in a reduced form: prioritised hand primitives beat per-combination ones; the
-priority ablation and the stochastic switch reach the solver."""
+priority ablation and the stochastic switch reach the solver; the cells and the report."""
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
+from hydra import compose, initialize_config_dir
+from hydra.errors import HydraException
+from omegaconf import OmegaConf
 
-from experiments._common import compose_config
-from experiments.v_c import run
-from experiments.v_c.__main__ import stats
+from experiments._app import CONF_DIR, Run
+from experiments.v_c import EXPERIMENT, run
+from experiments.v_c.report import stats
+from wbc._io import _plain
 from wbc.errors import InvalidInputError, ShapeError, UnknownNameError
 from wbc.promp import ProMPController
 from wbc.robots import get_robot
 
+TRIAL = ["n_demos=[5]", "n_trials=1", "dt=0.01", "priorities=[learned,equal]"]
+
 
 def cfg(*overrides):
-    return compose_config("v_c", list(overrides))
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        return compose(config_name="v_c", overrides=list(overrides))
 
 
 @pytest.fixture(scope="module")
 def records():
     """One trial, 5 demonstrations per combination, all nine combinations, the three methods
     and one ablation row."""
-    return run.trial(cfg("n_demos=[5]", "n_trials=1", "dt=0.01", "priorities=[learned,equal]"), 0)
+    return EXPERIMENT.run_cell(cfg(*TRIAL, "part=trial", "trial=0"), Path("."))["records"]
 
 
 @pytest.fixture(scope="module")
@@ -156,26 +166,59 @@ def test_demonstrations_reach_noisy_end_points():
             np.testing.assert_allclose(d["q"][0], robot.q_home, atol=1e-4)
 
 
+def test_cells_are_the_trace_and_every_trial():
+    cells = EXPERIMENT.cells(cfg("n_trials=3"), [])
+    assert cells == [["part=trace", "trial=0"]] + [["part=trial", f"trial={k}"] for k in range(3)]
+
+
+def test_report_keeps_every_group_of_runs(records, tmp_path):
+    """The trial's run, and the same records under a ``stochastic=true`` config: two
+    groups, each with its own rows (none merged, none dropped); stats over the trial."""
+    conf = OmegaConf.to_container(cfg(*TRIAL, "part=trial", "trial=0"), resolve=True)
+    rec = json.loads(json.dumps(_plain({"part": "trial", "trial": 0, "records": records})))
+    runs = [
+        Run(conf, rec, ("part=trial", "trial=0"), Path("a"), 0.0),
+        Run({**conf, "stochastic": True}, rec, ("part=trial", "trial=0"), Path("b"), 0.0),
+    ]
+    paths = EXPERIMENT.report(cfg(*TRIAL), runs, tmp_path)
+    assert {p.name for p in paths} == {"summary.json", "v_c.md", "fig7.png"}  # no trace run
+    lines = (tmp_path / "v_c.md").read_text().splitlines()
+    assert sum(line.startswith("| bayesian, stochastic=False | 5 |") for line in lines) == 4
+    assert sum(line.startswith("| bayesian, stochastic=True | 5 |") for line in lines) == 4
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    rows = {r["row"]: r for r in summary["groups"][0]["rows"]}
+    mine = [r["score"] for r in records if r["row"] == "prioritised"]
+    assert rows["prioritised"]["score_mean"] == pytest.approx(np.mean(mine))
+    assert rows["prioritised"]["n_trials"] == 1
+
+
 def test_malformed_config():
     with pytest.raises(InvalidInputError) as e:
-        run.check_config(cfg("n_demos=[1]"))
+        run.check(cfg("n_demos=[1]"))
     assert e.value.param == "n_demos"
     with pytest.raises(ShapeError) as e:
-        run.check_config(cfg("targets.left=[[1.0,2.0,3.0]]"))
+        run.check(cfg("targets.left=[[1.0,2.0,3.0]]"))
     assert e.value.param == "targets.left"
     with pytest.raises(UnknownNameError) as e:
-        run.check_config(cfg("solver.name=simplex"))
+        run.check(cfg("solver.name=simplex"))
     assert e.value.param == "solver.name"
     with pytest.raises(InvalidInputError) as e:
-        run.check_config(cfg("n_trials=0"))
+        run.check(cfg("n_trials=0"))
     assert e.value.param == "n_trials"
     for bad in ("priorities=[learned,greedy]", "priorities=[]", "priorities=[equal,equal]"):
         with pytest.raises(InvalidInputError) as e:
-            run.check_config(cfg(bad))
+            run.check(cfg(bad))
         assert e.value.param == "priorities"
     with pytest.raises(InvalidInputError) as e:
-        run.check_config(cfg("prior_scale=0"))
+        run.check(cfg("prior_scale=0"))
     assert e.value.param == "prior_scale"
     with pytest.raises(InvalidInputError) as e:
-        run.check_config(cfg("stochastic=maybe"))
-    assert e.value.param == "stochastic"
+        run.check(cfg("trace.combination=[3,0]"))
+    assert e.value.param == "trace.combination"
+    with pytest.raises(UnknownNameError) as e:
+        run.check(cfg("part=both"))
+    assert e.value.param == "part"
+    # a value of the wrong type is the schema's error, naming the key
+    with pytest.raises(HydraException) as e:
+        cfg("stochastic=maybe")
+    assert "stochastic" in str(e.value) and "bool" in str(e.value.__cause__)

@@ -3,7 +3,8 @@
 For each shape of the LASA handwriting data set (7 human demonstrations, 2-D positions [mm];
 one cell each): fit a ProMP, run ``n_rollouts`` closed-loop rollouts of the stochastic
 feedback controller (math.md §3) on the double integrator, and compare the reproduced
-distribution with the learned one and with the demonstrations. No solver is involved.
+distribution with the learned one and with the demonstrations. No solver is involved (the
+double integrator is driven by the controller alone).
 
     python -m experiments lasa_demo                              # default shapes, 500 rollouts
     python -m experiments lasa_demo shapes=[Angle,GShape] n_rollouts=2000 dt=5e-4
@@ -37,7 +38,6 @@ N_SAMPLES = 10  # rollouts kept whole (the figure's thin lines)
 
 @dataclass
 class LasaConfig(ExperimentConfig):
-    defaults: list[str] = field(default_factory=lambda: ["_self_"])
     # seed: shape s rolls out from the generator seeded with [seed, its index in the data set]
     n_rollouts: int = 500  # closed-loop rollouts per shape
     dt: float = 1e-3  # control step [s]
@@ -49,8 +49,7 @@ class LasaConfig(ExperimentConfig):
 
 
 CELL_KEYS = ("shape",)
-#: the solver group is not used: the double integrator is driven by the controller alone
-NOT_IN_KEY = ("shapes", "solver")
+NOT_IN_KEY = ("shapes",)
 METRICS = ("mean_error_mm", "mean_error_in_sd", "sd_ratio_min", "sd_ratio_max", "demo_within_2sd")
 
 

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from experiments._app import Experiment, ExperimentConfig, Run
+from experiments._app import Experiment, ExperimentConfig, Run, SolverConfig
 from experiments._groups import group_runs
 from wbc._io import atomic_open, save_json
 from wbc.errors import InvalidInputError, UnknownNameError
@@ -48,6 +48,7 @@ STRIDE = 10  # control steps between the closed-loop samples kept in a record
 @dataclass
 class PriorityModelsConfig(ExperimentConfig):
     defaults: list[Any] = field(default_factory=lambda: ["_self_", {"solver": "bayesian"}])
+    solver: SolverConfig = field(default_factory=SolverConfig)  # what combines A and B
     # seed: the demonstrations of A, then B, are drawn from one generator seeded with it
     n_demos: int = 10  # demonstrations per primitive
     n_basis: int = 15  # ProMP basis functions

@@ -24,7 +24,7 @@ from typing import Any
 
 from omegaconf import MISSING, DictConfig
 
-from experiments._app import Experiment, ExperimentConfig, Run
+from experiments._app import Experiment, ExperimentConfig, Run, SolverConfig
 from experiments.v_a import report as _report
 from experiments.v_a import run as _run
 
@@ -85,6 +85,7 @@ class VAConfig(ExperimentConfig):
         default_factory=lambda: ["_self_", {"robot": "planar7"}, {"solver": "bayesian"}]
     )
     robot: RobotConfig = field(default_factory=RobotConfig)
+    solver: SolverConfig = field(default_factory=SolverConfig)  # the solver group fills it
     # seed: demonstrations from seed, reproduction i's start from [seed, 1, i]
     dt: float = 0.002  # control step [s], a multiple of the planar scene's 1 ms timestep
     n_reproductions: int = 20  # MuJoCo reproductions per case (per cell)
@@ -144,7 +145,7 @@ def run_cell(cfg: DictConfig, folder: Path) -> dict:
     return _run.run_cell(cfg)
 
 
-def report(cfg: DictConfig, runs: list[Run], out: Path) -> list[Path]:
+def make_report(cfg: DictConfig, runs: list[Run], out: Path) -> list[Path]:
     return _report.report(runs, Path(out), cell_keys=CELL_KEYS, not_in_key=NOT_IN_KEY)
 
 
@@ -157,7 +158,7 @@ EXPERIMENT = Experiment(
     schema=VAConfig,
     cells=cells,
     run_cell=run_cell,
-    report=report,
+    report=make_report,
     describe=describe,
     version=1,
     not_in_key=NOT_IN_KEY,

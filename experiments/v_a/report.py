@@ -19,6 +19,8 @@ SUMMARY_KIND = "wbc.experiments.v_a.summary"
 SUMMARY_VERSION = 2
 STRIDE = 10  # ticks between the per-time values kept in summary.json
 SHARE_AT = 0.6  # [s] the time of the table's task-share column
+#: the order of the table's blocks of cases: as learned, then each ablation
+ABLATION_ORDER = ("learned", "literal", "time_average")
 
 #: What the paper reports for Sec. V-A (Fig. 2, 3): qualitative statements, no numbers.
 PAPER = {
@@ -70,7 +72,7 @@ def _mm(x) -> str:
 
 def _order(r: dict) -> tuple:
     return (
-        ABLATIONS.index(r["ablation"]),
+        ABLATION_ORDER.index(r["ablation"]) if r["ablation"] in ABLATION_ORDER else len(ABLATIONS),
         CASES.index(r["case"]),
         r["via_index"] if r["via_index"] is not None else -1,
         r["prior_scale"],

@@ -29,6 +29,9 @@ task comes from the prioritisation alone.
 
 from __future__ import annotations
 
+import functools
+import json
+
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
@@ -110,8 +113,17 @@ def check(cfg: DictConfig) -> None:
         raise ShapeError("robust.perturbation", "expected one offset [rad] per joint")
 
 
-def learn(cfg: DictConfig, robot) -> tuple[list[dict], ProMP, ProMP]:
-    """The demonstrations and the joint and task (end-effector x, y) ProMPs."""
+def learn(cfg: DictConfig) -> tuple[list[dict], ProMP, ProMP]:
+    """The demonstrations and the joint and task (end-effector x, y) ProMPs (the same for
+    every cell of one config: made once per process, :func:`_learned`)."""
+    key = {k: OmegaConf.to_container(cfg[k]) for k in ("demos", "promp", "robot")}
+    return _learned(json.dumps({**key, "seed": cfg.seed}, sort_keys=True))
+
+
+@functools.lru_cache(maxsize=4)
+def _learned(key: str) -> tuple[list[dict], ProMP, ProMP]:
+    cfg = OmegaConf.create(json.loads(key))
+    robot = get_robot(cfg.robot.name, **cfg.robot.options)
     d = cfg.demos
     demos = demonstrations(
         robot.model,
@@ -180,7 +192,7 @@ def run_cell(cfg: DictConfig) -> dict:
     (the demonstrations, the demonstrated and the conditioned distributions)."""
     check(cfg)
     robot = get_robot(cfg.robot.name, **OmegaConf.to_container(cfg.robot.options))
-    demos, pm_q, pm_x = learn(cfg, robot)
+    demos, pm_q, pm_x = learn(cfg)
     T, dt = pm_x.duration, cfg.dt
     times = dt * np.arange(int(round(T / dt)))
     tc = cfg.condition.time

@@ -29,7 +29,7 @@ from typing import Any
 
 from omegaconf import MISSING, DictConfig
 
-from experiments._app import Experiment, ExperimentConfig, Run
+from experiments._app import Experiment, ExperimentConfig, Run, SolverConfig
 from experiments.v_c import report as _report
 from experiments.v_c import run as _run
 
@@ -82,6 +82,7 @@ class VCConfig(ExperimentConfig):
         default_factory=lambda: ["_self_", {"robot": "planar_two_arm"}, {"solver": "bayesian"}]
     )
     robot: RobotConfig = field(default_factory=RobotConfig)
+    solver: SolverConfig = field(default_factory=SolverConfig)  # the solver group fills it
     # seed: trial k draws its demonstrations from [seed, k]
     duration: float = 1.0  # [s] the end-points are reached at t = 1 s
     dt: float = 0.005  # control step [s] (planar scene: 1 ms MuJoCo timestep)
@@ -129,7 +130,7 @@ def run_cell(cfg: DictConfig, folder: Path) -> dict:
     return {"part": "trial", "trial": cfg.trial, "records": _run.trial(cfg, cfg.trial)}
 
 
-def report(cfg: DictConfig, runs: list[Run], out: Path) -> list[Path]:
+def make_report(cfg: DictConfig, runs: list[Run], out: Path) -> list[Path]:
     return _report.report(runs, Path(out), cell_keys=CELL_KEYS, not_in_key=NOT_IN_KEY)
 
 
@@ -142,7 +143,7 @@ EXPERIMENT = Experiment(
     schema=VCConfig,
     cells=cells,
     run_cell=run_cell,
-    report=report,
+    report=make_report,
     describe=describe,
     version=1,
     not_in_key=NOT_IN_KEY,
