@@ -142,7 +142,8 @@ def _save(fig, path: Path) -> None:
 def plot(blocks: list[tuple[str, list[dict]]], path: Path) -> None:
     """Fig. 7: the score against the number of demonstrations per combination (mean ± std
     over trials; right: the median over combinations, log). Colour and marker: the row;
-    line style and marker fill: the group (solver, stochastic, ...), both in the legend."""
+    line style and marker fill: the group (solver, stochastic, ...), both in the legend
+    (with one group, the ablation rows dashed)."""
     plt = _plt()
     multi = len(blocks) > 1
     fig, axes = plt.subplots(1, 2, figsize=(13, 5))
@@ -151,6 +152,8 @@ def plot(blocks: list[tuple[str, list[dict]]], path: Path) -> None:
         fill = FILLS[gi % len(FILLS)]
         for name in _row_order(rows):
             color, marker = STYLES.get(name, ("k", "x"))
+            if not multi:  # one group: the ablations dashed, as the paper's rows are not
+                ls = "--" if name.startswith("prioritised/") else "-"
             rs = [r for r in rows if r["row"] == name]
             # dodged apart in n, so that groups on the same n stay visible
             n = np.array([r["n_demos"] for r in rs]) + 0.12 * (gi - (len(blocks) - 1) / 2)
