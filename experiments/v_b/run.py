@@ -1,7 +1,5 @@
-"""One Sec. V-B run: the hip primitive and two expert hand attractors, one solver, MuJoCo.
-
-    python -m experiments.v_b.run solver=qp
-    python -m experiments.v_b.run -m solver=bayesian,qp,damped,nullspace
+"""One Sec. V-B run (a cell of ``python -m experiments v_b``): the hip primitive and two
+expert hand attractors, one solver, MuJoCo.
 
 1. Demonstrations of the hip (the top of the torso): smooth paths (clamped cubic splines,
    at rest at both ends) from x ≈ −0.75 to x ≈ 0.75 m through a random mid-time via-point,
@@ -23,19 +21,16 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from experiments._common import hydra_cli
+from experiments import _vb
 from experiments.v_b.ik import solve_ik
-from wbc.control import Controller, simulate
+from wbc.control import Controller
 from wbc.demonstrations import smooth_path
-from wbc.errors import InvalidInputError, ShapeError, UnknownNameError, WbcError
-from wbc.promp import PRIORITY_ABLATIONS, ProMP, ProMPController, ablate_priorities
+from wbc.errors import InvalidInputError, ShapeError, UnknownNameError
+from wbc.promp import ProMP, ProMPController, ablate_priorities
 from wbc.robots import get_robot
-from wbc.solvers import available_solvers, weight_shares
 from wbc.tasks import Attractor, DefaultPrior, FrameProMPTask
 
 ROBOT = "planar_two_arm"
@@ -43,58 +38,41 @@ TASKS = ("hip", "left_hand", "right_hand")
 SAMPLE_RATE = 100.0  # [Hz] of the demonstrations
 
 
-def check_config(cfg: DictConfig) -> None:
-    """Typed errors for a malformed configuration, naming the key."""
-    if cfg.robot.name != ROBOT:
-        raise UnknownNameError("robot.name", str(cfg.robot.name), [ROBOT])
-    if cfg.solver.name not in available_solvers():
-        raise UnknownNameError("solver.name", str(cfg.solver.name), available_solvers())
-    for key in ("duration", "dt", "hands.kp", "hands.cov", "prior.sigma"):
-        value = OmegaConf.select(cfg, key)
-        if not float(value) > 0:
-            raise InvalidInputError(key, f"expected a positive number, got {value}")
-    if int(cfg.hip.n_demos) < 2:
+def check(cfg: DictConfig) -> None:
+    """The domain checks of a ``v_b`` config (:func:`experiments._vb.check` and the hip's
+    and hands' own), typed errors naming the key."""
+    _vb.check(cfg, ROBOT, ("hands.kp", "hands.cov", "prior.sigma"))
+    if cfg.hip.n_demos < 2:
         raise InvalidInputError("hip.n_demos", f"expected at least 2, got {cfg.hip.n_demos}")
-    if int(cfg.hip.n_basis) < 3:
+    if cfg.hip.n_basis < 3:
         raise InvalidInputError("hip.n_basis", f"expected at least 3, got {cfg.hip.n_basis}")
-    for key in ("hands.left_target", "hands.right_target"):
-        if len(OmegaConf.select(cfg, key)) != 2:
-            raise ShapeError(key, "expected a planar target [x, y] in metres")
-    if str(cfg.priorities) not in PRIORITY_ABLATIONS:
-        raise UnknownNameError("priorities", str(cfg.priorities), list(PRIORITY_ABLATIONS))
-    if not isinstance(cfg.stochastic, bool):
-        raise InvalidInputError("stochastic", f"expected true or false, got {cfg.stochastic!r}")
-    if int(cfg.trial) < 0 or int(cfg.shares_every) < 1:
-        raise InvalidInputError("trial", "expected trial >= 0 and shares_every >= 1")
-    steps = float(cfg.duration) / float(cfg.dt)
-    if abs(steps - round(steps)) > 1e-6:
-        raise InvalidInputError("dt", f"duration {cfg.duration} s is not a multiple of dt")
+    for key in ("left_target", "right_target"):
+        if len(cfg.hands[key]) != 2:
+            raise ShapeError(f"hands.{key}", "expected a planar target [x, y] in metres")
 
 
 def hip_demonstrations(cfg: DictConfig) -> list[tuple[np.ndarray, np.ndarray]]:
     """``n_demos`` demonstrated hip paths ``(times (T,), positions (T, 2))`` [s], [m]."""
     h = cfg.hip
-    rng = np.random.default_rng(int(cfg.seed))
-    T = float(cfg.duration)
+    rng = np.random.default_rng(cfg.seed)
+    T = cfg.duration
     t = np.linspace(0.0, T, int(round(T * SAMPLE_RATE)) + 1)
     knots = [0.0, T / 2, T]
     demos = []
-    for _ in range(int(h.n_demos)):
+    for _ in range(h.n_demos):
         x = [
-            float(h.x_start) + float(h.sigma_end) * rng.standard_normal(),
-            0.5 * (float(h.x_start) + float(h.x_end)) + float(h.sigma_mid) * rng.standard_normal(),
-            float(h.x_end) + float(h.sigma_end) * rng.standard_normal(),
+            h.x_start + h.sigma_end * rng.standard_normal(),
+            0.5 * (h.x_start + h.x_end) + h.sigma_mid * rng.standard_normal(),
+            h.x_end + h.sigma_end * rng.standard_normal(),
         ]
-        y = float(h.height) + float(h.sigma_height) * rng.standard_normal(3)
+        y = h.height + h.sigma_height * rng.standard_normal(3)
         pos, _, _ = smooth_path(knots, np.column_stack([x, y]), t)
         demos.append((t, pos))
     return demos
 
 
 def learn_hip(cfg: DictConfig) -> ProMP:
-    return ProMP.fit(
-        hip_demonstrations(cfg), n_basis=int(cfg.hip.n_basis), cov_reg=float(cfg.hip.cov_reg)
-    )
+    return ProMP.fit(hip_demonstrations(cfg), n_basis=cfg.hip.n_basis, cov_reg=cfg.hip.cov_reg)
 
 
 def start_configuration(robot, cfg: DictConfig, hip0: np.ndarray) -> np.ndarray:
@@ -120,15 +98,15 @@ def start_velocity(robot, q0: np.ndarray, hip_velocity: np.ndarray) -> np.ndarra
 
 def command_rng(cfg: DictConfig) -> np.random.Generator | None:
     """The generator of the sampled commands (``stochastic: true``), seeded per trial."""
-    if not bool(cfg.stochastic):
+    if not cfg.stochastic:
         return None
-    return np.random.default_rng([int(cfg.seed), int(cfg.trial)])
+    return np.random.default_rng([cfg.seed, cfg.trial])
 
 
 def hip_controller(hip: ProMP, cfg: DictConfig) -> ProMPController:
     """The hip's ProMP controller with the configured priorities (and command sampling)."""
-    ctrl = ProMPController(hip, float(cfg.dt), rng=command_rng(cfg))
-    return ablate_priorities([ctrl], str(cfg.priorities))[0]
+    ctrl = ProMPController(hip, cfg.dt, rng=command_rng(cfg))
+    return ablate_priorities([ctrl], cfg.priorities)[0]
 
 
 def direction_shares(problem, name: str) -> np.ndarray:
@@ -152,27 +130,16 @@ def direction_shares(problem, name: str) -> np.ndarray:
     return np.diag(P @ np.linalg.inv(P + Si))
 
 
-def shares_along(ctrl: Controller, roll, every: int) -> tuple[np.ndarray, dict, np.ndarray]:
-    """Along the run, every ``every`` ticks, at the recorded states: each task's (and the
-    prior's) share ``weight_shares`` {name: (K,)}, and the hip's per-direction share (K, 2)
-    (:func:`direction_shares`); times (K,) [s]."""
-    idx = np.arange(0, roll.times.shape[0], every)
-    problems = [ctrl.problem(float(roll.times[k]), roll.q[k], roll.qd[k]) for k in idx]
-    rows = [weight_shares(p) for p in problems]
-    hip = np.array([direction_shares(p, "hip") for p in problems])
-    return roll.times[idx], {key: np.array([r[key] for r in rows]) for key in rows[0]}, hip
-
-
-def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
-    """The run's result record: error time series and final errors [m], the joint path."""
-    check_config(cfg)
+def run(cfg: DictConfig) -> dict:
+    """The run's result record: error time series and final errors [m], the joint path, the
+    weight shares along the run; a failed run's record says why (``failure``)."""
+    check(cfg)
     robot = get_robot(cfg.robot.name)
     hip = learn_hip(cfg)
-    dt = float(cfg.dt)
     mu0 = hip.mean(0.0)[:2]  # (2,) [m]
     q0 = start_configuration(robot, cfg, mu0)
     qd0 = start_velocity(robot, q0, hip.mean(0.0)[2:])
-    kp, cov = float(cfg.hands.kp), float(cfg.hands.cov)
+    kp, cov = cfg.hands.kp, cfg.hands.cov
     left = np.asarray(cfg.hands.left_target, dtype=float)
     right = np.asarray(cfg.hands.right_target, dtype=float)
     tasks = [
@@ -180,49 +147,38 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
         Attractor("left_hand", "left_hand", left, kp=kp, cov=cov, axes=(0, 1)),
         Attractor("right_hand", "right_hand", right, kp=kp, cov=cov, axes=(0, 1)),
     ]
-    options = OmegaConf.to_container(cfg.solver.options, resolve=True) or {}
+    options = _vb.solver_options(cfg)
     ctrl = Controller(
         robot.model,
-        DefaultPrior(kd=float(cfg.prior.kd), sigma=float(cfg.prior.sigma)),
+        DefaultPrior(kd=cfg.prior.kd, sigma=cfg.prior.sigma),
         tasks,
-        str(cfg.solver.name),
-        dt=dt,
+        cfg.solver.name,
+        dt=cfg.dt,
         solver_options=options,
     )
-    t0 = time.perf_counter()
-    failure = ""
-    try:
-        roll = simulate(
-            robot, ctrl, float(cfg.duration), q0=q0, qd0=qd0, record=("tasks", "timing")
-        )
-    except WbcError as exc:  # a failed solve or a blow-up is a result, recorded
-        roll, failure = None, f"{type(exc).__name__}: {exc}"
-    wall = time.perf_counter() - t0
+    roll, failure, wall = _vb.simulate_record(robot, ctrl, cfg, q0=q0, qd0=qd0)
+    grid = np.linspace(0.0, hip.duration, 61)
     record = {
-        "solver": str(cfg.solver.name),
-        "priorities": str(cfg.priorities),
-        "stochastic": bool(cfg.stochastic),
-        "trial": int(cfg.trial),
+        "solver": cfg.solver.name,
+        "priorities": cfg.priorities,
+        "stochastic": cfg.stochastic,
+        "trial": cfg.trial,
         "options": options,
         "failure": failure,
         "wall_time_s": wall,
         "q0": q0,
-        "hip_mean": hip.mean(np.linspace(0.0, hip.duration, 61))[:, :2],
-        "hip_std": np.sqrt(
-            np.stack([np.diag(c)[:2] for c in hip.cov(np.linspace(0.0, hip.duration, 61))])
-        ),
+        "hip_mean": hip.mean(grid)[:, :2],
+        "hip_std": np.sqrt(np.stack([np.diag(c)[:2] for c in hip.cov(grid)])),
         "targets": {"left_hand": left, "right_hand": right},
     }
     if roll is None:
-        if not quiet:
-            print(f"[v_b/{cfg.solver.name}] {failure}", flush=True)
         return record
     times = roll.times
     hip_x = roll.task_positions["hip"]
-    share_t, shares, hip_dir = shares_along(ctrl, roll, int(cfg.shares_every))
+    share_t, shares, problems = _vb.shares_along(ctrl, roll, cfg.shares_every)
     errors = {
         "hip": np.linalg.norm(hip_x - hip.mean(times)[:, :2], axis=1),
-        "hip_height": np.abs(hip_x[:, 1] - float(cfg.hip.height)),
+        "hip_height": np.abs(hip_x[:, 1] - cfg.hip.height),
         "left_hand": np.linalg.norm(roll.task_positions["left_hand"] - left, axis=1),
         "right_hand": np.linalg.norm(roll.task_positions["right_hand"] - right, axis=1),
     }
@@ -238,27 +194,9 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
             "hip_path": hip_x,
             "share_times": share_t,
             "shares": shares,
-            "hip_direction_share": hip_dir,
+            "hip_direction_share": np.array([direction_shares(p, "hip") for p in problems]),
             "hip_sd": np.sqrt(np.stack([np.diag(c)[:2] for c in hip.cov(share_t)])),
             "mean_solve_time_us": 1e6 * float(np.mean(roll.solve_time)),
         }
     )
-    if not quiet:
-        f = record["final_error"]
-        tag = f"{cfg.solver.name}/{cfg.priorities}" + (
-            f"/trial {cfg.trial}" if cfg.stochastic else ""
-        )
-        print(
-            f"[v_b/{tag}] final errors: hip {1e3 * f['hip']:.2f} mm, "
-            f"left hand {1e3 * f['left_hand']:.2f} mm, right hand {1e3 * f['right_hand']:.2f} mm"
-            f"  ({wall:.1f} s)",
-            flush=True,
-        )
     return record
-
-
-main = hydra_cli("v_b", run)
-
-
-if __name__ == "__main__":
-    main()

@@ -1,0 +1,504 @@
+"""What the two Sec. V-B experiments (planar ``v_b``, iCub ``icub_v_b``) share.
+
+- :class:`VBConfig`: the switches of both schemas (issue 7: ``priorities``, ``stochastic``,
+  ``trial``, ``shares_every``) and the keys that choose the cells of the whole experiment
+  (``solvers``, ``ablations``, ``trials``, ``solver_options``: not in a cell's key, a cell's
+  overrides carry their effect).
+- :func:`check`: the domain checks a schema cannot express (a name in a list, a positive
+  value, ``dt`` dividing ``duration``), raising :mod:`wbc.errors` types naming the key.
+- :func:`cells`: one cell per solver (every registered solver with a config in
+  ``conf/solver/``, each in the variants the experiment asks for), then the priority
+  ablations and the sampled trials with the base config's solver.
+- :func:`simulate_record` and :func:`shares_along`: a run whose failure is a result, and
+  each task's weight share along it.
+- The report's parts: :func:`group_rows` (every run, grouped by the config values that
+  differ; the sampled trials of one config are one row), :func:`markdown`,
+  :func:`summary`, :func:`styles` (a colour and marker per solver, a line style per
+  variant), :func:`render_frames` (MuJoCo frames of several rows side by side).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+from experiments._app import ExperimentConfig, Run
+from wbc._io import atomic_open
+from wbc.errors import InvalidInputError, UnknownNameError, WbcError
+from wbc.promp import PRIORITY_ABLATIONS
+from wbc.solvers import available_solvers, weight_shares
+
+CONF_DIR = Path(__file__).resolve().parent / "conf"
+
+#: Keys of :class:`VBConfig` that only choose the cells (their effect reaches a cell through
+#: its overrides), so they are not in a cell's key.
+NOT_IN_KEY = ("solvers", "ablations", "trials", "solver_options", "frames")
+
+#: Config keys never shown in a row's label (the runner's, or what every run shares).
+_NOT_COMPARED = ("experiment", "out", "hydra", "defaults")
+
+
+@dataclass
+class RobotConfig:
+    name: str = MISSING  # wbc.robots.get_robot(name), from the robot group (conf/robot/)
+
+
+@dataclass
+class PriorConfig:
+    """The joint-space prior N(-kd qd, sigma^2 I) over qdd (wbc.tasks.DefaultPrior)."""
+
+    kd: float = 5.0  # [1/s]
+    sigma: float = 30.0  # [rad/s^2]
+
+
+@dataclass
+class VBConfig(ExperimentConfig):
+    """The keys both Sec. V-B schemas share (each experiment adds its own)."""
+
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    duration: float = 3.0  # [s] of the demonstrations and of the run
+    dt: float = 0.005  # control step [s], a multiple of the scene's 1 ms timestep
+    # learned | time_average | equal | literal (wbc.promp.PRIORITY_ABLATIONS): the
+    # priorities of the ProMP task controllers (the experts, the posture and the prior keep
+    # theirs)
+    priorities: str = "learned"
+    stochastic: bool = False  # sample the ProMP commands from their Gaussians (rng: seed, trial)
+    trial: int = 0  # the trial number of a sampled run (its rng seed, with seed)
+    shares_every: int = 10  # ticks between two weight_shares evaluations along the run
+    # -- which cells the whole experiment runs (not in a cell's key) --
+    # the solver rows; []: every solver of wbc.solvers.available_solvers() that has a config
+    # in experiments/conf/solver/ (a new solver reaches the table by its yaml)
+    solvers: list[str] = field(default_factory=list)
+    # the priority ablations, each a row with the base config's solver (solver=...)
+    ablations: list[str] = field(default_factory=lambda: list(PRIORITY_ABLATIONS[1:]))
+    trials: int = 5  # sampled rows (stochastic=true, trial=0..trials-1), base solver
+    # extra options of a solver in every cell that runs it: {solver: {option: value}},
+    # given to the cell as ++solver.options.<option>=<value>
+    solver_options: dict[str, dict[str, Any]] = field(default_factory=dict)
+    frames: bool = True  # the report renders MuJoCo frames of the rows (MUJOCO_GL=egl)
+
+
+# ---------------------------------------------------------------------------------- checks
+
+
+def check(cfg: DictConfig, robot: str, positive: Sequence[str] = ()) -> None:
+    """Domain checks of a V-B config that its schema cannot express.
+
+    Raises
+    ------
+    UnknownNameError
+        ``robot.name`` is not ``robot``; ``solver.name`` or an entry of ``solvers`` is not a
+        registered solver; ``priorities`` or an entry of ``ablations`` is not one of
+        ``wbc.promp.PRIORITY_ABLATIONS``.
+    InvalidInputError
+        ``duration``, ``dt`` or a key of ``positive`` is not positive; ``trial`` or
+        ``trials`` negative, ``shares_every`` below 1; ``duration`` not a multiple of ``dt``.
+    """
+    if cfg.robot.name != robot:
+        raise UnknownNameError("robot.name", str(cfg.robot.name), [robot])
+    names = available_solvers()
+    if cfg.solver.name not in names:
+        raise UnknownNameError("solver.name", str(cfg.solver.name), names)
+    for s in list(cfg.solvers) + list(cfg.solver_options):
+        if s not in names:
+            raise UnknownNameError("solvers", str(s), names)
+    for key in ("duration", "dt", *positive):
+        value = OmegaConf.select(cfg, key)
+        if not value > 0:
+            raise InvalidInputError(key, f"expected a positive number, got {value}")
+    for key, values in (("priorities", [cfg.priorities]), ("ablations", cfg.ablations)):
+        for v in values:
+            if v not in PRIORITY_ABLATIONS:
+                raise UnknownNameError(key, str(v), list(PRIORITY_ABLATIONS))
+    for key, low in (("trial", 0), ("trials", 0), ("shares_every", 1)):
+        if cfg[key] < low:
+            raise InvalidInputError(key, f"expected an integer >= {low}, got {cfg[key]}")
+    steps = cfg.duration / cfg.dt
+    if abs(steps - round(steps)) > 1e-6:
+        raise InvalidInputError("dt", f"duration {cfg.duration} s is not a multiple of dt")
+
+
+# ----------------------------------------------------------------------------------- cells
+
+
+def solver_names(cfg: DictConfig) -> list[str]:
+    """The solver rows: ``cfg.solvers``, or every registered solver with a config group
+    file (``experiments/conf/solver/<name>.yaml``, which ``solver=<name>`` chooses)."""
+    if cfg.solvers:
+        return list(cfg.solvers)
+    return [s for s in available_solvers() if (CONF_DIR / "solver" / f"{s}.yaml").is_file()]
+
+
+def _value(v: Any) -> str:
+    """A value as a Hydra override writes it."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int | float):
+        return repr(v)
+    return json.dumps(v) if not isinstance(v, str) else v
+
+
+def _with_options(cfg: DictConfig, cell: list[str]) -> list[str]:
+    """``cell`` plus its solver's ``solver_options`` as ``++solver.options.<k>=<v>``."""
+    chosen = [o.split("=", 1)[1] for o in cell if o.startswith("solver=")]
+    solver = chosen[-1] if chosen else str(cfg.solver.name)
+    extra = OmegaConf.to_container(cfg.solver_options, resolve=True).get(solver, {})
+    return cell + [f"++solver.options.{k}={_value(v)}" for k, v in extra.items()]
+
+
+def cells(
+    cfg: DictConfig,
+    variants: Callable[[DictConfig, str], Iterable[Sequence[str]]] = lambda cfg, s: [()],
+    extra: Iterable[Sequence[str]] = (),
+) -> list[list[str]]:
+    """The cells of a V-B experiment: for each solver of :func:`solver_names`, one cell per
+    variant (``variants(cfg, solver)``: lists of overrides, e.g. each task order); the
+    ``extra`` cells; one cell per entry of ``ablations`` (``priorities=<mode>``) and one per
+    sampled trial (``stochastic=true trial=<k>``), both with the base config's solver."""
+    out = [[f"solver={s}", *v] for s in solver_names(cfg) for v in variants(cfg, s)]
+    out += [list(c) for c in extra]
+    out += [[f"priorities={mode}"] for mode in cfg.ablations]
+    out += [["stochastic=true", f"trial={k}"] for k in range(cfg.trials)]
+    return [_with_options(cfg, c) for c in out]
+
+
+# ------------------------------------------------------------------------------ one cell
+
+
+def solver_options(cfg: DictConfig) -> dict:
+    return OmegaConf.to_container(cfg.solver.options, resolve=True) or {}
+
+
+def simulate_record(robot, ctrl, cfg: DictConfig, **kw):
+    """``simulate`` for ``cfg.duration`` recording the tasks and the timing: ``(rollout,
+    "", wall [s])``, or ``(None, failure, wall)`` where the run fails (a failed solve or a
+    blow-up is a result of the row, recorded as ``"<ErrorType>: <message>"``)."""
+    from wbc.control import simulate
+
+    t0 = time.perf_counter()
+    try:
+        roll = simulate(robot, ctrl, cfg.duration, record=("tasks", "timing"), **kw)
+    except WbcError as exc:
+        return None, f"{type(exc).__name__}: {exc}", time.perf_counter() - t0
+    return roll, "", time.perf_counter() - t0
+
+
+def shares_along(ctrl, roll, every: int) -> tuple[np.ndarray, dict[str, np.ndarray], list]:
+    """Every ``every`` ticks of the rollout, at its recorded states: the times (K,) [s], each
+    task's (and the prior's) :func:`wbc.solvers.weight_shares` {name: (K,)}, and the
+    problems (for per-direction shares)."""
+    idx = np.arange(0, roll.times.shape[0], every)
+    problems = [ctrl.problem(float(roll.times[k]), roll.q[k], roll.qd[k]) for k in idx]
+    rows = [weight_shares(p) for p in problems]
+    return roll.times[idx], {key: np.array([r[key] for r in rows]) for key in rows[0]}, problems
+
+
+def describe(run: Run, tag: str, metrics: Callable[[dict], str]) -> str:
+    """One progress line: the experiment's tag, the cell's overrides, its metrics."""
+    r = run.record
+    what = " ".join(run.overrides) or "(base config)"
+    body = f"failed: {r['failure']}" if r["failure"] else metrics(r)
+    return f"[{tag}] {what}: {body} ({run.seconds:.1f} s{', reused' if run.reused else ''})"
+
+
+# ---------------------------------------------------------------------------------- report
+
+
+def flatten(d: Mapping, prefix: str = "") -> dict[str, Any]:
+    """Dotted keys of a nested mapping; lists as JSON text (comparable)."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping) and v:
+            out.update(flatten(v, key + "."))
+        else:
+            out[key] = json.dumps(v, sort_keys=True) if isinstance(v, list | dict) else v
+    return out
+
+
+def _fmt(v: Any) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def solver_label(config: Mapping) -> str:
+    """``name(option=value, ...)``: the solver and every option it ran with."""
+    opts = config["solver"].get("options") or {}
+    inner = ", ".join(f"{k}={_fmt(v)}" for k, v in sorted(opts.items()))
+    return f"{config['solver']['name']}({inner})" if inner else str(config["solver"]["name"])
+
+
+@dataclass
+class Row:
+    """One row of a report: a run, or the sampled trials of one config."""
+
+    label: str  # what the row is: the experiment's label + every other differing value
+    runs: list[Run]  # one, or the trials (sorted by trial)
+    sampled: bool
+
+    @property
+    def config(self) -> dict:
+        return self.runs[0].config
+
+    @property
+    def ok(self) -> list[dict]:
+        """The records of the runs that did not fail."""
+        return [r.record for r in self.runs if not r.record["failure"]]
+
+
+def group_rows(
+    runs: Sequence[Run],
+    not_in_key: Sequence[str],
+    label: Callable[[dict], str],
+    shown: Sequence[str],
+    order: Callable[[dict], tuple],
+) -> tuple[list[Row], list[str]]:
+    """Every run in a row: runs whose configs differ only in ``trial`` (``stochastic``) are
+    one sampled row, every other run is a row of its own. A row's label is ``label(config)``
+    then ``key=value`` for each config value that differs between the runs and that the
+    label does not show (``shown``: dotted key prefixes it covers), e.g. ``seed=1``. Rows
+    are sorted by those values, then ``order(config)``, deterministic before sampled.
+    Returns the rows and the keys that differ."""
+    skip = set(_NOT_COMPARED) | set(not_in_key)
+    flats = [{k: v for k, v in flatten(r.config).items() if k.split(".")[0] not in skip} for r in runs]
+    keys = sorted(set().union(*flats)) if flats else []
+    missing = "<absent>"
+    varying = [k for k in keys if len({json.dumps(f.get(k, missing)) for f in flats}) > 1]
+
+    def covered(k: str) -> bool:
+        return k == "trial" or any(k == p or k.startswith(p + ".") for p in shown)
+
+    others = [k for k in varying if not covered(k)]
+    groups: dict[str, list[tuple[Run, dict]]] = {}
+    for run, f in zip(runs, flats, strict=True):
+        sampled = bool(run.config.get("stochastic"))
+        key = json.dumps({k: v for k, v in f.items() if not (sampled and k == "trial")}, sort_keys=True)
+        groups.setdefault(key, []).append((run, f))
+    rows = []
+    for members in groups.values():
+        run, f = members[0]
+        extra = ", ".join(f"{k}={_fmt(f.get(k, missing))}" for k in others)
+        text = label(run.config) + (f", {extra}" if extra else "")
+        sampled = bool(run.config.get("stochastic"))
+        trials = sorted((m[0] for m in members), key=lambda r: r.config.get("trial", 0))
+        rows.append(Row(text, trials, sampled))
+
+    by_label: dict[tuple[str, bool], list[Row]] = {}
+    for row in rows:
+        by_label.setdefault((row.label, row.sampled), []).append(row)
+    for same in by_label.values():
+        if len(same) > 1:  # the label hides what tells them apart: name it
+            fl = [flatten(r.config) for r in same]
+            diff = [k for k in varying if k != "trial" and len({json.dumps(f.get(k, missing)) for f in fl}) > 1]
+            for row, f in zip(same, fl, strict=True):
+                row.label += ", " + ", ".join(f"{k}={_fmt(f.get(k, missing))}" for k in diff)
+
+    def sort_key(row: Row):
+        f = flatten(row.config)
+        return (tuple(str(f.get(k, "")) for k in others), order(row.config), row.sampled)
+
+    return sorted(rows, key=sort_key), varying
+
+
+def mean_sd(values: Iterable[float], scale: float = 1.0, nd: int = 2) -> str:
+    v = scale * np.asarray(list(values), dtype=float)
+    return f"{v.mean():.{nd}f} ± {v.std():.{nd}f}"
+
+
+def markdown(
+    rows: Sequence[Row],
+    header: Sequence[str],
+    one: Callable[[dict], list[str]],
+    many: Callable[[list[dict]], list[str]],
+) -> str:
+    """The table: a line per row; ``one(record)`` the cells of a run, ``many(records)`` those
+    of a sampled row (mean ± sd over its runs that did not fail); a failed run says why."""
+    n = len(header)
+    lines = ["| run | " + " | ".join(header) + " |", "|---" * (n + 1) + "|"]
+    for row in rows:
+        if row.sampled:
+            ok = row.ok
+            name = f"{row.label}, sampled ({len(ok)} of {len(row.runs)} runs, mean ± sd)"
+            if not ok:
+                why = row.runs[0].record["failure"]
+                lines.append(f"| {name} | all failed: {why} |" + " |" * (n - 1))
+                continue
+            lines.append(f"| {name} | " + " | ".join(many(ok)) + " |")
+        elif row.runs[0].record["failure"]:
+            lines.append(f"| {row.label} | failed: {row.runs[0].record['failure']} |" + " |" * (n - 1))
+        else:
+            lines.append(f"| {row.label} | " + " | ".join(one(row.runs[0].record)) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def summary(
+    rows: Sequence[Row],
+    varying: Sequence[str],
+    drop: Sequence[str],
+    table: str,
+    series: Callable[[dict], dict],
+) -> dict:
+    """``summary.json``'s content: every row with every run (its folder, overrides, config,
+    its record less the time series named in ``drop``, and ``series(record)``: what of them
+    to keep, e.g. every 10th sample), the keys that differ, the table."""
+    return {
+        "varying": list(varying),
+        "rows": [
+            {
+                "label": row.label,
+                "sampled": row.sampled,
+                "n_runs": len(row.runs),
+                "n_failed": len(row.runs) - len(row.ok),
+                "runs": [
+                    {
+                        "folder": r.folder.name,
+                        "overrides": list(r.overrides),
+                        "config": r.config,
+                        "result": {k: v for k, v in r.record.items() if k not in drop},
+                        "series": series(r.record),
+                    }
+                    for r in row.runs
+                ],
+            }
+            for row in rows
+        ],
+        "markdown": table,
+    }
+
+
+def write_text(path: Path, text: str) -> Path:
+    with atomic_open(path, "w") as f:
+        f.write(text)
+    return path
+
+
+# --------------------------------------------------------------------------------- figures
+
+MARKERS = "osD^vP*Xh<>p"
+LINESTYLES = ("-", "--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)), (0, (1, 3)), (0, (8, 3)))
+
+
+def styles(rows: Sequence[Row], solver: Callable[[Row], str], variant: Callable[[Row], str]) -> dict:
+    """A matplotlib style per row label: the solver gives the colour and the marker, the
+    variant (priorities, task order, limits) the line style (with one solver, the variant
+    the colour and marker too); rows that share both (another
+    seed, another option) a darker shade; markers are offset along the line so that rows
+    drawn on top of each other (``qp`` on ``bayesian``) all stay visible."""
+    import matplotlib.colors as mcolors
+
+    solvers = list(dict.fromkeys(solver(r) for r in rows))
+    variants = list(dict.fromkeys(variant(r) for r in rows))
+    if len(solvers) == 1:  # one solver: the variants get the colours (and markers)
+        solver, solvers = variant, variants
+    palette = [mcolors.to_rgb(f"C{i}") for i in range(10)]
+    seen: dict[tuple[str, str], int] = {}
+    out = {}
+    for i, row in enumerate(rows):
+        s, v = solver(row), variant(row)
+        k = seen.get((s, v), 0)
+        seen[(s, v)] = k + 1
+        base = np.array(palette[solvers.index(s) % len(palette)])
+        color = tuple(base * (0.65**k))
+        out[row.label] = {
+            "color": color,
+            "ls": LINESTYLES[variants.index(v) % len(LINESTYLES)],
+            "marker": MARKERS[solvers.index(s) % len(MARKERS)],
+            "markevery": (0.03 + 0.9 * (i / max(len(rows), 1)) / 10, 0.1),
+            "ms": 5,
+            "lw": 1.6,
+        }
+    return out
+
+
+def pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save_png(fig, path: Path) -> Path:
+    with atomic_open(path, "wb") as f:
+        fig.savefig(f, format="png", dpi=100)
+    pyplot().close(fig)
+    return path
+
+
+def _look_at(pos: np.ndarray, target: np.ndarray) -> list[float]:
+    from wbc.robots._recipe import look_at
+
+    return list(look_at(np.asarray(pos, float), np.asarray(target, float)))
+
+
+def render_frames(
+    robot,
+    rows: Sequence[Row],
+    times: Sequence[float],
+    path: Path,
+    *,
+    camera: Callable[[float], tuple[Sequence[float], Sequence[float] | None]],
+    markers: Callable[[float], list[tuple[Sequence[float], Sequence[float]]]],
+    marker_size: float = 0.02,
+    cross: bool = False,
+    size: tuple[int, int] = (360, 300),
+    title: str = "",
+) -> Path:
+    """MuJoCo renderings (offscreen, ``MUJOCO_GL=egl``) of several rows side by side: a row
+    of the figure per report row (its first run's joint path ``record["q"]``), a column per
+    time [s]. ``camera(t)``: ``(pos, target)`` [m] of the camera at time ``t``, looking at
+    ``target`` (``None``: along −z, for the planar robots); ``markers(t)``: spheres
+    ``(position [m], rgba)`` of radius ``marker_size`` [m] (targets, a primitive's mean), or
+    with ``cross`` a cross-hair of half-width ``marker_size`` in the camera's x-y plane."""
+    import mujoco
+
+    plt = pyplot()
+    spec = robot.mj_spec()
+    spec.worldbody.add_camera(name="vb_compare", pos=[0.0, 0.0, 1.0], fovy=40)
+    n_marks = len(markers(float(times[0])))
+    bars = ([marker_size, 0.004, 0.001], [0.004, marker_size, 0.001]) if cross else None
+    for j in range(n_marks):  # a mocap body each: placed by its body_pos at every reset
+        body = spec.worldbody.add_body(name=f"vb_mark{j}", mocap=True)
+        for part in bars or [[marker_size] * 3]:
+            kind = mujoco.mjtGeom.mjGEOM_BOX if cross else mujoco.mjtGeom.mjGEOM_SPHERE
+            body.add_geom(type=kind, size=part, contype=0, conaffinity=0)
+    plant = robot.plant(spec=spec)
+    m = plant.model
+    cid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, "vb_compare")
+    bodies = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"vb_mark{j}") for j in range(n_marks)]
+    w, h = size
+    fig, axes = plt.subplots(
+        len(rows), len(times), figsize=(2.6 * len(times), 2.3 * len(rows)), squeeze=False
+    )
+    for i, row in enumerate(rows):
+        rec = row.runs[0].record
+        q, t = np.asarray(rec["q"]), np.asarray(rec["times"])
+        for j, tt in enumerate(times):
+            k = int(np.argmin(np.abs(t - tt)))
+            pos, target = camera(float(t[k]))
+            m.cam_pos[cid] = pos
+            m.cam_quat[cid] = [1.0, 0.0, 0.0, 0.0] if target is None else _look_at(pos, target)
+            for bid, (p, rgba) in zip(bodies, markers(float(t[k])), strict=True):
+                m.body_pos[bid] = p
+                m.geom_rgba[m.geom_bodyid == bid] = rgba
+            plant.reset(q[k], np.zeros(q.shape[1]))
+            ax = axes[i, j]
+            ax.imshow(plant.render("vb_compare", w, h))
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if i == 0:
+                ax.set_title(f"t = {t[k]:.2f} s", fontsize=9)
+            if j == 0:
+                ax.set_ylabel(row.label, fontsize=7)
+    plant.close()
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return save_png(fig, path)
