@@ -20,6 +20,7 @@
 from __future__ import annotations
 
 import json
+import textwrap
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -27,27 +28,24 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from omegaconf import MISSING, DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf
 
-from experiments._app import ExperimentConfig, Run
+from experiments._app import (
+    CONF_DIR,
+    ExperimentConfig,
+    RobotConfig,
+    Run,
+    SolverConfig,
+    variant_labels,
+)
 from wbc._io import atomic_open
 from wbc.errors import InvalidInputError, UnknownNameError, WbcError
 from wbc.promp import PRIORITY_ABLATIONS
 from wbc.solvers import available_solvers, weight_shares
 
-CONF_DIR = Path(__file__).resolve().parent / "conf"
-
 #: Keys of :class:`VBConfig` that only choose the cells (their effect reaches a cell through
 #: its overrides), so they are not in a cell's key.
 NOT_IN_KEY = ("solvers", "ablations", "trials", "solver_options", "frames")
-
-#: Config keys never shown in a row's label (the runner's, or what every run shares).
-_NOT_COMPARED = ("experiment", "out", "hydra", "defaults")
-
-
-@dataclass
-class RobotConfig:
-    name: str = MISSING  # wbc.robots.get_robot(name), from the robot group (conf/robot/)
 
 
 @dataclass
@@ -62,7 +60,8 @@ class PriorConfig:
 class VBConfig(ExperimentConfig):
     """The keys both Sec. V-B schemas share (each experiment adds its own)."""
 
-    robot: RobotConfig = field(default_factory=RobotConfig)
+    solver: SolverConfig = field(default_factory=SolverConfig)  # from the solver group
+    robot: RobotConfig = field(default_factory=RobotConfig)  # from the robot group
     duration: float = 3.0  # [s] of the demonstrations and of the run
     dt: float = 0.005  # control step [s], a multiple of the scene's 1 ms timestep
     # learned | time_average | equal | literal (wbc.promp.PRIORITY_ABLATIONS): the
@@ -145,10 +144,15 @@ def _value(v: Any) -> str:
     return json.dumps(v) if not isinstance(v, str) else v
 
 
+def _solver_of(cfg: DictConfig, cell: Sequence[str]) -> str:
+    """The solver a cell runs: its ``solver=<name>``, else the base config's."""
+    chosen = [o.split("=", 1)[1] for o in cell if o.startswith("solver=")]
+    return chosen[-1] if chosen else cfg.solver.name
+
+
 def _with_options(cfg: DictConfig, cell: list[str]) -> list[str]:
     """``cell`` plus its solver's ``solver_options`` as ``++solver.options.<k>=<v>``."""
-    chosen = [o.split("=", 1)[1] for o in cell if o.startswith("solver=")]
-    solver = chosen[-1] if chosen else str(cfg.solver.name)
+    solver = _solver_of(cfg, cell)
     extra = OmegaConf.to_container(cfg.solver_options, resolve=True).get(solver, {})
     return cell + [f"++solver.options.{k}={_value(v)}" for k, v in extra.items()]
 
@@ -160,10 +164,12 @@ def cells(
 ) -> list[list[str]]:
     """The cells of a V-B experiment: for each solver of :func:`solver_names`, one cell per
     variant (``variants(cfg, solver)``: lists of overrides, e.g. each task order); the
-    ``extra`` cells; one cell per entry of ``ablations`` (``priorities=<mode>``) and one per
-    sampled trial (``stochastic=true trial=<k>``), both with the base config's solver."""
-    out = [[f"solver={s}", *v] for s in solver_names(cfg) for v in variants(cfg, s)]
-    out += [list(c) for c in extra]
+    ``extra`` cells of those solvers; one cell per entry of ``ablations``
+    (``priorities=<mode>``) and one per sampled trial (``stochastic=true trial=<k>``), both
+    with the base config's solver."""
+    names = solver_names(cfg)
+    out = [[f"solver={s}", *v] for s in names for v in variants(cfg, s)]
+    out += [list(c) for c in extra if _solver_of(cfg, c) in names]
     out += [[f"priorities={mode}"] for mode in cfg.ablations]
     out += [["stochastic=true", f"trial={k}"] for k in range(cfg.trials)]
     return [_with_options(cfg, c) for c in out]
@@ -200,27 +206,15 @@ def shares_along(ctrl, roll, every: int) -> tuple[np.ndarray, dict[str, np.ndarr
     return roll.times[idx], {key: np.array([r[key] for r in rows]) for key in rows[0]}, problems
 
 
-def describe(run: Run, tag: str, metrics: Callable[[dict], str]) -> str:
-    """One progress line: the experiment's tag, the cell's overrides, its metrics."""
-    r = run.record
-    what = " ".join(run.overrides) or "(base config)"
-    body = f"failed: {r['failure']}" if r["failure"] else metrics(r)
-    return f"[{tag}] {what}: {body} ({run.seconds:.1f} s{', reused' if run.reused else ''})"
+def describe(run: Run, label: Callable[[dict], str], metrics: Callable[[dict], str]) -> str:
+    """One progress line: the cell's label (``label(config)``, the trial of a sampled run)
+    and its metrics, or why it failed."""
+    r, c = run.record, run.config
+    what = label(c) + (f", sampled, trial {c['trial']}" if c.get("stochastic") else "")
+    return f"{what}: " + (f"failed: {r['failure']}" if r["failure"] else metrics(r))
 
 
 # ---------------------------------------------------------------------------------- report
-
-
-def flatten(d: Mapping, prefix: str = "") -> dict[str, Any]:
-    """Dotted keys of a nested mapping; lists as JSON text (comparable)."""
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, Mapping) and v:
-            out.update(flatten(v, key + "."))
-        else:
-            out[key] = json.dumps(v, sort_keys=True) if isinstance(v, list | dict) else v
-    return out
 
 
 def _fmt(v: Any) -> str:
@@ -258,52 +252,41 @@ def group_rows(
     label: Callable[[dict], str],
     shown: Sequence[str],
     order: Callable[[dict], tuple],
-) -> tuple[list[Row], list[str]]:
+) -> list[Row]:
     """Every run in a row: runs whose configs differ only in ``trial`` (``stochastic``) are
-    one sampled row, every other run is a row of its own. A row's label is ``label(config)``
-    then ``key=value`` for each config value that differs between the runs and that the
-    label does not show (``shown``: dotted key prefixes it covers), e.g. ``seed=1``. Rows
-    are sorted by those values, then ``order(config)``, deterministic before sampled.
-    Returns the rows and the keys that differ."""
-    skip = set(_NOT_COMPARED) | set(not_in_key)
-    flats = [{k: v for k, v in flatten(r.config).items() if k.split(".")[0] not in skip} for r in runs]
-    keys = sorted(set().union(*flats)) if flats else []
-    missing = "<absent>"
-    varying = [k for k in keys if len({json.dumps(f.get(k, missing)) for f in flats}) > 1]
-
-    def covered(k: str) -> bool:
-        return k == "trial" or any(k == p or k.startswith(p + ".") for p in shown)
-
-    others = [k for k in varying if not covered(k)]
-    groups: dict[str, list[tuple[Run, dict]]] = {}
-    for run, f in zip(runs, flats, strict=True):
-        sampled = bool(run.config.get("stochastic"))
-        key = json.dumps({k: v for k, v in f.items() if not (sampled and k == "trial")}, sort_keys=True)
-        groups.setdefault(key, []).append((run, f))
-    rows = []
+    one sampled row, every other run is a row of its own (a run is never dropped). A row's
+    label is ``label(config)``, then every config value that sets its runs apart from the
+    others and that the label does not show (``shown``: dotted keys it covers; by
+    :func:`experiments._app.variant_labels`, e.g. ``seed=1``); two rows still alike are
+    told apart by the values they differ in. Sorted by those values, then
+    ``order(config)``, deterministic before sampled."""
+    skip = ("trial", *not_in_key)
+    others = variant_labels(runs, (*shown, *skip))
+    groups: dict[str, list[tuple[Run, str]]] = {}
+    for run, extra in zip(runs, others, strict=True):
+        key = dict(run.config)
+        if run.config.get("stochastic"):
+            key.pop("trial", None)
+        for k in not_in_key:
+            key.pop(k, None)
+        groups.setdefault(json.dumps(key, sort_keys=True, default=str), []).append((run, extra))
+    rows, extras = [], {}
     for members in groups.values():
-        run, f = members[0]
-        extra = ", ".join(f"{k}={_fmt(f.get(k, missing))}" for k in others)
+        run, extra = members[0]
         text = label(run.config) + (f", {extra}" if extra else "")
-        sampled = bool(run.config.get("stochastic"))
         trials = sorted((m[0] for m in members), key=lambda r: r.config.get("trial", 0))
-        rows.append(Row(text, trials, sampled))
-
+        rows.append(Row(text, trials, bool(run.config.get("stochastic"))))
+        extras[id(rows[-1])] = extra
     by_label: dict[tuple[str, bool], list[Row]] = {}
     for row in rows:
         by_label.setdefault((row.label, row.sampled), []).append(row)
     for same in by_label.values():
         if len(same) > 1:  # the label hides what tells them apart: name it
-            fl = [flatten(r.config) for r in same]
-            diff = [k for k in varying if k != "trial" and len({json.dumps(f.get(k, missing)) for f in fl}) > 1]
-            for row, f in zip(same, fl, strict=True):
-                row.label += ", " + ", ".join(f"{k}={_fmt(f.get(k, missing))}" for k in diff)
-
-    def sort_key(row: Row):
-        f = flatten(row.config)
-        return (tuple(str(f.get(k, "")) for k in others), order(row.config), row.sampled)
-
-    return sorted(rows, key=sort_key), varying
+            for row, diff in zip(
+                same, variant_labels([r.runs[0] for r in same], skip), strict=True
+            ):
+                row.label += f", {diff}"
+    return sorted(rows, key=lambda r: (extras[id(r)], order(r.config), r.sampled))
 
 
 def mean_sd(values: Iterable[float], scale: float = 1.0, nd: int = 2) -> str:
@@ -331,7 +314,9 @@ def markdown(
                 continue
             lines.append(f"| {name} | " + " | ".join(many(ok)) + " |")
         elif row.runs[0].record["failure"]:
-            lines.append(f"| {row.label} | failed: {row.runs[0].record['failure']} |" + " |" * (n - 1))
+            lines.append(
+                f"| {row.label} | failed: {row.runs[0].record['failure']} |" + " |" * (n - 1)
+            )
         else:
             lines.append(f"| {row.label} | " + " | ".join(one(row.runs[0].record)) + " |")
     return "\n".join(lines) + "\n"
@@ -339,16 +324,14 @@ def markdown(
 
 def summary(
     rows: Sequence[Row],
-    varying: Sequence[str],
     drop: Sequence[str],
     table: str,
     series: Callable[[dict], dict],
 ) -> dict:
     """``summary.json``'s content: every row with every run (its folder, overrides, config,
     its record less the time series named in ``drop``, and ``series(record)``: what of them
-    to keep, e.g. every 10th sample), the keys that differ, the table."""
+    to keep, e.g. every 10th sample), the table."""
     return {
-        "varying": list(varying),
         "rows": [
             {
                 "label": row.label,
@@ -384,7 +367,9 @@ MARKERS = "osD^vP*Xh<>p"
 LINESTYLES = ("-", "--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)), (0, (1, 3)), (0, (8, 3)))
 
 
-def styles(rows: Sequence[Row], solver: Callable[[Row], str], variant: Callable[[Row], str]) -> dict:
+def styles(
+    rows: Sequence[Row], solver: Callable[[Row], str], variant: Callable[[Row], str]
+) -> dict:
     """A matplotlib style per row label: the solver gives the colour and the marker, the
     variant (priorities, task order, limits) the line style (with one solver, the variant
     the colour and marker too); rows that share both (another
@@ -461,6 +446,7 @@ def render_frames(
 
     plt = pyplot()
     spec = robot.mj_spec()
+    spec.compiler.discardvisual = False  # it would drop the markers (no contacts)
     spec.worldbody.add_camera(name="vb_compare", pos=[0.0, 0.0, 1.0], fovy=40)
     n_marks = len(markers(float(times[0])))
     bars = ([marker_size, 0.004, 0.001], [0.004, marker_size, 0.001]) if cross else None
@@ -475,7 +461,10 @@ def render_frames(
     bodies = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"vb_mark{j}") for j in range(n_marks)]
     w, h = size
     fig, axes = plt.subplots(
-        len(rows), len(times), figsize=(2.6 * len(times), 2.3 * len(rows)), squeeze=False
+        len(rows),
+        len(times),
+        figsize=(3.0 * len(times) + 0.8, 2.6 * len(rows) + 0.5),
+        squeeze=False,
     )
     for i, row in enumerate(rows):
         rec = row.runs[0].record
@@ -496,9 +485,9 @@ def render_frames(
             if i == 0:
                 ax.set_title(f"t = {t[k]:.2f} s", fontsize=9)
             if j == 0:
-                ax.set_ylabel(row.label, fontsize=7)
+                ax.set_ylabel(textwrap.fill(row.label, 34), fontsize=7)
     plant.close()
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.4 / fig.get_figheight()))
     return save_png(fig, path)

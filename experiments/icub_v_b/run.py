@@ -1,9 +1,9 @@
-"""One iCub Sec. V-B run: two hand primitives whose importance is learned, one solver, MuJoCo.
+"""One iCub Sec. V-B run (a cell of ``python -m experiments icub_v_b``): two hand
+primitives whose importance is learned, one solver, MuJoCo.
 
-    python -m experiments.icub_v_b.run solver=qp
-    python -m experiments.icub_v_b.run solver=nullspace order=[right,left]
-    python -m experiments.icub_v_b.run solver=hqp order=[right,left] limits.kind=damper \
-        +solver.options.tol=1e-5
+    python -m experiments icub_v_b cell solver=nullspace order=[right,left]
+    python -m experiments icub_v_b cell solver=hqp order=[right,left] limits.kind=damper \
+        ++solver.options.tol=1e-5
 
 The paper (Sec. V-B, Fig. 4): "We defined a target for each hand of the robot to be reached
 with high accuracy at different time points. The hip of the robot should remain fixed for
@@ -38,18 +38,17 @@ maintaining balance." Here the importance over time is learned from demonstratio
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from experiments._common import hydra_cli
-from wbc.control import Controller, RobotLimits, simulate
+from experiments import _vb
+from wbc.control import Controller, RobotLimits
 from wbc.demonstrations import inverse_kinematics_path, smooth_path
-from wbc.errors import InvalidInputError, ShapeError, SolverError, UnknownNameError, WbcError
-from wbc.promp import PRIORITY_ABLATIONS, ProMP, ProMPController, ablate_priorities
+from wbc.errors import InvalidInputError, ShapeError, SolverError, UnknownNameError
+from wbc.promp import ProMP, ProMPController, ablate_priorities
 from wbc.robots import get_robot
-from wbc.solvers import Limits, available_solvers, get_solver, torque_limits, weight_shares
+from wbc.solvers import Limits, get_solver, torque_limits
 from wbc.tasks import DefaultPrior, FrameProMPTask, Posture
 
 ROBOT = "icub"
@@ -106,63 +105,48 @@ class DamperLimits:
 
 def robot_limits(robot, cfg: DictConfig):
     """The ``limits`` callable for the Controller from ``cfg.limits`` (None for ``none``)."""
-    kind = str(cfg.limits.kind)
+    kind = cfg.limits.kind
     if kind == "none":
         return None
     if kind == "one_step":
-        return RobotLimits(position=True, velocity=True, torque=bool(cfg.limits.torque))
-    return DamperLimits(
-        float(cfg.limits.kp), np.radians(float(cfg.limits.margin_deg)), bool(cfg.limits.torque)
-    )
+        return RobotLimits(position=True, velocity=True, torque=cfg.limits.torque)
+    return DamperLimits(cfg.limits.kp, np.radians(cfg.limits.margin_deg), cfg.limits.torque)
 
 
-def check_config(cfg: DictConfig) -> None:
-    """Typed errors for a malformed configuration, naming the key."""
-    if cfg.robot.name != ROBOT:
-        raise UnknownNameError("robot.name", str(cfg.robot.name), [ROBOT])
-    if cfg.solver.name not in available_solvers():
-        raise UnknownNameError("solver.name", str(cfg.solver.name), available_solvers())
-    positive = ("duration", "dt", "posture.kp", "posture.cov", "prior.kd", "prior.sigma")
-    for key in positive:
-        value = OmegaConf.select(cfg, key)
-        if not float(value) > 0:
-            raise InvalidInputError(key, f"expected a positive number, got {value}")
-    if str(cfg.priorities) not in PRIORITY_ABLATIONS:
-        raise UnknownNameError("priorities", str(cfg.priorities), list(PRIORITY_ABLATIONS))
-    if not isinstance(cfg.stochastic, bool):
-        raise InvalidInputError("stochastic", f"expected true or false, got {cfg.stochastic!r}")
-    kind = str(cfg.limits.kind)
+def check(cfg: DictConfig) -> None:
+    """The domain checks of an ``icub_v_b`` config (:func:`experiments._vb.check` and the
+    limits', order's, demonstrations' and hands' own), typed errors naming the key."""
+    _vb.check(cfg, ROBOT, ("posture.kp", "posture.cov", "prior.kd", "prior.sigma"))
+    kind = cfg.limits.kind
     if kind not in LIMIT_KINDS:
         raise UnknownNameError("limits.kind", kind, list(LIMIT_KINDS))
-    if kind != "none" and not get_solver(str(cfg.solver.name)).supports_limits:
+    for k in cfg.limited:
+        if k not in LIMIT_KINDS:
+            raise UnknownNameError("limited", k, list(LIMIT_KINDS))
+    if kind != "none" and not get_solver(cfg.solver.name).supports_limits:
         raise InvalidInputError(
             "limits.kind", f"{kind!r}: solver {cfg.solver.name} cannot enforce limits (qp, hqp)"
         )
-    if not isinstance(cfg.limits.torque, bool):
-        raise InvalidInputError(
-            "limits.torque", f"expected true or false, got {cfg.limits.torque!r}"
-        )
     for key in ("limits.kp", "limits.margin_deg"):
-        if not float(OmegaConf.select(cfg, key)) > 0:
+        if not OmegaConf.select(cfg, key) > 0:
             raise InvalidInputError(
                 key, f"expected a positive number, got {OmegaConf.select(cfg, key)}"
             )
     if sorted(cfg.order) != sorted(HANDS):
         raise InvalidInputError(
-            "order", f"expected a permutation of {list(HANDS)}, got {cfg.order}"
+            "order", f"expected a permutation of {list(HANDS)}, got {list(cfg.order)}"
         )
-    if int(cfg.demos.n_demos) < 2 or int(cfg.demos.n_basis) < 3:
+    if cfg.demos.n_demos < 2 or cfg.demos.n_basis < 3:
         raise InvalidInputError("demos.n_demos", "expected n_demos >= 2 and n_basis >= 3")
-    steps = float(cfg.duration) / float(cfg.dt)
-    if abs(steps - round(steps)) > 1e-6:
-        raise InvalidInputError("dt", f"duration {cfg.duration} s is not a multiple of dt")
+    if not cfg.demos.start_sd >= 0:
+        raise InvalidInputError("demos.start_sd", f"expected >= 0, got {cfg.demos.start_sd}")
     for hand in HANDS:
         h = cfg.hands[hand]
         if len(h.target) != 3:
             raise ShapeError(f"hands.{hand}.target", "expected a 3-D target [x, y, z] in metres")
         if not np.all(np.isfinite(np.asarray(h.target, dtype=float))):
             raise InvalidInputError(f"hands.{hand}.target", f"not finite: {list(h.target)}")
-        if not 0.0 < float(h.time) < float(cfg.duration) - float(cfg.dt):
+        if not 0.0 < h.time < cfg.duration - cfg.dt:
             raise InvalidInputError(
                 f"hands.{hand}.time", f"{h.time} s is not inside the run (0, {cfg.duration}) s"
             )
@@ -170,12 +154,12 @@ def check_config(cfg: DictConfig) -> None:
         if knots.ndim != 2 or knots.shape[1] != 5 or knots.shape[0] < 1:
             raise ShapeError(f"hands.{hand}.knots", "expected rows [time, x, y, z, sd]")
         kt = knots[:, 0]
-        if kt[0] <= 0.0 or abs(kt[-1] - float(cfg.duration)) > 1e-9 or np.any(np.diff(kt) <= 0):
+        if kt[0] <= 0.0 or abs(kt[-1] - cfg.duration) > 1e-9 or np.any(np.diff(kt) <= 0):
             raise InvalidInputError(
                 f"hands.{hand}.knots",
                 f"times must rise from above 0 to the duration, got {kt.tolist()}",
             )
-        if np.any(knots[:, 4] < 0) or not float(cfg.demos.start_sd) >= 0:
+        if np.any(knots[:, 4] < 0):
             raise InvalidInputError(f"hands.{hand}.knots", "a knot sd is negative")
 
 
@@ -183,26 +167,26 @@ def demonstrations(robot, cfg: DictConfig, hand: str) -> tuple[list, int]:
     """``n_demos`` demonstrations ``(times (T,), palm positions (T, 3))`` [s], [m] of one hand
     by the IK expert, and how many sampled paths it refused (out of reach or joint limits)."""
     model, h = robot.model, cfg.hands[hand]
-    frame = str(h.frame)
+    frame = h.frame
     model.update(robot.q_home, np.zeros(model.nv))
     home = model.frame_position(frame).copy()
     knots = np.asarray(OmegaConf.to_container(h.knots), dtype=float)  # (K, 5)
     kt = np.concatenate([[0.0], knots[:, 0]])
     means = np.vstack([home, knots[:, 1:4]])  # (K + 1, 3) [m]
-    sds = np.concatenate([[float(cfg.demos.start_sd)], knots[:, 4]])[:, None]
-    rng = np.random.default_rng([int(cfg.seed), HANDS.index(hand)])
-    T = float(cfg.duration)
+    sds = np.concatenate([[cfg.demos.start_sd], knots[:, 4]])[:, None]
+    rng = np.random.default_rng([cfg.seed, HANDS.index(hand)])
+    T = cfg.duration
     t = np.linspace(0.0, T, int(round(T * SAMPLE_RATE)) + 1)
     demos, refused = [], 0
     zero = np.zeros(model.nv)
-    while len(demos) < int(cfg.demos.n_demos):
+    while len(demos) < cfg.demos.n_demos:
         wp = means + sds * rng.standard_normal(means.shape)
         x, _, _ = smooth_path(kt, wp, t)
         try:
             q = inverse_kinematics_path(model, frame, x, robot.q_home, max_iter=200)
         except SolverError:
             refused += 1
-            if refused > int(cfg.demos.max_redraws):
+            if refused > cfg.demos.max_redraws:
                 raise InvalidInputError(
                     f"hands.{hand}.knots", f"the expert refused {refused} sampled paths"
                 ) from None
@@ -237,9 +221,7 @@ def _learn_hands(robot, cfg: DictConfig) -> tuple[dict[str, ProMP], dict[str, in
     pms, refused = {}, {}
     for hand in HANDS:
         demos, refused[hand] = demonstrations(robot, cfg, hand)
-        pms[hand] = ProMP.fit(
-            demos, n_basis=int(cfg.demos.n_basis), cov_reg=float(cfg.demos.cov_reg)
-        )
+        pms[hand] = ProMP.fit(demos, n_basis=cfg.demos.n_basis, cov_reg=cfg.demos.cov_reg)
     return pms, refused
 
 
@@ -248,34 +230,24 @@ def hand_controllers(pms: dict[str, ProMP], cfg: DictConfig) -> dict[str, ProMPC
     ``stochastic`` each samples its commands from its own generator (seed, trial, hand)."""
     ctrls = []
     for i, hand in enumerate(HANDS):
-        rng = (
-            np.random.default_rng([int(cfg.seed), int(cfg.trial), i])
-            if bool(cfg.stochastic)
-            else None
-        )
-        ctrls.append(ProMPController(pms[hand], float(cfg.dt), robust=bool(cfg.robust), rng=rng))
-    return dict(zip(HANDS, ablate_priorities(ctrls, str(cfg.priorities)), strict=True))
+        rng = np.random.default_rng([cfg.seed, cfg.trial, i]) if cfg.stochastic else None
+        ctrls.append(ProMPController(pms[hand], cfg.dt, robust=cfg.robust, rng=rng))
+    return dict(zip(HANDS, ablate_priorities(ctrls, cfg.priorities), strict=True))
 
 
 def build_controller(robot, cfg: DictConfig, ctrls: dict[str, ProMPController]) -> Controller:
     tasks = [
-        FrameProMPTask(f"{hand}_hand", str(cfg.hands[hand].frame), ctrls[hand])
-        for hand in cfg.order
+        FrameProMPTask(f"{hand}_hand", cfg.hands[hand].frame, ctrls[hand]) for hand in cfg.order
     ]
-    tasks.append(
-        Posture(
-            "posture", robot.q_home.copy(), kp=float(cfg.posture.kp), cov=float(cfg.posture.cov)
-        )
-    )
-    options = OmegaConf.to_container(cfg.solver.options, resolve=True) or {}
+    tasks.append(Posture("posture", robot.q_home.copy(), kp=cfg.posture.kp, cov=cfg.posture.cov))
     return Controller(
         robot.model,
-        DefaultPrior(kd=float(cfg.prior.kd), sigma=float(cfg.prior.sigma)),
+        DefaultPrior(kd=cfg.prior.kd, sigma=cfg.prior.sigma),
         tasks,
-        str(cfg.solver.name),
+        cfg.solver.name,
         robot_limits(robot, cfg),
-        dt=float(cfg.dt),
-        solver_options=options,
+        dt=cfg.dt,
+        solver_options=_vb.solver_options(cfg),
     )
 
 
@@ -289,40 +261,25 @@ def frame_path(model, frame: str, q: np.ndarray) -> np.ndarray:
     return out
 
 
-def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
-    """The run's result record: distances over time [m], the metrics, the shares, the path."""
-    check_config(cfg)
+def run(cfg: DictConfig) -> dict:
+    """The run's result record: distances over time [m], the metrics, the shares, the path;
+    a failed run's record says why (``failure``)."""
+    check(cfg)
     robot = get_robot(cfg.robot.name)
     pms, refused = learn_hands(robot, cfg)
-    ctrls = hand_controllers(pms, cfg)
-    ctrl = build_controller(robot, cfg, ctrls)
-    dt = float(cfg.dt)
-    options = OmegaConf.to_container(cfg.solver.options, resolve=True) or {}
+    ctrl = build_controller(robot, cfg, hand_controllers(pms, cfg))
+    dt = cfg.dt
     targets = {h: np.asarray(cfg.hands[h].target, dtype=float) for h in HANDS}
-    due = {h: float(cfg.hands[h].time) for h in HANDS}
-    t0 = time.perf_counter()
-    failure = ""
-    try:
-        roll = simulate(
-            robot, ctrl, float(cfg.duration), q0=robot.q_home, record=("tasks", "timing")
-        )
-    except WbcError as exc:  # a failed solve or a blow-up is a result, recorded
-        roll, failure = None, f"{type(exc).__name__}: {exc}"
-    wall = time.perf_counter() - t0
-    name = str(cfg.solver.name)
-    if name in ("nullspace", "hqp"):
-        name += " (" + " > ".join(cfg.order) + ")"
-    if str(cfg.limits.kind) != "none":
-        name += f", {cfg.limits.kind} limits"
+    due = {h: cfg.hands[h].time for h in HANDS}
+    roll, failure, wall = _vb.simulate_record(robot, ctrl, cfg, q0=robot.q_home)
     record = {
-        "solver": str(cfg.solver.name),
-        "name": name,
-        "priorities": str(cfg.priorities),
-        "stochastic": bool(cfg.stochastic),
-        "trial": int(cfg.trial),
+        "solver": cfg.solver.name,
+        "priorities": cfg.priorities,
+        "stochastic": cfg.stochastic,
+        "trial": cfg.trial,
         "order": list(cfg.order),
-        "limits_kind": str(cfg.limits.kind),
-        "options": options,
+        "limits_kind": cfg.limits.kind,
+        "options": _vb.solver_options(cfg),
         "failure": failure,
         "wall_time_s": wall,
         "targets": targets,
@@ -333,8 +290,6 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
         },
     }
     if roll is None:
-        if not quiet:
-            print(f"[icub_v_b/{name}/{cfg.priorities}] {failure}", flush=True)
         return record
     times = roll.times
     dist = {h: np.linalg.norm(roll.task_positions[f"{h}_hand"] - targets[h], axis=1) for h in HANDS}
@@ -347,9 +302,7 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
     m = robot.model
     excess = np.maximum(roll.q - m.q_max, m.q_min - roll.q)  # (N, 17) [rad] > 0: past a limit
     near = excess > -np.radians(1.0)  # within 1° of an end of its range, or past it
-    idx = np.arange(0, times.shape[0], int(cfg.shares_every))
-    rows = [weight_shares(ctrl.problem(float(times[k]), roll.q[k], roll.qd[k])) for k in idx]
-    share_t = times[idx]
+    share_t, shares, _ = _vb.shares_along(ctrl, roll, cfg.shares_every)
     record.update(
         {
             "times": times,
@@ -370,30 +323,14 @@ def run(cfg: DictConfig, *, quiet: bool = False) -> dict:
             ),
             "head_max_displacement": float(np.linalg.norm(head - head[0], axis=1).max()),
             "share_times": share_t,
-            "shares": {key: np.array([r[key] for r in rows]) for key in rows[0]},
+            "shares": shares,
             "hand_sd": {
                 h: np.sqrt(np.array([np.trace(c[:3, :3]) / 3 for c in pms[h].cov(share_t)]))
                 for h in HANDS
             },
+            "hand_paths": {h: roll.task_positions[f"{h}_hand"] for h in HANDS},
             "q": roll.q,
             "mean_solve_time_us": 1e6 * float(np.mean(roll.solve_time)),
         }
     )
-    if not quiet:
-        e, o = record["error_at_time"], record["other_at_time"]
-        tag = f"{name}/{cfg.priorities}" + (f"/trial {cfg.trial}" if cfg.stochastic else "")
-        print(
-            f"[icub_v_b/{tag}] left hand at t = {due['left']:g} s: "
-            f"{100 * e['left']:.2f} cm (right {100 * o['left']:.1f} cm away); right hand at "
-            f"t = {due['right']:g} s: {100 * e['right']:.2f} cm (left {100 * o['right']:.1f} cm "
-            f"away); peak |tau|/limit {record['peak_torque_ratio']:.2f}  ({wall:.1f} s)",
-            flush=True,
-        )
     return record
-
-
-main = hydra_cli("icub_v_b", run)
-
-
-if __name__ == "__main__":
-    main()

@@ -102,7 +102,7 @@ def _metrics(r: dict) -> str:
 
 
 def describe(r: Run) -> str:
-    return _vb.describe(r, "v_b", _metrics)
+    return _vb.describe(r, label, _metrics)
 
 
 def label(config: dict) -> str:
@@ -116,8 +116,11 @@ SHOWN = ("solver", "priorities", "stochastic")
 def order(config: dict) -> tuple:
     names = available_solvers()
     s = config["solver"]["name"]
-    return (names.index(s) if s in names else len(names), s,
-            PRIORITY_ABLATIONS.index(config["priorities"]))
+    return (
+        names.index(s) if s in names else len(names),
+        s,
+        PRIORITY_ABLATIONS.index(config["priorities"]),
+    )
 
 
 HEADER = (
@@ -161,10 +164,10 @@ def series(r: dict) -> dict:
 
 def report(cfg: DictConfig, runs: list[Run], out: Path) -> list[Path]:
     """The table, summary.json and the figures from every run (module docstring)."""
-    rows, varying = _vb.group_rows(runs, EXPERIMENT.not_in_key, label, SHOWN, order)
+    rows = _vb.group_rows(runs, EXPERIMENT.not_in_key, label, SHOWN, order)
     table = _vb.markdown(rows, HEADER, one, many)
     out = Path(out)
-    doc = _vb.summary(rows, varying, SERIES, table, series)
+    doc = _vb.summary(rows, SERIES, table, series)
     written = [save_json(out / "summary.json", doc, kind=SUMMARY_KIND, version=SUMMARY_VERSION)]
     title = "# Sec. V-B: hip primitive + two expert attractors (13-DoF planar)\n\n"
     written.append(_vb.write_text(out / "v_b.md", title + table))

@@ -116,8 +116,12 @@ def plot_robot(rows, paths, st, path: Path, n_frames: int = 5) -> Path:
                 ax.plot(pts[:, 0], pts[:, 1], "-o", color=color, ms=2, lw=1.5, label=lab)
         mean, std = np.asarray(r["hip_mean"]), np.asarray(r["hip_std"])
         ax.fill_between(
-            mean[:, 0], mean[:, 1] - 2 * std[:, 1], mean[:, 1] + 2 * std[:, 1],
-            color="tab:orange", alpha=0.3, label="hip primitive ±2σ",
+            mean[:, 0],
+            mean[:, 1] - 2 * std[:, 1],
+            mean[:, 1] + 2 * std[:, 1],
+            color="tab:orange",
+            alpha=0.3,
+            label="hip primitive ±2σ",
         )
         for name, tgt in r["targets"].items():
             ax.plot(*tgt, "kx", ms=10, mew=2, label="hand targets" if name == "left_hand" else None)
@@ -133,8 +137,11 @@ def plot_robot(rows, paths, st, path: Path, n_frames: int = 5) -> Path:
         if not band:
             mean, std = np.asarray(r["hip_mean"]), np.asarray(r["hip_std"])
             bottom.fill_between(
-                mean[:, 0], mean[:, 1] - 2 * std[:, 1], mean[:, 1] + 2 * std[:, 1],
-                color="0.8", label="hip primitive ±2σ (height)",
+                mean[:, 0],
+                mean[:, 1] - 2 * std[:, 1],
+                mean[:, 1] + 2 * std[:, 1],
+                color="0.8",
+                label="hip primitive ±2σ (height)",
             )
             bottom.plot(mean[:, 0], mean[:, 1], color="k", ls="--", lw=1, label="its mean")
             band = True
@@ -172,9 +179,15 @@ def render(rows, path: Path) -> Path:
 
     times = np.linspace(0.0, r0["times"][-1], 4)
     return _vb.render_frames(
-        get_robot(run.ROBOT), rows, times, path, camera=camera, markers=markers,
-        marker_size=0.2, cross=True,
-        title="Sec. V-B, close on the hip (red), the primitive's mean hip (green cross) at each time",
+        get_robot(run.ROBOT),
+        rows,
+        times,
+        path,
+        camera=camera,
+        markers=markers,
+        marker_size=0.2,
+        cross=True,
+        title="Sec. V-B, close on the hip (red); the primitive's mean hip: green cross",
     )
 
 
@@ -188,7 +201,7 @@ def plot_all(cfg: DictConfig, rows, out: Path) -> list[Path]:
     learned = [row for row in det if row.config["priorities"] == cfg.priorities] or det
     written = [
         plot_errors(det, st, out / "errors.png"),
-        plot_shares(base, st, out / "shares.png"),
+        plot_shares(base, _styles(base), out / "shares.png"),
         plot_robot(learned, det, st, out / "robot.png"),
     ]
     if cfg.frames:
