@@ -28,8 +28,8 @@ demo: $(STAMP)
 reproduce: $(STAMP)
 	$(PY) -m experiments.table3
 	$(PY) -m experiments.v_a
-	$(PY) -m experiments.v_b
-	$(PY) -m experiments.icub_v_b
+	$(PY) -m experiments v_b
+	$(PY) -m experiments icub_v_b
 	$(PY) -m experiments.v_c
 	$(PY) -m experiments.v_d
 	$(PY) -m experiments singularity

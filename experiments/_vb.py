@@ -11,6 +11,8 @@
   ablations and the sampled trials with the base config's solver.
 - :func:`simulate_record` and :func:`shares_along`: a run whose failure is a result, and
   each task's weight share along it.
+- :func:`experiment`: the :class:`experiments._app.Experiment` of each, from its schema,
+  its checks, its run and a :class:`Table` (its report's columns, labels and figures).
 - The report's parts: :func:`group_rows` (every run, grouped by the config values that
   differ; the sampled trials of one config are one row), :func:`markdown`,
   :func:`summary`, :func:`styles` (a colour and marker per solver, a line style per
@@ -22,6 +24,7 @@ from __future__ import annotations
 import json
 import textwrap
 import time
+from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,13 +35,14 @@ from omegaconf import DictConfig, OmegaConf
 
 from experiments._app import (
     CONF_DIR,
+    Experiment,
     ExperimentConfig,
     RobotConfig,
     Run,
     SolverConfig,
     variant_labels,
 )
-from wbc._io import atomic_open
+from wbc._io import atomic_open, save_json
 from wbc.errors import InvalidInputError, UnknownNameError, WbcError
 from wbc.promp import PRIORITY_ABLATIONS
 from wbc.solvers import available_solvers, weight_shares
@@ -355,10 +359,112 @@ def summary(
     }
 
 
+def series(r: dict, every10: Sequence[str], kept: Sequence[str] = ()) -> dict:
+    """What ``summary.json`` keeps of a run's time series: ``times`` and every entry
+    ``{name: (N,)}`` of ``every10`` every 10th tick, the shares and ``kept`` whole."""
+    if r["failure"]:
+        return {}
+    out = {"times": r["times"][::10], "share_times": r["share_times"], "shares": r["shares"]}
+    out.update({k: {h: v[::10] for h, v in r[k].items()} for k in every10})
+    return out | {k: r[k] for k in kept}
+
+
 def write_text(path: Path, text: str) -> Path:
     with atomic_open(path, "w") as f:
         f.write(text)
     return path
+
+
+class Table(ABC):
+    """What a V-B experiment's report is made of (:func:`experiment` builds the report):
+    the class attributes and methods an experiment's subclass supplies."""
+
+    shown: tuple[str, ...]  # dotted config keys the label shows (the rest: key=value)
+    header: tuple[str, ...]  # the table's columns after "run"
+    drop: tuple[str, ...]  # record entries left out of summary.json's results (series)
+    every10: tuple[str, ...]  # of those, {name: series} entries summary.json keeps every 10th
+    #                           tick of (with times; share_times and shares are kept whole)
+    kept: tuple[str, ...] = ()  # and those it keeps whole
+    summary_version = 3
+
+    @abstractmethod
+    def title(self, cfg: DictConfig) -> str:
+        """The .md file's heading (markdown), from the base config."""
+
+    @abstractmethod
+    def label(self, config: dict) -> str:
+        """A row's name from its config."""
+
+    @abstractmethod
+    def order(self, config: dict) -> tuple:
+        """The rows' order, from their configs."""
+
+    @abstractmethod
+    def one(self, r: dict) -> list[str]:
+        """A run's cells in the table."""
+
+    @abstractmethod
+    def many(self, rs: list[dict]) -> list[str]:
+        """A sampled row's cells (mean ± sd over its runs that did not fail)."""
+
+    @abstractmethod
+    def metrics(self, r: dict) -> str:
+        """A finished cell's progress line."""
+
+    @abstractmethod
+    def figures(self, cfg: DictConfig, det: list[Row], base: list[Row], out: Path) -> list[Path]:
+        """The figures from the deterministic rows that ran (``det``) and those of them with
+        the base config's solver (``base``)."""
+
+
+def experiment(
+    name: str,
+    schema: type,
+    check_fn: Callable[[DictConfig], None],
+    run_fn: Callable[[DictConfig], dict],
+    table: Table,
+    *,
+    variants: Callable[[DictConfig, str], Iterable[Sequence[str]]] = lambda cfg, s: [()],
+    extra: Callable[[DictConfig], Iterable[Sequence[str]]] = lambda cfg: (),
+    not_in_key: tuple[str, ...] = (),
+    doc: str = "",
+    version: int = 1,
+) -> Experiment:
+    """The :class:`experiments._app.Experiment` of a V-B experiment: its cells
+    (:func:`cells` after ``check_fn``), a cell's run (``run_fn``), the progress line and the
+    report (``<out>/<name>.md``, ``summary.json``, the figures) from ``table``."""
+    keys = (*NOT_IN_KEY, *not_in_key)
+
+    def cells_fn(cfg: DictConfig, done: list[Run]) -> list[list[str]]:
+        check_fn(cfg)
+        return cells(cfg, variants, extra(cfg))
+
+    def report(cfg: DictConfig, runs: list[Run], out: Path) -> list[Path]:
+        rows = group_rows(runs, keys, table.label, table.shown, table.order)
+        text = markdown(rows, table.header, table.one, table.many)
+        out = Path(out)
+        doc_ = summary(rows, table.drop, text, lambda r: series(r, table.every10, table.kept))
+        kind = f"wbc.experiments.{name}.summary"
+        written = [save_json(out / "summary.json", doc_, kind=kind, version=table.summary_version)]
+        written.append(write_text(out / f"{name}.md", table.title(cfg) + text))
+        det = [row for row in rows if row.ok and not row.sampled]
+        if det:
+            base = [row for row in det if row.config["solver"]["name"] == cfg.solver.name]
+            written += table.figures(cfg, det, base or det, out)
+        print("\n" + text)
+        return [Path(p) for p in written]
+
+    return Experiment(
+        name=name,
+        schema=schema,
+        cells=cells_fn,
+        run_cell=lambda cfg, folder: run_fn(cfg),
+        report=report,
+        describe=lambda run: describe(run, table.label, table.metrics),
+        version=version,
+        not_in_key=keys,
+        doc=doc,
+    )
 
 
 # --------------------------------------------------------------------------------- figures

@@ -4,25 +4,25 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hydra.errors import HydraException
+from vb_cells import as_run, assert_refused, compose_cell
 
-from experiments._common import compose_config
-from experiments.icub_v_b import run
-from experiments.icub_v_b.__main__ import markdown
+from experiments.icub_v_b import EXPERIMENT, run
 from wbc.errors import InvalidInputError, ShapeError, UnknownNameError
 
 REACHED = 0.03  # [m] a hand at its own target time with learned priorities (observed 1.5, 2.2 cm)
 AWAY = 0.05  # [m] the other hand at that time (observed 13.5, 7.2 cm)
 LIMITED = ("limits.kind=damper",)
-HQP = ("solver=hqp", "+solver.options.tol=1e-5", *LIMITED)
+HQP = ("solver=hqp", "++solver.options.tol=1e-5", *LIMITED)
 
 
 def cfg(*overrides):
-    return compose_config("icub_v_b", list(overrides))
+    return compose_cell("icub_v_b", overrides)
 
 
 @pytest.fixture(scope="module")
 def records():
-    return {m: run.run(cfg(f"priorities={m}"), quiet=True) for m in ("learned", "equal")}
+    return {m: run.run(cfg(f"priorities={m}")) for m in ("learned", "equal")}
 
 
 def test_each_hand_meets_its_target_at_its_own_time(records):
@@ -63,49 +63,87 @@ def test_the_learned_share_follows_the_precise_hand(records):
     assert ratio.max() < 1.5 and ratio.min() > 1 / 1.5
 
 
-def test_table_lists_the_run(records):
-    assert "| bayesian, learned | 1." in markdown({"bayesian, learned": records["learned"]})
+def test_cells_are_the_rows_of_the_table():
+    cells = EXPERIMENT.cells(cfg(), [])
+    tol = "++solver.options.tol=1e-05"
+    for cell in (
+        ["solver=bayesian"],
+        ["solver=damped"],
+        ["solver=nullspace", "order=[left,right]"],
+        ["solver=nullspace", "order=[right,left]"],
+        ["solver=qp", "limits.kind=damper"],
+        ["solver=hqp", "order=[left,right]", "limits.kind=damper", tol],
+        ["solver=hqp", "order=[right,left]", "limits.kind=damper", tol],
+        ["solver=hqp", "limits.kind=one_step", tol],
+        ["priorities=time_average"],
+        ["priorities=equal"],
+        ["priorities=literal"],
+        *(["stochastic=true", f"trial={k}"] for k in range(5)),
+    ):
+        assert cell in cells, cell
+    assert len(cells) == 16
+    # a solver that is not chosen takes its extra cells with it
+    few = EXPERIMENT.cells(cfg("solvers=[bayesian]", "ablations=[]", "trials=0"), [])
+    assert few == [["solver=bayesian"]]
 
 
-def test_malformed_config():
-    with pytest.raises(UnknownNameError) as e:
-        run.check_config(cfg("solver.name=simplex"))
-    assert e.value.param == "solver.name"
-    with pytest.raises(UnknownNameError) as e:
-        run.check_config(cfg("priorities=strict"))
-    assert e.value.param == "priorities"
-    with pytest.raises(InvalidInputError) as e:
-        run.check_config(cfg("order=[left,left]"))
-    assert e.value.param == "order"
-    with pytest.raises(InvalidInputError) as e:
-        run.check_config(cfg("hands.right.time=3.0"))
-    assert e.value.param == "hands.right.time"
-    with pytest.raises(ShapeError) as e:
-        run.check_config(cfg("hands.left.target=[0.3,0.1]"))
-    assert e.value.param == "hands.left.target"
-    with pytest.raises(InvalidInputError) as e:
-        run.check_config(cfg("hands.left.knots=[[1.0,0.4,0.1,0.7,0.01],[2.0,0.4,0.1,0.7,0.01]]"))
-    assert e.value.param == "hands.left.knots"
-    with pytest.raises(UnknownNameError) as e:
-        run.check_config(cfg("solver=qp", "limits.kind=soft"))
-    assert e.value.param == "limits.kind"
-    with pytest.raises(InvalidInputError) as e:  # bayesian cannot enforce inequalities
-        run.check_config(cfg("limits.kind=damper"))
-    assert e.value.param == "limits.kind"
-    with pytest.raises(InvalidInputError) as e:
-        run.check_config(cfg("solver=qp", "limits.kind=damper", "limits.margin_deg=0"))
-    assert e.value.param == "limits.margin_deg"
+def test_table_lists_every_run(records, tmp_path):
+    runs = [as_run(cfg(f"priorities={m}"), r, m) for m, r in records.items()]
+    failed = dict(records["learned"], failure="InfeasibleError: made up")
+    runs.append(as_run(cfg("priorities=literal"), failed, "failed"))
+    EXPERIMENT.report(cfg("frames=false"), runs, tmp_path)
+    table = (tmp_path / "icub_v_b.md").read_text()
+    assert "| bayesian(form=one_step), learned | 1." in table
+    assert "| bayesian(form=one_step), equal | " in table
+    assert "| bayesian(form=one_step), literal | failed: InfeasibleError: made up |" in table
+    assert (tmp_path / "distance.png").stat().st_size > 0
+
+
+MALFORMED = [  # (overrides, error, the key it names): the domain checks of run.check
+    (["solver.name=simplex"], UnknownNameError, "solver.name"),
+    (["priorities=strict"], UnknownNameError, "priorities"),
+    (["order=[left,left]"], InvalidInputError, "order"),
+    (["hands.right.time=3.0"], InvalidInputError, "hands.right.time"),
+    (["hands.left.target=[0.3,0.1]"], ShapeError, "hands.left.target"),
+    (
+        ["hands.left.knots=[[1.0,0.4,0.1,0.7,0.01],[2.0,0.4,0.1,0.7,0.01]]"],
+        InvalidInputError,
+        "hands.left.knots",
+    ),
+    (["solver=qp", "limits.kind=soft"], UnknownNameError, "limits.kind"),
+    (["limits.kind=damper"], InvalidInputError, "limits.kind"),  # bayesian: no inequalities
+    (
+        ["solver=qp", "limits.kind=damper", "limits.margin_deg=0"],
+        InvalidInputError,
+        "limits.margin_deg",
+    ),
+    (["limited=[soft]"], UnknownNameError, "limited"),
+]
+
+
+@pytest.mark.parametrize(("overrides", "error", "param"), MALFORMED)
+def test_malformed_config(overrides, error, param):
+    assert_refused(EXPERIMENT, run.check, cfg(*overrides), error, param)
+
+
+def test_the_expert_gives_up_on_an_unreachable_target():
     with pytest.raises(InvalidInputError) as e:  # 90 cm in front: the expert refuses every path
-        run.run(cfg("hands.left.target=[0.9,0.1,0.8]", "demos.max_redraws=3"), quiet=True)
+        run.run(cfg("hands.left.target=[0.9,0.1,0.8]", "demos.max_redraws=3"))
     assert e.value.param == "hands.left.knots"
+
+
+@pytest.mark.parametrize("bad", ["robust=maybe", "hands.left.time=soon", "limits.kinds=none"])
+def test_types_and_keys_are_the_schemas(bad):
+    with pytest.raises(HydraException):
+        cfg(bad)
 
 
 def test_a_fixed_hierarchy_realises_both_commands_in_either_order(records):
     # 6 task rows on 17 joints: the stacked Jacobian keeps full rank, so nullspace realises
     # both hands' commands whatever the order (same path); what it cannot do is let the
     # loose hand yield, and it runs into the shoulder limits (docs/results.md)
-    a = run.run(cfg("solver=nullspace"), quiet=True)
-    b = run.run(cfg("solver=nullspace", "order=[right,left]"), quiet=True)
+    a = run.run(cfg("solver=nullspace"))
+    b = run.run(cfg("solver=nullspace", "order=[right,left]"))
     assert a["failure"] == "" and b["failure"] == ""
     for h in run.HANDS:
         np.testing.assert_allclose(a["distance"][h], b["distance"][h], atol=1e-6)
@@ -148,9 +186,9 @@ def test_damper_limits_keep_a_joint_inside_its_range_less_the_margin():
 @pytest.fixture(scope="module")
 def limited():
     runs = {
-        "qp": run.run(cfg("solver=qp", *LIMITED), quiet=True),
-        "left": run.run(cfg(*HQP), quiet=True),
-        "right": run.run(cfg(*HQP, "order=[right,left]"), quiet=True),
+        "qp": run.run(cfg("solver=qp", *LIMITED)),
+        "left": run.run(cfg(*HQP)),
+        "right": run.run(cfg(*HQP, "order=[right,left]")),
     }
     for r in runs.values():
         assert r["failure"] == ""
@@ -181,6 +219,6 @@ def test_a_limit_respecting_hierarchy_sacrifices_the_lower_hand(limited, records
 def test_one_step_position_limits_become_infeasible():
     # RobotLimits lets a shoulder reach its limit at speed and then asks for a stop within
     # one 5 ms step: beyond its torque limit, so level 0 is infeasible (t = 0.915 s)
-    r = run.run(cfg("solver=hqp", "+solver.options.tol=1e-5", "limits.kind=one_step"), quiet=True)
+    r = run.run(cfg("solver=hqp", "++solver.options.tol=1e-5", "limits.kind=one_step"))
     assert r["failure"].startswith("InfeasibleError")
     assert "level 0" in r["failure"]

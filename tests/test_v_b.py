@@ -2,24 +2,37 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
+from hydra.errors import HydraException
+from omegaconf import OmegaConf
+from vb_cells import as_run, assert_refused, compose_cell
 
-from experiments._common import compose_config
-from experiments.v_b import run
-from experiments.v_b.__main__ import markdown
+from experiments import _vb
+from experiments._app import CONF_DIR, Run
+from experiments.v_b import EXPERIMENT, run
+from wbc._io import load_json
 from wbc.errors import InvalidInputError, ShapeError, UnknownNameError
+from wbc.promp import PRIORITY_ABLATIONS
+from wbc.solvers import available_solvers
 
 
 def cfg(*overrides):
-    return compose_config("v_b", ["duration=1.5", *overrides])
+    return compose_cell("v_b", ["duration=1.5", *overrides])
 
 
 @pytest.fixture(scope="module")
 def records():
-    out = {s: run.run(cfg(f"solver={s}"), quiet=True) for s in ("bayesian", "qp", "damped")}
-    out["equal"] = run.run(cfg("priorities=equal"), quiet=True)
-    out["sampled"] = run.run(cfg("stochastic=true", "trial=1"), quiet=True)
+    overrides = {s: [f"solver={s}"] for s in ("bayesian", "qp", "damped")}
+    overrides["equal"] = ["priorities=equal"]
+    overrides["sampled"] = ["stochastic=true", "trial=1"]
+    overrides["seed1"] = ["seed=1"]
+    configs = {k: cfg(*o) for k, o in overrides.items()}
+    out = {k: EXPERIMENT.run_cell(c, None) for k, c in configs.items()}
+    out["runs"] = {k: as_run(configs[k], out[k], f"runs/{k}", overrides[k]) for k in overrides}
     return out
 
 
@@ -61,32 +74,98 @@ def test_sampled_commands_differ_but_stay_within_the_spread(records):
     assert s["max_error"]["left_hand"] < 1e-3
 
 
+def test_another_seed_draws_other_demonstrations(records):
+    a, b = records["bayesian"], records["seed1"]
+    assert b["failure"] == ""
+    assert not np.allclose(a["hip_mean"], b["hip_mean"])
+
+
 def test_qp_is_bayesian_without_limits(records):
     np.testing.assert_allclose(
         records["qp"]["hip_path"], records["bayesian"]["hip_path"], atol=1e-6
     )
 
 
-def test_table_lists_every_run(records):
-    table = markdown({k: records[k] for k in ("bayesian", "qp", "damped")}, [records["sampled"]])
-    for s in ("bayesian", "qp", "damped"):
-        assert f"| {s} |" in table
-    assert "sampled (1 of 1 runs" in table
+def test_cells_are_every_solver_the_ablations_and_the_trials():
+    solvers = [s for s in available_solvers() if (CONF_DIR / "solver" / f"{s}.yaml").is_file()]
+    cells = EXPERIMENT.cells(cfg(), [])
+    expected = [[f"solver={s}"] for s in solvers]
+    expected += [[f"priorities={m}"] for m in PRIORITY_ABLATIONS[1:]]
+    expected += [["stochastic=true", f"trial={k}"] for k in range(5)]
+    assert cells == expected
+    assert {"bayesian", "qp", "damped", "nullspace"} <= set(solvers)
+    few = EXPERIMENT.cells(cfg("solvers=[qp]", "ablations=[equal]", "trials=1", "solver=qp"), [])
+    assert few == [["solver=qp"], ["priorities=equal"], ["stochastic=true", "trial=0"]]
+    opts = EXPERIMENT.cells(
+        cfg("solvers=[qp]", "trials=0", "ablations=[]", "+solver_options={qp: {backend: osqp}}"), []
+    )
+    assert opts == [["solver=qp", "++solver.options.backend=osqp"]]
+    # the keys that only choose cells are not in a cell's key: same run folder
+    a, b = cfg("trials=2", "solvers=[qp]"), cfg()
+    conf = [OmegaConf.to_container(c, resolve=True) for c in (a, b)]
+    assert EXPERIMENT.folder_name(conf[0]) == EXPERIMENT.folder_name(conf[1])
 
 
-def test_malformed_config():
-    with pytest.raises(UnknownNameError) as e:
-        run.check_config(cfg("solver.name=simplex"))
-    assert e.value.param == "solver.name"
-    with pytest.raises(UnknownNameError) as e:
-        run.check_config(cfg("priorities=strict"))
-    assert e.value.param == "priorities"
-    with pytest.raises(InvalidInputError) as e:
-        run.check_config(cfg("dt=0"))
-    assert e.value.param == "dt"
-    with pytest.raises(ShapeError) as e:
-        run.check_config(cfg("hands.left_target=[1.0,2.0,3.0]"))
-    assert e.value.param == "hands.left_target"
-    with pytest.raises(InvalidInputError) as e:
-        run.check_config(cfg("hip.n_demos=1"))
-    assert e.value.param == "hip.n_demos"
+def test_report_has_a_row_per_run_and_groups_the_trials(records, tmp_path):
+    runs = records["runs"]
+    # a second trial of the same config joins the sampled row; another seed is its own row
+    trial2 = cfg("stochastic=true", "trial=2")
+    extra = as_run(trial2, EXPERIMENT.run_cell(trial2, None), "runs/t2", ("trial=2",))
+    paths = EXPERIMENT.report(cfg("frames=false"), [*runs.values(), extra], tmp_path)
+    table = (tmp_path / "v_b.md").read_text()
+    rows = [line for line in table.splitlines() if line.startswith("| ") and "---" not in line]
+    assert len(rows) == 1 + 6  # header; bayesian, sampled, equal, damped, qp; seed=1
+    for name in (
+        "bayesian(form=one_step), learned, seed=0 |",
+        "qp(backend=daqp), learned",
+        "damped(lam=0.01), learned",
+        "bayesian(form=one_step), equal",
+        "bayesian(form=one_step), learned, seed=1 |",
+    ):
+        assert sum(name in r for r in rows) == 1, name
+    assert "sampled (2 of 2 runs, mean ± sd)" in table
+    doc = load_json(tmp_path / "summary.json", kind="wbc.experiments.v_b.summary", version=3)
+    assert sum(row["n_runs"] for row in doc["rows"]) == len(runs) + 1  # no run dropped
+    r = next(row for row in doc["rows"] if row["label"].startswith("qp"))
+    q = records["qp"]["final_error"]["hip"]
+    assert r["runs"][0]["result"]["final_error"]["hip"] == pytest.approx(q)
+    names = {p.name for p in paths}
+    assert {"summary.json", "v_b.md", "errors.png", "shares.png", "robot.png"} <= names
+    assert all(p.stat().st_size > 0 for p in paths)
+
+
+def test_rows_are_told_apart_by_what_differs():
+    # two runs whose labels agree are named by the value that sets them apart
+    base = OmegaConf.to_container(cfg(), resolve=True)
+    other = json.loads(json.dumps(base))
+    other["hip"]["n_basis"] = 9
+    rec = {"failure": ""}
+    runs = [Run(base, rec, (), Path("a"), 0.0), Run(other, rec, (), Path("b"), 0.0)]
+    rows = _vb.group_rows(runs, EXPERIMENT.not_in_key, lambda c: "x", (), lambda c: ())
+    assert sorted(r.label for r in rows) == ["x, hip.n_basis=12", "x, hip.n_basis=9"]
+
+
+MALFORMED = [  # (overrides, error, the key it names): the domain checks of run.check
+    (["solver.name=simplex"], UnknownNameError, "solver.name"),
+    (["priorities=strict"], UnknownNameError, "priorities"),
+    (["solvers=[bayesian,simplex]"], UnknownNameError, "solvers"),
+    (["ablations=[strict]"], UnknownNameError, "ablations"),
+    (["dt=0"], InvalidInputError, "dt"),
+    (["dt=0.007"], InvalidInputError, "dt"),  # 1.5 s is not a multiple of 7 ms
+    (["hands.left_target=[1.0,2.0,3.0]"], ShapeError, "hands.left_target"),
+    (["hip.n_demos=1"], InvalidInputError, "hip.n_demos"),
+    (["trials=-1"], InvalidInputError, "trials"),
+]
+
+
+@pytest.mark.parametrize(("overrides", "error", "param"), MALFORMED)
+def test_malformed_config(overrides, error, param):
+    assert_refused(EXPERIMENT, run.check, cfg(*overrides), error, param)
+
+
+@pytest.mark.parametrize(
+    "bad", ["hip.n_demos=ten", "stochastic=maybe", "hands.kp=[1]", "hip.n_demo=3"]
+)
+def test_types_and_keys_are_the_schemas(bad):
+    with pytest.raises(HydraException):
+        cfg(bad)

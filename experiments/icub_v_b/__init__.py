@@ -26,20 +26,16 @@ two target times, the targets marked).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 from omegaconf import MISSING, DictConfig
 
 from experiments import _vb
-from experiments._app import Experiment, Run
-from experiments.icub_v_b import figures, run
-from wbc._io import save_json
+from experiments.icub_v_b import run
+from experiments.icub_v_b.figures import plot_all
 from wbc.promp import PRIORITY_ABLATIONS
 from wbc.solvers import available_solvers
 
-SUMMARY_KIND = "wbc.experiments.icub_v_b.summary"
-SUMMARY_VERSION = 3
 #: Record entries that are time series: in summary.json only every 10th sample of some.
 SERIES = ("q", "times", "distance", "shares", "share_times", "hand_sd", "hand_paths")
 
@@ -160,137 +156,102 @@ def variants(cfg: DictConfig, solver: str) -> list[list[str]]:
     return out
 
 
-def cells(cfg: DictConfig, done: list[Run]) -> list[list[str]]:
-    """Every solver in its variants, the extra cells, the ablations, the sampled trials."""
-    run.check(cfg)
-    return _vb.cells(cfg, variants, cfg.extra)
+class Table(_vb.Table):
+    """The report: its columns, row labels and order, figures."""
 
+    drop = SERIES
+    every10 = ("distance",)
 
-def run_cell(cfg: DictConfig, folder: Path) -> dict:
-    return run.run(cfg)
+    def label(self, config: dict) -> str:
+        """``solver(options) (left > right), <kind> limits, priorities``."""
+        text = _vb.solver_label(config)
+        if config["solver"]["name"] in config.get("ordered", ()):
+            text += " (" + " > ".join(config["order"]) + ")"
+        if config["limits"]["kind"] != "none":
+            text += f", {config['limits']['kind']} limits"
+        return f"{text}, {config['priorities']}"
 
+    shown = ("solver", "priorities", "stochastic", "order", "limits.kind")
 
-def label(config: dict) -> str:
-    """``solver(options) (left > right), <kind> limits, priorities``."""
-    text = _vb.solver_label(config)
-    if config["solver"]["name"] in config.get("ordered", ()):
-        text += " (" + " > ".join(config["order"]) + ")"
-    if config["limits"]["kind"] != "none":
-        text += f", {config['limits']['kind']} limits"
-    return f"{text}, {config['priorities']}"
+    def order(self, config: dict) -> tuple:
+        names = available_solvers()
+        s = config["solver"]["name"]
+        return (
+            names.index(s) if s in names else len(names),
+            s,
+            ("none", *run.LIMIT_KINDS).index(config["limits"]["kind"]),
+            config["order"] != ["left", "right"],
+            PRIORITY_ABLATIONS.index(config["priorities"]),
+        )
 
+    def metrics(self, r: dict) -> str:
+        e, o, due = r["error_at_time"], r["other_at_time"], r["target_times"]
+        return (
+            f"left hand at t = {due['left']:g} s: {100 * e['left']:.2f} cm (right "
+            f"{100 * o['left']:.1f} cm away); right hand at t = {due['right']:g} s: "
+            f"{100 * e['right']:.2f} cm (left {100 * o['right']:.1f} cm away); peak |tau|/limit "
+            f"{r['peak_torque_ratio']:.2f}"
+        )
 
-SHOWN = ("solver", "priorities", "stochastic", "order", "limits.kind")
-
-
-def order(config: dict) -> tuple:
-    names = available_solvers()
-    s = config["solver"]["name"]
-    return (
-        names.index(s) if s in names else len(names),
-        s,
-        ("none", *run.LIMIT_KINDS).index(config["limits"]["kind"]),
-        config["order"] != ["left", "right"],
-        PRIORITY_ABLATIONS.index(config["priorities"]),
+    header = (
+        "left hand at t₁: error [cm]",
+        "right hand at t₁ [cm]",
+        "right hand at t₂: error [cm]",
+        "left hand at t₂ [cm]",
+        "peak \\|τ\\|/τ_max (joint), saturated ticks",
+        "torso Δq max [°]",
+        "past a limit [°]",
+        "solve [µs]",
     )
 
+    def one(self, r: dict) -> list[str]:
+        e, o = r["error_at_time"], r["other_at_time"]
+        return [
+            f"{100 * e['left']:.2f}",
+            f"{100 * o['left']:.1f}",
+            f"{100 * e['right']:.2f}",
+            f"{100 * o['right']:.1f}",
+            f"{r['peak_torque_ratio']:.2f} ({r['peak_torque_joint']}), "
+            f"{r['limits']['saturated_ticks']}",
+            f"{max(r['torso_max_dq_deg'].values()):.1f}",
+            f"{r['past_limit_deg']:.2f}",
+            f"{r['mean_solve_time_us']:.0f}",
+        ]
 
-def _metrics(r: dict) -> str:
-    e, o, due = r["error_at_time"], r["other_at_time"], r["target_times"]
-    return (
-        f"left hand at t = {due['left']:g} s: {100 * e['left']:.2f} cm (right "
-        f"{100 * o['left']:.1f} cm away); right hand at t = {due['right']:g} s: "
-        f"{100 * e['right']:.2f} cm (left {100 * o['right']:.1f} cm away); peak |tau|/limit "
-        f"{r['peak_torque_ratio']:.2f}"
-    )
+    def many(self, rs: list[dict]) -> list[str]:
+        def ms(key, hand, nd=2):
+            return _vb.mean_sd((r[key][hand] for r in rs), 100, nd)
 
+        return [
+            ms("error_at_time", "left"),
+            ms("other_at_time", "left", 1),
+            ms("error_at_time", "right"),
+            ms("other_at_time", "right", 1),
+            f"{_vb.mean_sd(r['peak_torque_ratio'] for r in rs)}, "
+            f"{sum(r['limits']['saturated_ticks'] for r in rs)}",
+            _vb.mean_sd((max(r["torso_max_dq_deg"].values()) for r in rs), 1, 1),
+            _vb.mean_sd(r["past_limit_deg"] for r in rs),
+            f"{sum(r['mean_solve_time_us'] for r in rs) / len(rs):.0f}",
+        ]
 
-def describe(r: Run) -> str:
-    return _vb.describe(r, label, _metrics)
+    def title(self, cfg: DictConfig) -> str:
+        return (
+            "# Sec. V-B on the iCub: two hand targets at different times, hip fixed\n\n"
+            f"t₁ = {cfg.hands.left.time} s (left), t₂ = {cfg.hands.right.time} s (right); "
+            "distances are of the palm frames to their targets.\n\n"
+        )
 
-
-HEADER = (
-    "left hand at t₁: error [cm]",
-    "right hand at t₁ [cm]",
-    "right hand at t₂: error [cm]",
-    "left hand at t₂ [cm]",
-    "peak \\|τ\\|/τ_max (joint), saturated ticks",
-    "torso Δq max [°]",
-    "past a limit [°]",
-    "solve [µs]",
-)
-
-
-def one(r: dict) -> list[str]:
-    e, o = r["error_at_time"], r["other_at_time"]
-    return [
-        f"{100 * e['left']:.2f}",
-        f"{100 * o['left']:.1f}",
-        f"{100 * e['right']:.2f}",
-        f"{100 * o['right']:.1f}",
-        f"{r['peak_torque_ratio']:.2f} ({r['peak_torque_joint']}), "
-        f"{r['limits']['saturated_ticks']}",
-        f"{max(r['torso_max_dq_deg'].values()):.1f}",
-        f"{r['past_limit_deg']:.2f}",
-        f"{r['mean_solve_time_us']:.0f}",
-    ]
+    figures = staticmethod(plot_all)  # (cfg, det, base, out): every figure
 
 
-def many(rs: list[dict]) -> list[str]:
-    def ms(key, hand, nd=2):
-        return _vb.mean_sd((r[key][hand] for r in rs), 100, nd)
-
-    return [
-        ms("error_at_time", "left"),
-        ms("other_at_time", "left", 1),
-        ms("error_at_time", "right"),
-        ms("other_at_time", "right", 1),
-        f"{_vb.mean_sd(r['peak_torque_ratio'] for r in rs)}, "
-        f"{sum(r['limits']['saturated_ticks'] for r in rs)}",
-        _vb.mean_sd((max(r["torso_max_dq_deg"].values()) for r in rs), 1, 1),
-        _vb.mean_sd(r["past_limit_deg"] for r in rs),
-        f"{sum(r['mean_solve_time_us'] for r in rs) / len(rs):.0f}",
-    ]
-
-
-def series(r: dict) -> dict:
-    """What summary.json keeps of a run's time series: every 10th distance, the shares."""
-    if r["failure"]:
-        return {}
-    return {
-        "times": r["times"][::10],
-        "distance": {h: v[::10] for h, v in r["distance"].items()},
-        "share_times": r["share_times"],
-        "shares": r["shares"],
-    }
-
-
-def report(cfg: DictConfig, runs: list[Run], out: Path) -> list[Path]:
-    """The table, summary.json and the figures from every run (module docstring)."""
-    rows = _vb.group_rows(runs, EXPERIMENT.not_in_key, label, SHOWN, order)
-    table = _vb.markdown(rows, HEADER, one, many)
-    out = Path(out)
-    doc = _vb.summary(rows, SERIES, table, series)
-    written = [save_json(out / "summary.json", doc, kind=SUMMARY_KIND, version=SUMMARY_VERSION)]
-    title = (
-        "# Sec. V-B on the iCub: two hand targets at different times, hip fixed\n\n"
-        f"t₁ = {cfg.hands.left.time} s (left), t₂ = {cfg.hands.right.time} s (right); "
-        "distances are of the palm frames to their targets.\n\n"
-    )
-    written.append(_vb.write_text(out / "icub_v_b.md", title + table))
-    written += figures.plot_all(cfg, rows, out)
-    print("\n" + table)
-    return [Path(p) for p in written]
-
-
-EXPERIMENT = Experiment(
-    name="icub_v_b",
-    schema=ICubVBConfig,
-    cells=cells,
-    run_cell=run_cell,
-    report=report,
-    describe=describe,
-    version=1,
-    not_in_key=(*_vb.NOT_IN_KEY, "ordered", "limited", "extra"),
+EXPERIMENT = _vb.experiment(
+    "icub_v_b",
+    ICubVBConfig,
+    run.check,
+    run.run,
+    Table(),
+    variants=variants,
+    extra=lambda cfg: cfg.extra,
+    not_in_key=("ordered", "limited", "extra"),
     doc=__doc__,
 )

@@ -103,17 +103,11 @@ def render(rows, path: Path) -> Path:
     )
 
 
-def plot_all(cfg: DictConfig, rows, out: Path) -> list[Path]:
-    """Every figure of the report from the rows that ran (a sampled row: its first trial)."""
-    det = [row for row in rows if row.ok and not row.sampled]
-    if not det:
-        return []
-    st = _styles(det)
-    base = [row for row in det if row.config["solver"]["name"] == cfg.solver.name] or det
+def plot_all(cfg: DictConfig, det, base, out: Path) -> list[Path]:
+    """Every figure of the report from the deterministic rows that ran (``det``) and those
+    of the base config's solver (``base``)."""
     written = [
-        plot_distance(det, st, out / "distance.png"),
+        plot_distance(det, _styles(det), out / "distance.png"),
         plot_shares(base, _styles(base), out / "shares.png"),
     ]
-    if cfg.frames:
-        written.append(render(det, out / "frames.png"))
-    return written
+    return written + ([render(det, out / "frames.png")] if cfg.frames else [])

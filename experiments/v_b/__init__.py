@@ -24,20 +24,16 @@ side, close on the hip, the primitive's mean marked).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig
 
 from experiments import _vb
-from experiments._app import Experiment, Run
-from experiments.v_b import figures, run
-from wbc._io import save_json
+from experiments.v_b import run
+from experiments.v_b.figures import plot_all
 from wbc.promp import PRIORITY_ABLATIONS
 from wbc.solvers import available_solvers
 
-SUMMARY_KIND = "wbc.experiments.v_b.summary"
-SUMMARY_VERSION = 3
 KEYS = ("hip", "hip_height", "left_hand", "right_hand")
 #: Record entries that are time series: in summary.json only every 10th sample of some.
 SERIES = ("q", "errors", "times", "shares", "share_times", "hip_sd", "hip_direction_share")
@@ -83,107 +79,61 @@ class VBPlanarConfig(_vb.VBConfig):
     prior: _vb.PriorConfig = field(default_factory=lambda: _vb.PriorConfig(kd=5.0, sigma=300.0))
 
 
-def cells(cfg: DictConfig, done: list[Run]) -> list[list[str]]:
-    """Every solver, the priority ablations, the sampled trials (:func:`experiments._vb.cells`)."""
-    run.check(cfg)
-    return _vb.cells(cfg)
+class Table(_vb.Table):
+    """The report: its columns, row labels and order, figures."""
 
+    drop = SERIES
+    every10 = ("errors",)
+    kept = ("hip_sd", "hip_direction_share")
 
-def run_cell(cfg: DictConfig, folder: Path) -> dict:
-    return run.run(cfg)
+    def metrics(self, r: dict) -> str:
+        f = r["final_error"]
+        return (
+            f"final errors: hip {1e3 * f['hip']:.2f} mm, left hand {1e3 * f['left_hand']:.2f} mm, "
+            f"right hand {1e3 * f['right_hand']:.2f} mm"
+        )
 
+    def label(self, config: dict) -> str:
+        """``solver(options), priorities``."""
+        return f"{_vb.solver_label(config)}, {config['priorities']}"
 
-def _metrics(r: dict) -> str:
-    f = r["final_error"]
-    return (
-        f"final errors: hip {1e3 * f['hip']:.2f} mm, left hand {1e3 * f['left_hand']:.2f} mm, "
-        f"right hand {1e3 * f['right_hand']:.2f} mm"
+    shown = ("solver", "priorities", "stochastic")
+
+    def order(self, config: dict) -> tuple:
+        names = available_solvers()
+        s = config["solver"]["name"]
+        return (
+            names.index(s) if s in names else len(names),
+            s,
+            PRIORITY_ABLATIONS.index(config["priorities"]),
+        )
+
+    header = (
+        "hip to the primitive mean: final / max [cm]",
+        "hip height: final / max [cm]",
+        "left hand: final / max [cm]",
+        "right hand: final / max [cm]",
+        "solve [µs]",
+        "saturated ticks",
     )
 
+    def one(self, r: dict) -> list[str]:
+        cols = [f"{100 * r['final_error'][k]:.2f} / {100 * r['max_error'][k]:.2f}" for k in KEYS]
+        return cols + [f"{r['mean_solve_time_us']:.0f}", str(r["limits"]["saturated_ticks"])]
 
-def describe(r: Run) -> str:
-    return _vb.describe(r, label, _metrics)
+    def many(self, rs: list[dict]) -> list[str]:
+        cols = [
+            f"{_vb.mean_sd((r['final_error'][k] for r in rs), 100)} / "
+            f"{_vb.mean_sd((r['max_error'][k] for r in rs), 100)}"
+            for k in KEYS
+        ]
+        solve = sum(r["mean_solve_time_us"] for r in rs) / len(rs)
+        return cols + [f"{solve:.0f}", str(sum(r["limits"]["saturated_ticks"] for r in rs))]
 
+    def title(self, cfg: DictConfig) -> str:
+        return "# Sec. V-B: hip primitive + two expert attractors (13-DoF planar)\n\n"
 
-def label(config: dict) -> str:
-    """``solver(options), priorities``."""
-    return f"{_vb.solver_label(config)}, {config['priorities']}"
-
-
-SHOWN = ("solver", "priorities", "stochastic")
-
-
-def order(config: dict) -> tuple:
-    names = available_solvers()
-    s = config["solver"]["name"]
-    return (
-        names.index(s) if s in names else len(names),
-        s,
-        PRIORITY_ABLATIONS.index(config["priorities"]),
-    )
+    figures = staticmethod(plot_all)  # (cfg, det, base, out): every figure
 
 
-HEADER = (
-    "hip to the primitive mean: final / max [cm]",
-    "hip height: final / max [cm]",
-    "left hand: final / max [cm]",
-    "right hand: final / max [cm]",
-    "solve [µs]",
-    "saturated ticks",
-)
-
-
-def one(r: dict) -> list[str]:
-    cols = [f"{100 * r['final_error'][k]:.2f} / {100 * r['max_error'][k]:.2f}" for k in KEYS]
-    return cols + [f"{r['mean_solve_time_us']:.0f}", str(r["limits"]["saturated_ticks"])]
-
-
-def many(rs: list[dict]) -> list[str]:
-    cols = [
-        f"{_vb.mean_sd((r['final_error'][k] for r in rs), 100)} / "
-        f"{_vb.mean_sd((r['max_error'][k] for r in rs), 100)}"
-        for k in KEYS
-    ]
-    solve = sum(r["mean_solve_time_us"] for r in rs) / len(rs)
-    return cols + [f"{solve:.0f}", str(sum(r["limits"]["saturated_ticks"] for r in rs))]
-
-
-def series(r: dict) -> dict:
-    """What summary.json keeps of a run's time series: every 10th error sample, the shares."""
-    if r["failure"]:
-        return {}
-    return {
-        "times": r["times"][::10],
-        "errors": {k: v[::10] for k, v in r["errors"].items()},
-        "share_times": r["share_times"],
-        "shares": r["shares"],
-        "hip_sd": r["hip_sd"],
-        "hip_direction_share": r["hip_direction_share"],
-    }
-
-
-def report(cfg: DictConfig, runs: list[Run], out: Path) -> list[Path]:
-    """The table, summary.json and the figures from every run (module docstring)."""
-    rows = _vb.group_rows(runs, EXPERIMENT.not_in_key, label, SHOWN, order)
-    table = _vb.markdown(rows, HEADER, one, many)
-    out = Path(out)
-    doc = _vb.summary(rows, SERIES, table, series)
-    written = [save_json(out / "summary.json", doc, kind=SUMMARY_KIND, version=SUMMARY_VERSION)]
-    title = "# Sec. V-B: hip primitive + two expert attractors (13-DoF planar)\n\n"
-    written.append(_vb.write_text(out / "v_b.md", title + table))
-    written += figures.plot_all(cfg, rows, out)
-    print("\n" + table)
-    return [Path(p) for p in written]
-
-
-EXPERIMENT = Experiment(
-    name="v_b",
-    schema=VBPlanarConfig,
-    cells=cells,
-    run_cell=run_cell,
-    report=report,
-    describe=describe,
-    version=1,
-    not_in_key=_vb.NOT_IN_KEY,
-    doc=__doc__,
-)
+EXPERIMENT = _vb.experiment("v_b", VBPlanarConfig, run.check, run.run, Table(), doc=__doc__)

@@ -90,6 +90,13 @@ def plot_shares(rows, st, path: Path) -> Path:
     return _vb.save_png(fig, path)
 
 
+def _band(ax, r: dict, **kw) -> np.ndarray:
+    """The hip primitive's ±2σ band in height along its mean path; returns the mean (K, 2)."""
+    mean, std = np.asarray(r["hip_mean"]), np.asarray(r["hip_std"])
+    ax.fill_between(mean[:, 0], mean[:, 1] - 2 * std[:, 1], mean[:, 1] + 2 * std[:, 1], **kw)
+    return mean
+
+
 def plot_robot(rows, paths, st, path: Path, n_frames: int = 5) -> Path:
     """Top: the robot at ``n_frames`` times, a panel per row of ``rows`` (one per solver),
     the hand targets, the hip primitive's ±2σ band; bottom: every row of ``paths``' hip path
@@ -114,15 +121,7 @@ def plot_robot(rows, paths, st, path: Path, n_frames: int = 5) -> Path:
                 pts = np.array([model.frame_position(f)[:2] for f in chain])
                 lab = f"t = {r['times'][k]:.2f} s" if chain is CHAINS[0] else None
                 ax.plot(pts[:, 0], pts[:, 1], "-o", color=color, ms=2, lw=1.5, label=lab)
-        mean, std = np.asarray(r["hip_mean"]), np.asarray(r["hip_std"])
-        ax.fill_between(
-            mean[:, 0],
-            mean[:, 1] - 2 * std[:, 1],
-            mean[:, 1] + 2 * std[:, 1],
-            color="tab:orange",
-            alpha=0.3,
-            label="hip primitive ±2σ",
-        )
+        _band(ax, r, color="tab:orange", alpha=0.3, label="hip primitive ±2σ")
         for name, tgt in r["targets"].items():
             ax.plot(*tgt, "kx", ms=10, mew=2, label="hand targets" if name == "left_hand" else None)
         ax.set_aspect("equal")
@@ -135,14 +134,7 @@ def plot_robot(rows, paths, st, path: Path, n_frames: int = 5) -> Path:
     for row in paths:
         r = row.ok[0]
         if not band:
-            mean, std = np.asarray(r["hip_mean"]), np.asarray(r["hip_std"])
-            bottom.fill_between(
-                mean[:, 0],
-                mean[:, 1] - 2 * std[:, 1],
-                mean[:, 1] + 2 * std[:, 1],
-                color="0.8",
-                label="hip primitive ±2σ (height)",
-            )
+            mean = _band(bottom, r, color="0.8", label="hip primitive ±2σ (height)")
             bottom.plot(mean[:, 0], mean[:, 1], color="k", ls="--", lw=1, label="its mean")
             band = True
         hp = np.asarray(r["hip_path"])
@@ -191,19 +183,14 @@ def render(rows, path: Path) -> Path:
     )
 
 
-def plot_all(cfg: DictConfig, rows, out: Path) -> list[Path]:
-    """Every figure of the report from the rows that ran (a sampled row: its first trial)."""
-    det = [row for row in rows if row.ok and not row.sampled]
-    if not det:
-        return []
+def plot_all(cfg: DictConfig, det, base, out: Path) -> list[Path]:
+    """Every figure of the report from the deterministic rows that ran (``det``) and those
+    of the base config's solver (``base``)."""
     st = _styles(det)
-    base = [row for row in det if row.config["solver"]["name"] == cfg.solver.name] or det
     learned = [row for row in det if row.config["priorities"] == cfg.priorities] or det
     written = [
         plot_errors(det, st, out / "errors.png"),
         plot_shares(base, _styles(base), out / "shares.png"),
         plot_robot(learned, det, st, out / "robot.png"),
     ]
-    if cfg.frames:
-        written.append(render(det, out / "frames.png"))
-    return written
+    return written + ([render(det, out / "frames.png")] if cfg.frames else [])
