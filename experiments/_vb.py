@@ -34,6 +34,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from experiments._app import (
+    ALWAYS_OUT_OF_KEY,
     CONF_DIR,
     Experiment,
     ExperimentConfig,
@@ -48,7 +49,7 @@ from wbc.promp import PRIORITY_ABLATIONS
 from wbc.solvers import available_solvers, weight_shares
 
 #: Keys of :class:`VBConfig` that only choose the cells (their effect reaches a cell through
-#: its overrides), so they are not in a cell's key.
+#: its overrides) or the report's figures, so they are not in a cell's key.
 NOT_IN_KEY = ("solvers", "ablations", "trials", "solver_options", "frames")
 
 
@@ -97,8 +98,9 @@ def check(cfg: DictConfig, robot: str, positive: Sequence[str] = ()) -> None:
     Raises
     ------
     UnknownNameError
-        ``robot.name`` is not ``robot``; ``solver.name`` or an entry of ``solvers`` is not a
-        registered solver; ``priorities`` or an entry of ``ablations`` is not one of
+        ``robot.name`` is not ``robot``; ``solver.name`` or a key of ``solver_options`` is
+        not a registered solver, an entry of ``solvers`` not one with a config group file
+        (``conf/solver/<name>.yaml``); ``priorities`` or an entry of ``ablations`` is not one of
         ``wbc.promp.PRIORITY_ABLATIONS``.
     InvalidInputError
         ``duration``, ``dt`` or a key of ``positive`` is not positive; ``trial`` or
@@ -109,9 +111,11 @@ def check(cfg: DictConfig, robot: str, positive: Sequence[str] = ()) -> None:
     names = available_solvers()
     if cfg.solver.name not in names:
         raise UnknownNameError("solver.name", str(cfg.solver.name), names)
-    for s in list(cfg.solvers) + list(cfg.solver_options):
-        if s not in names:
-            raise UnknownNameError("solvers", str(s), names)
+    grouped = [s for s in names if (CONF_DIR / "solver" / f"{s}.yaml").is_file()]
+    for key, known in (("solvers", grouped), ("solver_options", names)):
+        for s in cfg[key]:
+            if s not in known:
+                raise UnknownNameError(key, str(s), known)
     for key in ("duration", "dt", *positive):
         value = OmegaConf.select(cfg, key)
         if not value > 0:
@@ -271,7 +275,7 @@ def group_rows(
         key = dict(run.config)
         if run.config.get("stochastic"):
             key.pop("trial", None)
-        for k in not_in_key:
+        for k in (*ALWAYS_OUT_OF_KEY, *not_in_key):
             key.pop(k, None)
         groups.setdefault(json.dumps(key, sort_keys=True, default=str), []).append((run, extra))
     rows, extras = [], {}
@@ -289,7 +293,7 @@ def group_rows(
             for row, diff in zip(
                 same, variant_labels([r.runs[0] for r in same], skip), strict=True
             ):
-                row.label += f", {diff}"
+                row.label += f", {diff}" if diff else ""
     return sorted(rows, key=lambda r: (extras[id(r)], order(r.config), r.sampled))
 
 
