@@ -16,12 +16,14 @@
 - The report's parts: :func:`group_rows` (every run, grouped by the config values that
   differ; the sampled trials of one config are one row), :func:`markdown`,
   :func:`summary`, :func:`styles` (a colour and marker per solver, a line style per
-  variant), :func:`render_frames` (MuJoCo frames of several rows side by side).
+  variant), :func:`render_frames` (MuJoCo frames of several rows side by side) and
+  :func:`videos` (an MP4 per row), both through :mod:`wbc.viz`.
 """
 
 from __future__ import annotations
 
 import json
+import re
 import textwrap
 import time
 from abc import ABC, abstractmethod
@@ -86,7 +88,7 @@ class VBConfig(ExperimentConfig):
     # extra options of a solver in every cell that runs it: {solver: {option: value}},
     # given to the cell as ++solver.options.<option>=<value>
     solver_options: dict[str, dict[str, Any]] = field(default_factory=dict)
-    frames: bool = True  # the report renders MuJoCo frames of the rows (MUJOCO_GL=egl)
+    frames: bool = True  # the report renders MuJoCo frames and videos of the rows (MUJOCO_GL=egl)
 
 
 # ---------------------------------------------------------------------------------- checks
@@ -527,10 +529,64 @@ def save_png(fig, path: Path) -> Path:
     return path
 
 
-def _look_at(pos: np.ndarray, target: np.ndarray) -> list[float]:
-    from wbc.robots._recipe import look_at
+def replay(plant, record: dict):
+    """A record's joint path ``q`` (N, n) at its ``times`` (N,) [s] as a
+    :class:`wbc.control.Rollout` for :func:`wbc.viz.render_rollout` (velocities,
+    accelerations and torques zero: a rendering needs only the positions)."""
+    from wbc.control import Rollout
 
-    return list(look_at(np.asarray(pos, float), np.asarray(target, float)))
+    q, t = np.asarray(record["q"], dtype=float), np.asarray(record["times"], dtype=float)
+    z = np.zeros_like(q)
+    dt = float(t[1] - t[0]) if t.shape[0] > 1 else 0.0
+    return Rollout(times=t, q=q, qd=z, qdd=z, tau=z, joint_names=plant.joint_names, dt=dt)
+
+
+def _marked_plant(robot, n: int, size: float, cross: bool):
+    """The robot's plant with ``n`` markers (a mocap body each, drawn, no contacts; placed
+    by :func:`_place`): spheres of radius ``size`` [m], or cross-hairs of half-width
+    ``size`` in the world x-y plane."""
+    import mujoco
+
+    spec = robot.mj_spec()
+    spec.compiler.discardvisual = False  # it would drop the markers (no contacts)
+    bars = ([size, 0.004, 0.001], [0.004, size, 0.001]) if cross else [[size] * 3]
+    kind = mujoco.mjtGeom.mjGEOM_BOX if cross else mujoco.mjtGeom.mjGEOM_SPHERE
+    for j in range(n):
+        body = spec.worldbody.add_body(name=f"vb_mark{j}", mocap=True)
+        for part in bars:
+            body.add_geom(type=kind, size=part, contype=0, conaffinity=0)
+    plant = robot.plant(spec=spec)
+    ids = [
+        mujoco.mj_name2id(plant.model, mujoco.mjtObj.mjOBJ_BODY, f"vb_mark{j}") for j in range(n)
+    ]
+    return plant, ids
+
+
+def _place(plant, bodies: Sequence[int], marks) -> None:
+    """Put each marker ``(position (3,) [m], rgba (4,))`` of ``marks`` on its body: the next
+    ``plant.reset`` (as :func:`wbc.viz.render_rollout` does per frame) moves it there."""
+    m = plant.model
+    for bid, (p, rgba) in zip(bodies, marks, strict=True):
+        m.body_pos[bid] = p
+        m.geom_rgba[m.geom_bodyid == bid] = rgba
+
+
+Marks = Callable[[float], list[tuple[Sequence[float], Sequence[float]]]]
+
+
+def _render(plant, bodies, record: dict, times, camera, markers: Marks, size) -> list:
+    """Frames (H, W, 3) uint8 of a record's joint path at ``times`` [s]
+    (:func:`wbc.viz.render_rollout`), the camera and the markers of each time."""
+    from wbc.viz import render_rollout
+
+    roll = replay(plant, record)
+    w, h = size
+    out = []
+    for t in times:
+        _place(plant, bodies, markers(float(t)))
+        cam = camera(float(t))
+        out.append(render_rollout(plant, roll, [t], camera=cam, width=w, height=h)[0])
+    return out
 
 
 def render_frames(
@@ -539,65 +595,58 @@ def render_frames(
     times: Sequence[float],
     path: Path,
     *,
-    camera: Callable[[float], tuple[Sequence[float], Sequence[float] | None]],
-    markers: Callable[[float], list[tuple[Sequence[float], Sequence[float]]]],
+    camera: Callable[[float], Any],
+    markers: Marks,
     marker_size: float = 0.02,
     cross: bool = False,
     size: tuple[int, int] = (360, 300),
     title: str = "",
 ) -> Path:
-    """MuJoCo renderings (offscreen, ``MUJOCO_GL=egl``) of several rows side by side: a row
-    of the figure per report row (its first run's joint path ``record["q"]``), a column per
-    time [s]. ``camera(t)``: ``(pos, target)`` [m] of the camera at time ``t``, looking at
-    ``target`` (``None``: along −z, for the planar robots); ``markers(t)``: spheres
-    ``(position [m], rgba)`` of radius ``marker_size`` [m] (targets, a primitive's mean), or
-    with ``cross`` a cross-hair of half-width ``marker_size`` in the camera's x-y plane."""
-    import mujoco
+    """MuJoCo renderings of several rows side by side (:func:`wbc.viz.render_rollout`,
+    :func:`wbc.viz.frames_grid`): a row of the figure per report row (its first run's joint
+    path ``record["q"]``), a column per time [s]. ``camera(t)``: the camera at time ``t``
+    (a :class:`wbc.viz.Camera`, or a camera name of the model); ``markers(t)``: markers
+    ``(position [m], rgba)`` drawn at time ``t`` (targets, a primitive's mean), spheres of
+    radius ``marker_size`` [m] or, with ``cross``, cross-hairs of that half-width."""
+    from wbc.viz import frames_grid
 
-    plt = pyplot()
-    spec = robot.mj_spec()
-    spec.compiler.discardvisual = False  # it would drop the markers (no contacts)
-    spec.worldbody.add_camera(name="vb_compare", pos=[0.0, 0.0, 1.0], fovy=40)
-    n_marks = len(markers(float(times[0])))
-    bars = ([marker_size, 0.004, 0.001], [0.004, marker_size, 0.001]) if cross else None
-    for j in range(n_marks):  # a mocap body each: placed by its body_pos at every reset
-        body = spec.worldbody.add_body(name=f"vb_mark{j}", mocap=True)
-        for part in bars or [[marker_size] * 3]:
-            kind = mujoco.mjtGeom.mjGEOM_BOX if cross else mujoco.mjtGeom.mjGEOM_SPHERE
-            body.add_geom(type=kind, size=part, contype=0, conaffinity=0)
-    plant = robot.plant(spec=spec)
-    m = plant.model
-    cid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, "vb_compare")
-    bodies = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"vb_mark{j}") for j in range(n_marks)]
-    w, h = size
-    fig, axes = plt.subplots(
-        len(rows),
-        len(times),
-        figsize=(3.0 * len(times) + 0.8, 2.6 * len(rows) + 0.5),
-        squeeze=False,
-    )
-    for i, row in enumerate(rows):
-        rec = row.runs[0].record
-        q, t = np.asarray(rec["q"]), np.asarray(rec["times"])
-        for j, tt in enumerate(times):
-            k = int(np.argmin(np.abs(t - tt)))
-            pos, target = camera(float(t[k]))
-            m.cam_pos[cid] = pos
-            m.cam_quat[cid] = [1.0, 0.0, 0.0, 0.0] if target is None else _look_at(pos, target)
-            for bid, (p, rgba) in zip(bodies, markers(float(t[k])), strict=True):
-                m.body_pos[bid] = p
-                m.geom_rgba[m.geom_bodyid == bid] = rgba
-            plant.reset(q[k], np.zeros(q.shape[1]))
-            ax = axes[i, j]
-            ax.imshow(plant.render("vb_compare", w, h))
-            ax.set_xticks([])
-            ax.set_yticks([])
-            if i == 0:
-                ax.set_title(f"t = {t[k]:.2f} s", fontsize=9)
-            if j == 0:
-                ax.set_ylabel(textwrap.fill(row.label, 34), fontsize=7)
+    plant, bodies = _marked_plant(robot, len(markers(float(times[0]))), marker_size, cross)
+    grid = {}
+    for row in rows:
+        frames = _render(plant, bodies, row.runs[0].record, times, camera, markers, size)
+        grid[textwrap.fill(row.label, 24)] = frames
     plant.close()
-    if title:
-        fig.suptitle(title, fontsize=10)
-    fig.tight_layout(rect=(0, 0, 1, 1 - 0.4 / fig.get_figheight()))
-    return save_png(fig, path)
+    titles = [f"t = {t:.2f} s" for t in times]
+    return frames_grid(grid, path, titles=titles, suptitle=title or None, cell_width=3.0)
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^\w.=+-]+", "_", text).strip("_")
+
+
+def videos(
+    robot,
+    rows: Sequence[Row],
+    folder: Path,
+    *,
+    camera: Callable[[float], Any],
+    markers: Marks,
+    marker_size: float = 0.02,
+    cross: bool = False,
+    fps: float = 20.0,
+    size: tuple[int, int] = (480, 360),
+) -> list[Path]:
+    """An MP4 per row (:func:`wbc.viz.save_video`), ``<folder>/<row label>.mp4``: its first
+    run's joint path at ``fps`` frames per simulated second, the camera and markers of each
+    time as for :func:`render_frames`."""
+    from wbc.viz import save_video
+
+    plant, bodies = _marked_plant(robot, len(markers(0.0)), marker_size, cross)
+    out = []
+    for row in rows:
+        rec = row.runs[0].record
+        times = np.arange(0.0, rec["times"][-1] + 1e-9, 1.0 / fps)
+        frames = np.stack(_render(plant, bodies, rec, times, camera, markers, size))
+        out.append(save_video(frames, Path(folder) / f"{_slug(row.label)}.mp4", fps=fps))
+    plant.close()
+    return out

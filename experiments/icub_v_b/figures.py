@@ -77,30 +77,43 @@ def plot_shares(rows, st, path: Path) -> Path:
     return _vb.save_png(fig, path)
 
 
+def _view(r0: dict):
+    """A camera 0.64 m in front of and above the middle of the two targets, looking at it,
+    and the targets as markers (left blue, right red)."""
+    from wbc.viz import Camera
+
+    targets = {h: np.asarray(r0["targets"][h], dtype=float) for h in run.HANDS}
+    centre = 0.5 * (targets["left"] + targets["right"])
+    cam = Camera(lookat=tuple(centre), distance=0.64, azimuth=180.0, elevation=-38.7)
+    return cam, [(targets[h], HAND_COLORS[h]) for h in run.HANDS]
+
+
 def render(rows, path: Path) -> Path:
     """MuJoCo frames of ``rows`` side by side at each hand's target time and at the end,
     from in front of and above the two targets (left blue, right red)."""
     from wbc.robots import get_robot
 
     r0 = rows[0].ok[0]
-    targets = {h: np.asarray(r0["targets"][h], dtype=float) for h in run.HANDS}
-    centre = 0.5 * (targets["left"] + targets["right"])
-    pos = centre + np.array([0.5, 0.0, 0.4])  # 0.64 m in front of and above them
-
-    def markers(t: float):
-        return [(targets[h], HAND_COLORS[h]) for h in run.HANDS]
-
+    cam, marks = _view(r0)
     times = [*sorted(r0["target_times"].values()), float(r0["times"][-1])]
     return _vb.render_frames(
         get_robot(run.ROBOT),
         rows,
         times,
         path,
-        camera=lambda t: (pos, centre),
-        markers=markers,
-        marker_size=0.02,
+        camera=lambda t: cam,
+        markers=lambda t: marks,
         title="iCub Sec. V-B: the hands at t₁, t₂ and the end; targets: left blue, right red",
     )
+
+
+def videos(rows, folder: Path) -> list[Path]:
+    """An MP4 per row, from the frames' camera, the targets marked."""
+    from wbc.robots import get_robot
+
+    cam, marks = _view(rows[0].ok[0])
+    robot = get_robot(run.ROBOT)
+    return _vb.videos(robot, rows, folder, camera=lambda t: cam, markers=lambda t: marks)
 
 
 def plot_all(cfg: DictConfig, det, base, out: Path) -> list[Path]:
@@ -110,4 +123,7 @@ def plot_all(cfg: DictConfig, det, base, out: Path) -> list[Path]:
         plot_distance(det, _styles(det), out / "distance.png"),
         plot_shares(base, _styles(base), out / "shares.png"),
     ]
-    return written + ([render(det, out / "frames.png")] if cfg.frames else [])
+    if cfg.frames:  # the frames of every row; a video per solver (the base priorities)
+        learned = [row for row in det if row.config["priorities"] == cfg.priorities] or det
+        written += [render(det, out / "frames.png"), *videos(learned, out / "videos")]
+    return written

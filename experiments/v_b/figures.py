@@ -149,38 +149,53 @@ def plot_robot(rows, paths, st, path: Path, n_frames: int = 5) -> Path:
     return _vb.save_png(fig, path)
 
 
-def render(rows, path: Path) -> Path:
-    """MuJoCo frames of ``rows`` side by side at four times, close on the hip (the camera
-    looks at the plane around the demonstrated hip), the primitive's mean marked green."""
-    from wbc.robots import get_robot
-
-    r0 = rows[0].ok[0]
-    grid = np.linspace(0.0, r0["times"][-1], np.asarray(r0["hip_mean"]).shape[0])
+def _hip_mean(r0: dict):
+    """The primitive's mean hip position (x, y) [m] at a time [s], from a record's grid."""
     mean = np.asarray(r0["hip_mean"])
+    grid = np.linspace(0.0, r0["times"][-1], mean.shape[0])
+    return lambda t: (float(np.interp(t, grid, mean[:, 0])), float(np.interp(t, grid, mean[:, 1])))
 
-    def mean_at(t: float) -> tuple[float, float]:
-        return float(np.interp(t, grid, mean[:, 0])), float(np.interp(t, grid, mean[:, 1]))
 
-    def camera(t: float):  # 0.7 m of the plane around the primitive's mean hip
+def _follow(r0: dict, distance: float, size: float):
+    """A camera looking down on the plane from ``distance`` [m] above the primitive's mean
+    hip, following it, and the green cross-hair of half-width ``size`` [m] marking it."""
+    from wbc.viz import Camera
+
+    mean_at = _hip_mean(r0)
+
+    def camera(t: float) -> Camera:
         x, y = mean_at(t)
-        return (x, y, 1.0), None
+        return Camera(lookat=(x, y, 0.0), distance=distance, azimuth=90.0, elevation=-90.0)
 
     def markers(t: float):  # in front of the links (z > their radius)
         x, y = mean_at(t)
         return [((x, y, 0.3), (0.1, 0.8, 0.2, 1.0))]
 
-    times = np.linspace(0.0, r0["times"][-1], 4)
+    return {"camera": camera, "markers": markers, "marker_size": size, "cross": True}
+
+
+def render(rows, path: Path) -> Path:
+    """MuJoCo frames of ``rows`` side by side at four times, close on the hip: 0.8 m of the
+    plane around the primitive's mean hip (green cross)."""
+    from wbc.robots import get_robot
+
+    r0 = rows[0].ok[0]
     return _vb.render_frames(
         get_robot(run.ROBOT),
         rows,
-        times,
+        np.linspace(0.0, r0["times"][-1], 4),
         path,
-        camera=camera,
-        markers=markers,
-        marker_size=0.2,
-        cross=True,
+        **_follow(r0, 1.0, 0.2),
         title="Sec. V-B, close on the hip (red); the primitive's mean hip: green cross",
     )
+
+
+def videos(rows, folder: Path) -> list[Path]:
+    """An MP4 per row: 1.7 m of the plane around the primitive's mean hip, following it."""
+    from wbc.robots import get_robot
+
+    view = _follow(rows[0].ok[0], 2.0, 0.3)
+    return _vb.videos(get_robot(run.ROBOT), rows, folder, **view)
 
 
 def plot_all(cfg: DictConfig, det, base, out: Path) -> list[Path]:
@@ -193,4 +208,6 @@ def plot_all(cfg: DictConfig, det, base, out: Path) -> list[Path]:
         plot_shares(base, _styles(base), out / "shares.png"),
         plot_robot(learned, det, st, out / "robot.png"),
     ]
-    return written + ([render(det, out / "frames.png")] if cfg.frames else [])
+    if cfg.frames:  # the frames of every row; a video per solver (the base priorities)
+        written += [render(det, out / "frames.png"), *videos(learned, out / "videos")]
+    return written
