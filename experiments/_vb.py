@@ -599,7 +599,7 @@ def render_frames(
     markers: Marks,
     marker_size: float = 0.02,
     cross: bool = False,
-    size: tuple[int, int] = (360, 300),
+    size: tuple[int, int] = (300, 250),
     title: str = "",
 ) -> Path:
     """MuJoCo renderings of several rows side by side (:func:`wbc.viz.render_rollout`,
@@ -629,24 +629,25 @@ def videos(
     rows: Sequence[Row],
     folder: Path,
     *,
-    camera: Callable[[float], Any],
-    markers: Marks,
+    camera: Any,
+    markers: list[tuple[Sequence[float], Sequence[float]]],
     marker_size: float = 0.02,
-    cross: bool = False,
-    fps: float = 20.0,
-    size: tuple[int, int] = (480, 360),
+    fps: float = 10.0,
+    size: tuple[int, int] = (320, 240),
 ) -> list[Path]:
     """An MP4 per row (:func:`wbc.viz.save_video`), ``<folder>/<row label>.mp4``: its first
-    run's joint path at ``fps`` frames per simulated second, the camera and markers of each
-    time as for :func:`render_frames`."""
-    from wbc.viz import save_video
+    run's joint path at ``fps`` frames per simulated second (:func:`wbc.viz.render_rollout`),
+    from ``camera`` (a :class:`wbc.viz.Camera` or a camera name), the ``markers``
+    ``(position [m], rgba)`` drawn as spheres of radius ``marker_size`` [m]."""
+    from wbc.viz import render_rollout, save_video
 
-    plant, bodies = _marked_plant(robot, len(markers(0.0)), marker_size, cross)
+    plant, bodies = _marked_plant(robot, len(markers), marker_size, False)
+    _place(plant, bodies, markers)
+    w, h = size
     out = []
     for row in rows:
-        rec = row.runs[0].record
-        times = np.arange(0.0, rec["times"][-1] + 1e-9, 1.0 / fps)
-        frames = np.stack(_render(plant, bodies, rec, times, camera, markers, size))
+        roll = replay(plant, row.runs[0].record)
+        frames = render_rollout(plant, roll, fps=fps, camera=camera, width=w, height=h)
         out.append(save_video(frames, Path(folder) / f"{_slug(row.label)}.mp4", fps=fps))
     plant.close()
     return out

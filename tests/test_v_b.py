@@ -169,3 +169,35 @@ def test_malformed_config(overrides, error, param):
 def test_types_and_keys_are_the_schemas(bad):
     with pytest.raises(HydraException):
         cfg(bad)
+
+
+def test_frames_follow_the_hip_and_mark_the_primitive(records, tmp_path):
+    # the frame camera looks down on the primitive's mean hip and draws its green cross
+    # there: green pixels at the image centre at every time, none there when the mark is
+    # moved 1 m away; the frames figure and a video are written
+    from experiments.v_b import figures
+    from wbc.robots import get_robot
+
+    runs = records["runs"]
+    row = _vb.Row("bayesian", [runs["bayesian"]], False)
+    view = figures._follow(row.runs[0].record, 1.0, 0.2)
+    plant, bodies = _vb._marked_plant(get_robot(run.ROBOT), 1, 0.2, True)
+
+    def green(img):
+        r, g, b = (img[..., k].astype(int) for k in range(3))
+        return (g > 150) & (r < 150) & (b < 180)
+
+    far = lambda t: [((x + 1.0, y, z), c) for (x, y, z), c in view["markers"](t)]  # noqa: E731
+    for t in (0.0, 1.0):
+        img = _vb._render(
+            plant, bodies, row.runs[0].record, [t], view["camera"], view["markers"], (120, 100)
+        )[0]
+        assert green(img)[40:60, 50:70].sum() > 10
+        img = _vb._render(plant, bodies, row.runs[0].record, [t], view["camera"], far, (120, 100))[
+            0
+        ]
+        assert green(img)[40:60, 50:70].sum() == 0
+    plant.close()
+    assert figures.render([row], tmp_path / "frames.png").stat().st_size > 0
+    (mp4,) = figures.videos([row], tmp_path / "videos", fps=2.0, size=(96, 72))
+    assert mp4.name == "bayesian.mp4" and mp4.stat().st_size > 500

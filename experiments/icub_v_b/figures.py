@@ -107,13 +107,13 @@ def render(rows, path: Path) -> Path:
     )
 
 
-def videos(rows, folder: Path) -> list[Path]:
-    """An MP4 per row, from the frames' camera, the targets marked."""
+def videos(rows, folder: Path, **kw) -> list[Path]:
+    """An MP4 per row, from the frames' camera, the targets marked; ``kw``: of
+    :func:`experiments._vb.videos` (fps, size)."""
     from wbc.robots import get_robot
 
     cam, marks = _view(rows[0].ok[0])
-    robot = get_robot(run.ROBOT)
-    return _vb.videos(robot, rows, folder, camera=lambda t: cam, markers=lambda t: marks)
+    return _vb.videos(get_robot(run.ROBOT), rows, folder, camera=cam, markers=marks, **kw)
 
 
 def plot_all(cfg: DictConfig, det, base, out: Path) -> list[Path]:

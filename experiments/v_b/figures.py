@@ -158,7 +158,8 @@ def _hip_mean(r0: dict):
 
 def _follow(r0: dict, distance: float, size: float):
     """A camera looking down on the plane from ``distance`` [m] above the primitive's mean
-    hip, following it, and the green cross-hair of half-width ``size`` [m] marking it."""
+    hip, following it, and the green cross-hair of half-width ``size`` [m] marking it (the
+    keywords of :func:`experiments._vb.render_frames`)."""
     from wbc.viz import Camera
 
     mean_at = _hip_mean(r0)
@@ -190,12 +191,18 @@ def render(rows, path: Path) -> Path:
     )
 
 
-def videos(rows, folder: Path) -> list[Path]:
-    """An MP4 per row: 1.7 m of the plane around the primitive's mean hip, following it."""
+def videos(rows, folder: Path, **kw) -> list[Path]:
+    """An MP4 per row: looking down on the hip's 2 m of the plane, the primitive's mean hip
+    path drawn as green dots; ``kw``: of :func:`experiments._vb.videos` (fps, size)."""
     from wbc.robots import get_robot
+    from wbc.viz import Camera
 
-    view = _follow(rows[0].ok[0], 2.0, 0.3)
-    return _vb.videos(get_robot(run.ROBOT), rows, folder, **view)
+    mean = np.asarray(rows[0].ok[0]["hip_mean"])
+    y = float(mean[:, 1].mean())
+    dots = [((x, yy, 0.3), (0.1, 0.8, 0.2, 1.0)) for x, yy in mean[::3]]
+    cam = Camera(lookat=(0.0, y, 0.0), distance=2.6, azimuth=90.0, elevation=-90.0)
+    robot = get_robot(run.ROBOT)
+    return _vb.videos(robot, rows, folder, camera=cam, markers=dots, marker_size=0.012, **kw)
 
 
 def plot_all(cfg: DictConfig, det, base, out: Path) -> list[Path]:
