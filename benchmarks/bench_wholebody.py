@@ -144,7 +144,7 @@ def main() -> None:
             ctrl.reset()
             ph = np.empty((len(xs), 6))
             for k, (q, qd) in enumerate(xs):
-                ctrl.step(k * DT, q, qd, check=False)
+                ctrl.step(k * DT, q, qd)
                 ph[k, :4] = ctrl.last_timing
                 ph[k, 4] = ctrl.last_rows_time
             ph[:, 5] = ph[:, :4].sum(axis=1)

@@ -262,11 +262,11 @@ def test_infeasible_limits_raise_infeasible_error(planar3):
 
 
 class NaNTarget(FrameTask):
-    """A task whose law returns a NaN target (through the unchecked constructor)."""
+    """A task whose law returns a NaN target (refused by the Gaussian's constructor)."""
 
     def compute_target(self, t, x, xd):
         mean = np.full(self.dim, np.nan) if t >= 0.05 else np.zeros(self.dim)
-        return Gaussian.trusted(mean, 1e-3 * np.eye(self.dim))
+        return Gaussian(mean, 1e-3 * np.eye(self.dim))
 
 
 class NaNBias(FrameTask):
@@ -274,7 +274,7 @@ class NaNBias(FrameTask):
         return np.full(self.dim, np.nan)
 
     def compute_target(self, t, x, xd):
-        return Gaussian.trusted(np.zeros(self.dim), 1e-3 * np.eye(self.dim))
+        return Gaussian(np.zeros(self.dim), 1e-3 * np.eye(self.dim))
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
@@ -311,7 +311,7 @@ def test_nan_from_a_user_callable(planar):
 def test_blow_up_raises_simulation_error(planar3):
     class Huge(FrameTask):
         def compute_target(self, t, x, xd):
-            return Gaussian.trusted(np.full(2, 1e30), 1e-3 * np.eye(2))
+            return Gaussian(np.full(2, 1e30), 1e-3 * np.eye(2))
 
     ctrl = Controller(planar3.model, DefaultPrior(), [Huge("huge", "ee", (0, 1))], dt=DT)
     with pytest.raises(SimulationError) as err:

@@ -314,7 +314,7 @@ def test_active_windows(planar):
 def test_a_custom_task_from_the_base_classes(planar):
     class Hold(FrameTask):
         def compute_target(self, t, x, xd):
-            return Gaussian.trusted(-xd, np.eye(self.dim))
+            return Gaussian(-xd, np.eye(self.dim))
 
     class Elbow(Task):
         dim = 1
@@ -339,17 +339,7 @@ def test_a_custom_task_from_the_base_classes(planar):
     assert Elbow("elbow").compute_term(model, 0.0).J.shape == (1, 7)
 
 
-def test_user_geometry_is_checked_library_geometry_is_trusted(planar, monkeypatch):
-    import wbc.tasks._base as base
-
-    built = []
-
-    def fake_trusted(name, J, bias, target):
-        built.append(name)
-        return TaskTerm(name, J, bias, target)
-
-    monkeypatch.setattr(base, "_TRUSTED_TERM", fake_trusted)
-
+def test_every_geometry_is_checked(planar):
     class BadJ(Task):
         def compute_position(self, model):
             return np.zeros(2)
@@ -375,11 +365,9 @@ def test_user_geometry_is_checked_library_geometry_is_trusted(planar, monkeypatc
     model.update(planar.q_home, np.zeros(7))
     Attractor("lib", "ee", [0.0, 0.0], kp=1.0, axes=(0, 1)).compute_term(model, 0.0)
     Posture("post", np.zeros(7), kp=1.0).compute_term(model, 0.0)
-    assert built == ["lib", "post"]
     with pytest.raises(NonFiniteError) as err:
         BadJ("user").compute_term(model, 0.0)
     assert err.value.param == "user.J"
-    assert built == ["lib", "post"]  # not through the unchecked constructor
     with pytest.raises(ShapeError) as err:
         WrongSize("w", "ee", axes=(0, 1)).compute_term(model, 0.0)
     assert err.value.param == "w.target"

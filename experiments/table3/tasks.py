@@ -51,4 +51,4 @@ class FrameMeanTrajectoryTask(FrameTask):
         k = min(max(int(round(t / self._dt)), 0), self._mean.shape[0] - 1)
         m = self._mean[k]
         acc = m[6:9] + self.kp * (m[0:3] - x) + self.kd * (m[3:6] - xd)
-        return Gaussian.trusted(acc, self._cov)
+        return Gaussian(acc, self._cov)

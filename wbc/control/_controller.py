@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import inspect
 import math
 import warnings
 from collections.abc import Callable, Sequence
@@ -13,18 +12,14 @@ from typing import NamedTuple
 import numpy as np
 
 from wbc.errors import InvalidInputError, NonFiniteError, NotPSDError, SolverError
-from wbc.robots import RobotModel
 from wbc.robots._args import as_step
 from wbc.solvers import Limits, Problem, Solution, Solver, get_solver, joint_limits, torque_limits
-from wbc.tasks import DefaultPrior, JointPrior, Prior, Task
+from wbc.tasks import Prior, Task
 
 __all__ = ["TIMING_FIELDS", "Command", "Controller", "RobotLimits"]
 
 #: The phases of :attr:`Controller.last_timing`, in order.
 TIMING_FIELDS = ("update", "terms", "solve", "dynamics")
-
-#: ``compute_prior`` methods whose Gaussians are of the model's dimension by construction.
-_LIBRARY_PRIORS = (DefaultPrior.compute_prior, JointPrior.compute_prior)
 
 #: Relative tolerance for two control steps ``dt`` being the same.
 _DT_RTOL = 1e-9
@@ -94,14 +89,6 @@ class RobotLimits:
         return lim
 
 
-def _takes_check(update) -> bool:
-    """Whether a model's ``update`` takes the keyword ``check`` (RobotModel's does)."""
-    try:
-        return "check" in inspect.signature(update).parameters
-    except (TypeError, ValueError):
-        return False
-
-
 def _controller_dt(obj) -> float | None:
     c = getattr(obj, "controller", None)
     dt = getattr(c, "dt", None)
@@ -114,6 +101,15 @@ def _time(t) -> float:
     if not math.isfinite(t):
         raise NonFiniteError("t", f"expected a finite time [s], got {t}")
     return t
+
+
+def _at_time(exc: InvalidInputError, t: float) -> InvalidInputError:
+    """A copy of an input error (same type and ``param``) whose message says the time."""
+    detail = str(exc)[len(exc.param) + 2 :]
+    try:
+        return type(exc)(exc.param, f"at t = {t:.6g} s: {detail}")
+    except TypeError:  # a subclass with another signature (UnknownNameError)
+        return exc
 
 
 def _with_context(exc: SolverError, where: str) -> SolverError:
@@ -263,16 +259,6 @@ class Controller:
                 stacklevel=2,
             )
         self._dt = dt
-        # The library's priors and Task.compute_term produce consistent Gaussians and terms
-        # (shapes checked where a user method is involved, names unique as checked above)
-        # from a RobotModel: their Problem is built without re-checking them.
-        self._trusted_terms = (
-            type(model) is RobotModel
-            and type(prior).compute_prior in _LIBRARY_PRIORS
-            and all(type(task).compute_term is Task.compute_term for task in tasks)
-        )
-        # RobotModel.update(q, qd, check=False); a stand-in model may not take the keyword.
-        self._model_trusts = _takes_check(model.update)
         self.last_timing: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
     # ------------------------------------------------------------------ attributes
@@ -326,16 +312,9 @@ class Controller:
         limits = self._limits
         if limits is not None and not isinstance(limits, Limits):
             limits = limits(model, t, self._dt)
-        if limits is None and self._trusted_terms:
-            problem = Problem.trusted(prior, terms)  # consistent by construction
-        else:
-            problem = Problem(prior, terms, limits)
-        b, mu = problem.b, problem.mu_q
-        # One sum: non-finite iff an entry is (or the sum overflows: then the diagnosis
-        # finds nothing and the tick goes on); Python's float sum raises no FP warnings.
-        if not math.isfinite(sum(b.tolist()) + sum(mu.tolist())):
-            self._diagnose(problem, t)
-        return problem
+        # checked like any Problem (the prior, the terms and their Gaussians were checked
+        # when they were built): a mis-shaped or non-finite part raises a typed error
+        return Problem(prior, terms, limits)
 
     def problem(self, t: float, q, qd) -> Problem:
         """Update the model with ``(q, qd)`` and build the Problem of time ``t`` [s] (no solve)."""
@@ -357,14 +336,13 @@ class Controller:
             if not np.all(np.isfinite(arr)):
                 raise NonFiniteError(name, f"contains NaN or inf {where}")
 
-    def step(self, t: float, q, qd, *, check: bool = True) -> Command:
+    def step(self, t: float, q, qd) -> Command:
         """One control tick at time ``t`` [s] and measured state ``q`` (n,) [rad], ``qd`` (n,)
         [rad/s]: ``(qdd (n,) [rad/s²], tau (n,) [N m], solution)``.
 
-        ``check=False`` (keyword-only) skips the validation of ``q`` and ``qd`` by
-        :meth:`RobotModel.update <wbc.robots.RobotModel.update>`, for states known to be
-        finite float arrays of the right sizes (``simulate`` passes those of the MuJoCo
-        plant); the problem is still checked for finiteness before it is solved.
+        Everything is checked on the way: the state by
+        :meth:`RobotModel.update <wbc.robots.RobotModel.update>`, the prior, the terms and
+        the Problem by their constructors, the answer by the solver.
 
         Raises
         ------
@@ -378,22 +356,20 @@ class Controller:
         t = _time(t)
         c0 = perf_counter()
         model = self._model
-        if check or not self._model_trusts:
-            model.update(q, qd)
-        else:
-            model.update(q, qd, check=False)
+        model.update(q, qd)
         c1 = perf_counter()
-        problem = self._build(t)
+        try:
+            problem = self._build(t)
+        except InvalidInputError as exc:  # a part of the problem, named by its constructor
+            raise _at_time(exc, t) from exc
         c2 = perf_counter()
         try:
             sol = self._solver.solve(problem)
         except SolverError as exc:
             self._diagnose(problem, t)
             raise _with_context(exc, f"at t = {t:.6g} s") from exc
-        except NotPSDError as exc:  # qp inverts the covariances; a NaN one lands here too
-            self._diagnose(problem, t)
-            detail = str(exc)[len(exc.param) + 2 :]
-            raise NotPSDError(exc.param, f"at t = {t:.6g} s: {detail}") from exc
+        except NotPSDError as exc:  # qp inverts the covariances
+            raise _at_time(exc, t) from exc
         qdd = sol.qdd
         if not math.isfinite(sum(qdd.tolist())) and not np.isfinite(qdd).all():
             self._diagnose(problem, t)

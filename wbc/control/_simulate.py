@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import functools
 import json
 import math
 import sys
@@ -167,8 +166,6 @@ def simulate(
     CONE = np.zeros(N, dtype=bool) if frames else None
     every = max(1, N // 10)
     step = controller.step
-    if getattr(step, "__func__", None) in (Controller.step, WholeBodyController.step):
-        step = functools.partial(step, check=False)  # the plant's states are finite float64
 
     for k in range(N):
         t = k * dt

@@ -383,7 +383,7 @@ class WholeBodyController(Controller):
         cov = np.zeros((nx, nx))
         cov[:nv, :nv] = g.cov
         cov[nv:, nv:] = self._f_cov
-        prior = Gaussian.trusted(mean, cov)
+        prior = Gaussian(mean, cov, name="prior")
         terms = []
         for task in self._tasks:
             if not task.is_active(t):
@@ -391,7 +391,7 @@ class WholeBodyController(Controller):
             term = task.compute_term(model, t)
             J = np.zeros((term.J.shape[0], nx))
             J[:, :nv] = term.J
-            terms.append(TaskTerm.trusted(term.name, J, term.bias, term.target))
+            terms.append(TaskTerm(term.name, J, term.bias, term.target))
         c1 = perf_counter()
         contacts = self._contacts
         if not self._anchored:
@@ -409,8 +409,8 @@ class WholeBodyController(Controller):
             eq = []
             for name, lo, hi in (("dynamics", 0, nu), ("contacts", nu, A.shape[0])):
                 if hi > lo:
-                    target = Gaussian.trusted(b[lo:hi], eps * np.eye(hi - lo))
-                    eq.append(TaskTerm.trusted(name, A[lo:hi], np.zeros(hi - lo), target))
+                    target = Gaussian(b[lo:hi], eps * np.eye(hi - lo), name=name)
+                    eq.append(TaskTerm(name, A[lo:hi], np.zeros(hi - lo), target))
             problem = Problem(prior, eq + terms)
         elif self._mode == "equalities":
             problem = Problem(prior, terms, Limits(A=A, b=b))
@@ -458,7 +458,7 @@ class WholeBodyController(Controller):
         return self._build(_time(t))
 
     # ------------------------------------------------------------------ the tick
-    def step(self, t: float, q, qd, *, check: bool = True) -> Command:
+    def step(self, t: float, q, qd) -> Command:
         """One tick at time ``t`` [s] and state ``q`` (nq,), ``qd`` (nv,):
         ``(qdd (nv,) [rad/s², m/s²], tau (na,) [N m], solution)`` (class docstring).
 
@@ -473,10 +473,7 @@ class WholeBodyController(Controller):
         t = _time(t)
         c0 = perf_counter()
         model = self._model
-        if check or not self._model_trusts:
-            model.update(q, qd)
-        else:
-            model.update(q, qd, check=False)
+        model.update(q, qd)
         c1 = perf_counter()
         try:
             problem = self._build(t)

@@ -98,19 +98,19 @@ class Gains(NamedTuple):
 
 
 _F8 = np.dtype(np.float64)
-_TRUSTED_GAUSSIAN = None
+_GAUSSIAN = None
 
 
 def _gaussian(mean: np.ndarray, cov: np.ndarray):
-    """A :class:`wbc.solvers.Gaussian` without checks (the controller's own output)."""
-    global _TRUSTED_GAUSSIAN
-    if _TRUSTED_GAUSSIAN is None:
+    """The command as a :class:`wbc.solvers.Gaussian` (checked by its constructor)."""
+    global _GAUSSIAN
+    if _GAUSSIAN is None:
         # Imported on first use: wbc.solvers imports the solver modules, which the ProMP
         # code does not need otherwise.
         from wbc.solvers import Gaussian
 
-        _TRUSTED_GAUSSIAN = Gaussian.trusted
-    return _TRUSTED_GAUSSIAN(mean, cov)
+        _GAUSSIAN = Gaussian
+    return _GAUSSIAN(mean, cov, name="acceleration")
 
 
 def _expit(x: float) -> float:
@@ -222,7 +222,7 @@ class ProMPController:
             tau = self._tau(np.arange(self._n_grid) * self._dt)
             parts = [self._compute(tau[i : i + _CHUNK]) for i in range(0, tau.shape[0], _CHUNK)]
             self._grid = {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
-            # The per-tick path (:meth:`_acceleration_trusted`) indexes these directly.
+            # The per-tick path (:meth:`_acceleration`) indexes these directly.
             self._grid_arrays = self._tick_arrays(self._grid)
 
     # ------------------------------------------------------------------ attributes
@@ -554,13 +554,12 @@ class ProMPController:
             and math.isfinite(sum(y.tolist()))  # NaN, ±inf: a non-finite sum
         ):
             y = as_vector("y", y, two_d)
-        return self._acceleration_trusted(self._time(t), y)
+        return self._acceleration(self._time(t), y)
 
-    def _acceleration_trusted(self, t: float, y: np.ndarray):
-        """:meth:`acceleration` without the checks, for the library's own per-tick callers
-        (the ProMP tasks and ``JointPrior``): ``t`` a float ``>= 0`` [s], ``y`` a finite
-        float64 array (2d,). :meth:`acceleration` validates and calls this, so both give the
-        same result: from the precomputed gains on the grid, or computed for ``t`` off it.
+    def _acceleration(self, t: float, y: np.ndarray):
+        """The computation of :meth:`acceleration`, once it has checked ``t`` (a float
+        ``>= 0`` [s]) and ``y`` (a finite float64 array (2d,)): from the precomputed gains on
+        the grid, or computed for ``t`` off it; the Gaussian's constructor checks the result.
 
         With the double integrator's ``A``, ``B``, ``B⁺`` the mean ``K_t y + k_t`` with
         ``μ̃, μ̃'`` in ``k_t`` (robust tracking) expands to

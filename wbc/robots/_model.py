@@ -203,7 +203,7 @@ class RobotModel:
         return rng.uniform(lo, hi)
 
     # ------------------------------------------------------------------ the tick
-    def update(self, q, qd, *, check: bool = True) -> None:
+    def update(self, q, qd) -> None:
         """Compute everything for the state ``(q, qd)``: the start of a control tick.
 
         Runs, once: forward kinematics with velocity and zero acceleration, the joint
@@ -217,25 +217,17 @@ class RobotModel:
         q
             Configuration (nq,) [rad or m].
         qd
-            Joint velocity (nv,) [rad/s or m/s].
-        check : bool, keyword-only
-            Validate ``q`` and ``qd`` (default). ``check=False`` is for states that are
-            known to be finite float arrays of the right sizes (read from a simulator, or
-            already checked): they are copied as float64 and not checked; a wrong size then
-            fails inside Pinocchio, a NaN propagates into every result.
+            Joint velocity (nv,) [rad/s or m/s]. Both are checked (finite, of the right
+            sizes) and copied; the check of a float64 array is one sum (≈ 0.5 µs).
 
         Raises
         ------
         ShapeError, NonFiniteError
-            ``q`` or ``qd`` has the wrong shape or is not finite (``check=True``).
+            ``q`` or ``qd`` has the wrong shape or is not finite.
         """
         m = self._model
-        if check:
-            q = _state("q", q, m.nq)
-            qd = _state("qd", qd, m.nv)
-        else:
-            q = np.array(q, dtype=np.float64)
-            qd = np.array(qd, dtype=np.float64)
+        q = _state("q", q, m.nq)
+        qd = _state("qd", qd, m.nv)
         d = self._data
         pin.forwardKinematics(m, d, q, qd, self._zero_v)
         pin.computeJointJacobians(m, d)

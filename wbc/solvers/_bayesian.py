@@ -10,7 +10,7 @@ from wbc.errors import InvalidInputError, SolverError
 from wbc.solvers import _kernels, _stacked
 from wbc.solvers._equalities import CONSISTENCY_TOL, Equalities, has_inequalities, row_residual
 from wbc.solvers._registry import Solver, register_solver
-from wbc.solvers._types import Gaussian, Problem, Solution, TaskTerm
+from wbc.solvers._types import Arrays, Problem, Solution
 
 _FORMS = ("one_step", "recursive")
 
@@ -98,17 +98,18 @@ class BayesianSolver(Solver):
                 )
             eq = p.limits.A is not None
         if not self._recursive:
-            return _eq_one_step(p, self._mode) if eq else _one_step(p, self._mode)
+            if eq:
+                return _eq_one_step(p, p.limits.A, p.limits.b, self._mode, p)
+            return _one_step(p, self._mode, p)
         return self._solve_recursive(p, eq)
 
     def _solve_recursive(self, p: Problem, eq: bool = False) -> Solution:
         if eq:
             # the recursion starts from the prior conditioned exactly on the equalities
-            cond = _eq_one_step(Problem.trusted(p.prior, (), p.limits), 1)
-            base = Problem.trusted(
-                Gaussian.trusted(np.ascontiguousarray(cond.qdd), np.ascontiguousarray(cond.cov)),
-                p.tasks,
-            )
+            n = p.n
+            none = Arrays(p.mu_q, p.Sq, np.zeros((0, n)), np.zeros(0), np.zeros((0, 0)), [0])
+            cond = _eq_one_step(none, p.limits.A, p.limits.b, 1, p)
+            base = Arrays(cond.qdd, cond.cov, p.J, p.b, p.S, p.offsets)
         else:
             base = p
         try:
@@ -145,9 +146,16 @@ class BayesianSolver(Solver):
         # it used (the same quantity: the Bayesian mean does not depend on the order); when
         # the recursion lost accuracy (near-exact tasks make its later Σ_i + J_i Σ J_iᵀ
         # nearly singular), or could not factor, the checked answer is returned instead.
-        used = p if n_used == len(names) else Problem.trusted(p.prior, p.tasks[:n_used], p.limits)
+        if n_used == len(names):
+            used = p
+        else:  # the first n_used tasks
+            o = int(p.offsets[n_used])
+            used = Arrays(p.mu_q, p.Sq, p.J[:o], p.b[:o], p.S[:o, :o], p.offsets[: n_used + 1])
         try:
-            ref = _eq_one_step(used, self._mode) if eq else _one_step(used, self._mode)
+            if eq:
+                ref = _eq_one_step(used, p.limits.A, p.limits.b, self._mode, p)
+            else:
+                ref = _one_step(used, self._mode, p)
         except SolverError:
             if status == _kernels.NON_FINITE:
                 raise _non_finite(p, "recursive") from None
@@ -170,9 +178,12 @@ class BayesianSolver(Solver):
         return Solution(ref.qdd, ref._cov_fn or ref._cov, "optimal", info)
 
 
-def _one_step(p: Problem, mode: int) -> Solution:
+def _one_step(p: Problem | Arrays, mode: int, problem: Problem) -> Solution:
     """The checked one-step answer: the covariance form when its optimality conditions hold
-    to :data:`ETA_TOL`, else the first square-root form (``_stacked``) that meets them."""
+    to :data:`ETA_TOL`, else the first square-root form (``_stacked``) that meets them.
+
+    ``p``: the arrays solved (``problem``'s, or a system derived from it); ``problem``: the
+    problem the errors name."""
     status, qdd, L, JS, eta = _kernels.bayes_one_step(p.mu_q, p.Sq, p.J, p.b, p.S)
     if status == _kernels.OK and eta <= ETA_TOL:
         if mode:
@@ -210,13 +221,13 @@ def _one_step(p: Problem, mode: int) -> Solution:
                 }
                 return Solution(res.qdd, cov, "optimal", info)
     if status == _kernels.NON_FINITE and all(not np.isfinite(v) for v in tried.values()):
-        raise _non_finite(p, "one_step")
+        raise _non_finite(problem, "one_step")
     if status == _kernels.NOT_POSITIVE_DEFINITE and all(not np.isfinite(v) for v in tried.values()):
         raise SolverError(
             "bayesian: S + J Σ_q Jᵀ is not positive definite (the tasks and the prior "
             "leave some task direction with no spread at all); make Σ_i or Σ_q "
             "positive definite",
-            problem=p,
+            problem=problem,
             status="singular",
             backend="one_step",
         )
@@ -226,7 +237,7 @@ def _one_step(p: Problem, mode: int) -> Solution:
         f"optimality conditions, square-root forms: error bound; {detail}); the answer is "
         "not determined by the float64 data to 1e-5 (near-exact tasks that conflict or are "
         "rank-deficient)",
-        problem=p,
+        problem=problem,
         status="inaccurate",
         backend="one_step",
     )
@@ -253,19 +264,23 @@ def _independent_rows(A: np.ndarray, Sq: np.ndarray) -> np.ndarray | None:
     return np.sort(piv[:rank] - 1)
 
 
-def _exact_rows(p: Problem, rows: np.ndarray | None = None) -> Problem:
-    """``p`` with its equality limits (those of ``rows``, else all) appended as one exact
-    task (covariance 0), no limits."""
-    A, b = p.limits.A, p.limits.b
+def _exact_rows(p: Problem | Arrays, A: np.ndarray, b: np.ndarray, rows) -> Arrays:
+    """``p``'s arrays with the equality rows ``A x = b`` (those of ``rows``, else all)
+    appended as one exact task (covariance 0)."""
     if rows is not None:
-        A, b = np.ascontiguousarray(A[rows]), b[rows]
-    r = A.shape[0]
-    term = TaskTerm.trusted("limits.A", A, np.zeros(r), Gaussian.trusted(b, np.zeros((r, r))))
-    return Problem.trusted(p.prior, (*p.tasks, term))
+        A, b = A[rows], b[rows]
+    r, M = A.shape[0], p.J.shape[0]
+    S = np.zeros((M + r, M + r))
+    S[:M, :M] = p.S
+    offsets = np.append(p.offsets, M + r)
+    return Arrays(p.mu_q, p.Sq, np.concatenate((p.J, A)), np.concatenate((p.b, b)), S, offsets)
 
 
-def _eq_one_step(p: Problem, mode: int) -> Solution:
-    """The checked one-step answer with the equality limits ``A x = b`` held exactly.
+def _eq_one_step(
+    p: Problem | Arrays, A: np.ndarray, bA: np.ndarray, mode: int, problem: Problem
+) -> Solution:
+    """The checked one-step answer with the equality limits ``A x = b`` held exactly
+    (``p``: the arrays solved, ``problem``: the problem the errors name).
 
     Fast path: the equalities as a task of covariance 0 (the limit of a vanishing covariance,
     taken exactly) in the covariance form, accepted when the backward error of its
@@ -275,12 +290,11 @@ def _eq_one_step(p: Problem, mode: int) -> Solution:
     Otherwise the null-space parametrisation ``x = x_p + Z z`` (``_equalities``: a pivoted
     QR of ``Aᵀ``, redundant rows checked for consistency): the prior conditioned on the
     equalities is ``z ~ N(z_0, L_22 L_22ᵀ)`` (``L`` the lower square root of ``Qᵀ Σ_q Q``),
-    the tasks become ``J_i Z z + (J_i x_p + bias_i)``, and that problem goes through the
+    the tasks become ``J_i Z z + (J_i x_p + bias_i)``, and that system goes through the
     checked one-step path (:func:`_one_step`, its square-root fallbacks and refusals).
     """
-    A, bA = p.limits.A, p.limits.b
     rows = _independent_rows(A, p.Sq)
-    aug = _exact_rows(p, rows)
+    aug = _exact_rows(p, A, bA, rows)
     status, qdd, L, JS, eta = _kernels.bayes_one_step(aug.mu_q, aug.Sq, aug.J, aug.b, aug.S)
     res = row_residual(A, bA, qdd) if status == _kernels.OK and eta <= ETA_TOL else np.inf
     if res <= CONSISTENCY_TOL:  # eta bounds the rows solved; res also the ones left out
@@ -298,7 +312,7 @@ def _eq_one_step(p: Problem, mode: int) -> Solution:
             "equality_residual": res,
         }
         return Solution(qdd, cov, "optimal", info)
-    eq = Equalities(A, bA, p)  # InfeasibleError when the rows are inconsistent
+    eq = Equalities(A, bA, problem)  # InfeasibleError when the rows are inconsistent
     n, k = p.n, eq.rank
     Q, x_p = eq.Q, eq.x_p
     Lq = _stacked.cholesky_lower(p.Sq)
@@ -312,7 +326,7 @@ def _eq_one_step(p: Problem, mode: int) -> Solution:
         raise SolverError(
             "bayesian: the prior has no spread in a direction the equality limits fix "
             "(Qᵀ Σ_q Q is singular on the rows of A); make Σ_q positive definite",
-            problem=p,
+            problem=problem,
             status="singular",
             backend="nullspace_param",
         )
@@ -325,20 +339,14 @@ def _eq_one_step(p: Problem, mode: int) -> Solution:
         w1 = _stacked._solve_tri(L11, d[:k], lower=True)
         z0 = d[k:] - Lt[k:, :k] @ w1
         L22 = Lt[k:, k:]
-        red = object.__new__(Problem)  # the stacked arrays of the problem in z (n − k,)
-        red.tasks, red.limits, red.offsets = p.tasks, None, p.offsets
-        red.J = np.ascontiguousarray(p.J @ Z)
-        red.b = p.b - p.J @ x_p
-        red.S = p.S
-        red.mu_q = np.ascontiguousarray(z0)
-        red.Sq = np.ascontiguousarray(L22 @ L22.T)
-        red.prior = Gaussian.trusted(red.mu_q, red.Sq)
+        # the system in z (n − k,)
+        red = Arrays(z0, L22 @ L22.T, p.J @ Z, p.b - p.J @ x_p, p.S, p.offsets)
         try:
-            sol = _one_step(red, mode)
+            sol = _one_step(red, mode, problem)
         except SolverError as err:
             raise type(err)(
                 f"{err} (on the null space of the equality limits)",
-                problem=p,
+                problem=problem,
                 status=err.status,
                 backend="nullspace_param",
             ) from None
@@ -356,7 +364,7 @@ def _eq_one_step(p: Problem, mode: int) -> Solution:
         raise SolverError(
             f"bayesian: the answer misses an equality row by {res:.3g} of its scale "
             f"(tolerance {CONSISTENCY_TOL:g})",
-            problem=p,
+            problem=problem,
             status="inaccurate",
             backend="nullspace_param",
         )

@@ -499,6 +499,116 @@ def _tri_solve(T, B, lower, trans):
     return X
 
 
+_VA = types.float64[:]  # (k,) any layout
+_MA = types.float64[:, :]  # (r, c) any layout
+
+#: Codes of :func:`_check_gaussian`.
+GAUSSIAN_OK, GAUSSIAN_SYMMETRISE, GAUSSIAN_REFER = 0, 1, 2
+
+
+@njit(types.int64(_VA, _MA, types.float64), cache=True)
+def _check_gaussian(mean, cov, rtol):
+    """The quick check of a Gaussian's float64 arrays, mean (k,) and cov (k, k) (the caller
+    checked the types and shapes): O(k²), plus an O(k³) Cholesky factorisation for a
+    covariance that is not diagonal; no eigen-decomposition.
+
+    Returns :data:`GAUSSIAN_OK` when every entry is finite, ``cov`` is exactly symmetric and
+    positive semi-definite to ``rtol`` of its largest entry (a diagonal one: no entry below
+    ``−rtol · scale``; any other: the Cholesky factorisation of ``cov + rtol · scale · I``
+    succeeds, i.e. no eigenvalue below ``−rtol · scale``), :data:`GAUSSIAN_SYMMETRISE` when
+    so but ``cov`` is symmetric only to ``rtol · scale`` (the caller symmetrises it), and
+    :data:`GAUSSIAN_REFER` otherwise: the caller's full check (eigenvalues) decides, and
+    raises the typed error.
+    """
+    k = mean.shape[0]
+    for i in range(k):
+        if not np.isfinite(mean[i]):
+            return GAUSSIAN_REFER
+    scale = 0.0
+    diagonal = True
+    for i in range(k):
+        for j in range(k):
+            v = cov[i, j]
+            if not np.isfinite(v):
+                return GAUSSIAN_REFER
+            a = abs(v)
+            if a > scale:
+                scale = a
+            if i != j and v != 0.0:
+                diagonal = False
+    tol = rtol * scale
+    asym = 0.0
+    for i in range(k):
+        for j in range(i):
+            d = abs(cov[i, j] - cov[j, i])
+            if d > asym:
+                asym = d
+    if asym > tol:
+        return GAUSSIAN_REFER
+    code = GAUSSIAN_OK if asym == 0.0 else GAUSSIAN_SYMMETRISE
+    if diagonal:
+        for i in range(k):
+            if cov[i, i] < -tol:
+                return GAUSSIAN_REFER
+        return code
+    L = np.empty((k, k))
+    for j in range(k):
+        s = cov[j, j] + tol
+        for p in range(j):
+            s -= L[j, p] * L[j, p]
+        if not s > 0.0:
+            return GAUSSIAN_REFER
+        d = np.sqrt(s)
+        L[j, j] = d
+        for i in range(j + 1, k):
+            s = 0.5 * (cov[i, j] + cov[j, i])
+            for p in range(j):
+                s -= L[i, p] * L[j, p]
+            L[i, j] = s / d
+    return code
+
+
+@njit(types.boolean(_MA, _VA), cache=True)
+def _all_finite(A, v):
+    """Whether every entry of ``A`` (r, c) and ``v`` (k,) is finite."""
+    for i in range(A.shape[0]):
+        for j in range(A.shape[1]):
+            if not np.isfinite(A[i, j]):
+                return False
+    for x in v:
+        if not np.isfinite(x):
+            return False
+    return True
+
+
+@njit(types.boolean(_M, _V, _M, types.int64, _MA, _VA, _VA, _MA), cache=True)
+def _put_task(J, b, S, o0, Ji, bias, mean, cov):
+    """Write one task (``Ji`` (m, n), ``bias`` (m,), target ``mean`` (m,), ``cov`` (m, m))
+    into rows ``o0 : o0 + m`` of the stacked ``J`` (M, n), ``b`` (M,) = mean − bias and
+    ``S`` (M, M) (its rows there: the block, zeros elsewhere). False when ``b`` overflows."""
+    m, n = Ji.shape
+    M = S.shape[0]
+    ok = True
+    for i in range(m):
+        r = o0 + i
+        for j in range(n):
+            J[r, j] = Ji[i, j]
+        v = mean[i] - bias[i]
+        b[r] = v
+        if not np.isfinite(v):
+            ok = False
+        for j in range(o0):
+            S[r, j] = 0.0
+        for j in range(m):
+            S[r, o0 + j] = cov[i, j]
+        for j in range(o0 + m, M):
+            S[r, j] = 0.0
+    return ok
+
+
+check_gaussian = _entry(_check_gaussian)
+all_finite = _entry(_all_finite)
+put_task = _entry(_put_task)
 bayes_one_step = _entry(_bayes_one_step)
 tri_solve = _entry(_tri_solve)
 rel_diff = _entry(_rel_diff)

@@ -30,7 +30,7 @@ import numpy as np
 import scipy.linalg
 
 from wbc.solvers import _kernels
-from wbc.solvers._types import Problem
+from wbc.solvers._types import Arrays, Problem
 
 
 def _solve_tri(
@@ -195,11 +195,11 @@ def min_norm(problem: Problem, Lq: np.ndarray, LS: np.ndarray) -> Stacked:
     return Stacked("min_norm", qdd, eta, bound, cov)
 
 
-def _perturbed(problem: Problem, rel: float) -> Problem:
-    """``problem`` with every entry of ``J``, ``b``, ``S``, ``Σ_q`` and ``μ_q`` multiplied by
-    ``1 + rel · N(0, 1)`` (covariances kept symmetric), by a fixed seed (reproducible)."""
+def _perturbed(problem: Problem | Arrays, rel: float) -> Arrays:
+    """``problem``'s arrays with every entry of ``J``, ``b``, ``S``, ``Σ_q`` and ``μ_q``
+    multiplied by ``1 + rel · N(0, 1)`` (covariances kept symmetric), by a fixed seed
+    (reproducible)."""
     rng = np.random.default_rng(0x5EED)
-    p = object.__new__(Problem)
 
     def f(a):
         return a * (1.0 + rel * rng.standard_normal(a.shape))
@@ -208,10 +208,8 @@ def _perturbed(problem: Problem, rel: float) -> Problem:
         d = rel * rng.standard_normal(a.shape)
         return a * (1.0 + 0.5 * (d + d.T))
 
-    p.prior, p.tasks, p.limits, p.offsets = problem.prior, problem.tasks, None, problem.offsets
-    p.J, p.b, p.S = f(problem.J), f(problem.b), fs(problem.S)
-    p.mu_q, p.Sq = f(problem.mu_q), fs(problem.Sq)
-    return p
+    J, b, S = f(problem.J), f(problem.b), fs(problem.S)
+    return Arrays(f(problem.mu_q), fs(problem.Sq), J, b, S, problem.offsets)
 
 
 #: Relative size of the perturbation of the data by which the sensitivity of an answer is

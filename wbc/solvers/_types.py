@@ -1,7 +1,11 @@
 """The data types of the solver contract: Gaussian, TaskTerm, Limits, Problem, Solution.
 
-Everything is validated once, when it is built; solvers trust what they are given. That keeps
-validation out of the hot path of a control loop (build a Problem per tick, solve it once).
+Everything is validated when it is built, by the one constructor of each type; solvers
+trust what they are given. The checks are cheap enough for a control loop (a Problem built
+and solved every tick): for float64 arrays they are one compiled pass over the data
+(``_kernels.check_gaussian``, ``all_finite``, ``put_task``: finiteness, symmetry, a
+Cholesky factorisation for a covariance that is not diagonal), and the eigenvalues that name
+a failure are computed only when that pass refuses.
 """
 
 from __future__ import annotations
@@ -12,8 +16,19 @@ from typing import Any
 
 import numpy as np
 
-from wbc._validation import as_covariance, as_matrix, as_positive, as_real_array, as_vector
+from wbc._validation import (
+    PSD_RTOL,
+    as_covariance,
+    as_matrix,
+    as_positive,
+    as_real_array,
+    as_vector,
+)
 from wbc.errors import InfeasibleError, InvalidInputError, NonFiniteError, ShapeError
+from wbc.solvers import _kernels
+
+_F8 = np.dtype(np.float64)
+_ND = np.ndarray
 
 
 class Gaussian:
@@ -24,7 +39,19 @@ class Gaussian:
     mean : array_like, shape (k,)
         Mean; finite.
     cov : array_like, shape (k, k)
-        Covariance; finite, symmetric positive semi-definite (checked on construction).
+        Covariance; finite, symmetric positive semi-definite (checked on construction, to
+        :data:`wbc._validation.PSD_RTOL` of its largest entry).
+    name : str, keyword-only
+        Names the Gaussian in errors (``"<name>.mean"``, ``"<name>.cov"``).
+
+    Float64 arrays are kept as given (not copied) when ``cov`` is exactly symmetric; a
+    covariance symmetric only to the tolerance is replaced by its symmetric part. Do not
+    change the arrays in place afterwards.
+
+    Raises
+    ------
+    ShapeError, NonFiniteError, NotPSDError, InvalidInputError
+        Wrong shapes, a NaN or inf, a covariance that is not symmetric PSD, non-numbers.
     """
 
     __slots__ = ("cov", "mean")
@@ -33,17 +60,27 @@ class Gaussian:
     cov: np.ndarray  # (k, k)
 
     def __init__(self, mean, cov, *, name: str = "gaussian"):
+        if (
+            type(mean) is _ND
+            and type(cov) is _ND
+            and mean.dtype is _F8
+            and cov.dtype is _F8
+            and mean.ndim == 1
+            and cov.shape == (mean.shape[0], mean.shape[0])
+        ):
+            code = _kernels.check_gaussian(mean, cov, PSD_RTOL)
+            if code == _kernels.GAUSSIAN_OK:
+                self.mean = mean
+                self.cov = cov
+                return
+            if code == _kernels.GAUSSIAN_SYMMETRISE:
+                self.mean = mean
+                self.cov = 0.5 * (cov + cov.T)
+                return
+        # other types and layouts, and whatever the quick check refused: the full check
+        # (converts, or raises the typed error naming the parameter)
         self.mean = as_vector(f"{name}.mean", mean)
         self.cov = as_covariance(f"{name}.cov", cov, self.mean.shape[0])
-
-    @classmethod
-    def trusted(cls, mean: np.ndarray, cov: np.ndarray) -> Gaussian:
-        """Build without checks, for producers that guarantee a finite mean and a symmetric
-        PSD covariance of matching shape (the library's own controllers). Not for user input."""
-        g = object.__new__(cls)
-        g.mean = mean
-        g.cov = cov
-        return g
 
     @property
     def dim(self) -> int:
@@ -65,11 +102,19 @@ class TaskTerm:
     name : str
         Unique within a Problem.
     J : array_like, shape (m, n)
-        Task Jacobian.
+        Task Jacobian; finite.
     bias : array_like, shape (m,)
-        Drift ``Jdot @ qd`` [task units / s²].
+        Drift ``Jdot @ qd`` [task units / s²]; finite.
     target : Gaussian
         Distribution over the task acceleration, dimension m.
+
+    A float64 ``J`` and ``bias`` are kept as given (``J`` made C-contiguous), not copied:
+    :class:`Problem` copies them into its stacked arrays.
+
+    Raises
+    ------
+    InvalidInputError, ShapeError, NonFiniteError
+        ``"<name>.J"``, ``"<name>.bias"``, ``"<name>.target"``, or ``"name"``.
     """
 
     __slots__ = ("J", "bias", "name", "target")
@@ -81,25 +126,23 @@ class TaskTerm:
             raise InvalidInputError(
                 f"{name}.target", f"expected a Gaussian, got {type(target).__name__}"
             )
+        m = target.mean.shape[0]
+        if not (
+            type(J) is _ND
+            and type(bias) is _ND
+            and J.dtype is _F8
+            and bias.dtype is _F8
+            and J.ndim == 2
+            and J.shape[0] == m
+            and bias.shape == (m,)
+            and _kernels.all_finite(J, bias)
+        ):  # other types, shapes, non-finite entries: converted, or the typed error
+            J = as_matrix(f"{name}.J", J, rows=m)
+            bias = as_vector(f"{name}.bias", bias, m)
         self.name = name
-        self.J = np.ascontiguousarray(as_matrix(f"{name}.J", J, rows=target.dim))
-        self.bias = as_vector(f"{name}.bias", bias, target.dim)
+        self.J = J if J.flags.c_contiguous else np.ascontiguousarray(J)
+        self.bias = bias
         self.target = target
-
-    @classmethod
-    def trusted(cls, name: str, J: np.ndarray, bias: np.ndarray, target: Gaussian) -> TaskTerm:
-        """Build without checks, for producers that guarantee what the constructor checks:
-        a non-empty ``name``, ``target`` a :class:`Gaussian` of dimension m, ``J`` a finite
-        float64 array (m, n) and ``bias`` a finite float64 array (m,) (the library's own
-        tasks, whose geometry comes from Pinocchio). Not for user input. ``J`` and ``bias``
-        are kept as given (no copy); :class:`Problem` copies them into its stacked arrays.
-        """
-        term = object.__new__(cls)
-        term.name = name
-        term.J = J
-        term.bias = bias
-        term.target = target
-        return term
 
     @property
     def dim(self) -> int:
@@ -359,6 +402,13 @@ class Problem:
     ``J`` (M, n), ``b`` (M,) = target means − biases, ``S`` (M, M) block-diagonal task
     covariances, ``offsets`` (k+1,) row ranges of the tasks, and ``mu_q``, ``Sq`` the prior;
     all float64 and C-contiguous.
+
+    Raises
+    ------
+    InvalidInputError, ShapeError, NonFiniteError
+        Not a Gaussian / TaskTerm, a term whose arrays do not fit its target or the prior's
+        n (``"tasks[i].J"``, ...), duplicate names, limits for another n, a target mean −
+        bias that overflows.
     """
 
     __slots__ = ("J", "S", "Sq", "b", "limits", "mu_q", "offsets", "prior", "tasks")
@@ -368,30 +418,21 @@ class Problem:
     ):
         if not isinstance(prior, Gaussian):
             raise InvalidInputError("prior", f"expected a Gaussian, got {type(prior).__name__}")
-        n = prior.dim
-        if getattr(prior.cov, "shape", None) != (n, n):  # a Gaussian.trusted misused
-            raise ShapeError("prior.cov", f"expected shape ({n}, {n}), got {np.shape(prior.cov)}")
+        mean, cov = prior.mean, prior.cov
+        if not (type(mean) is _ND and mean.dtype is _F8 and mean.ndim == 1):
+            raise ShapeError("prior.mean", "expected a float64 array (n,) (a changed Gaussian)")
+        n = mean.shape[0]
+        if not (type(cov) is _ND and cov.dtype is _F8 and cov.shape == (n, n)):
+            raise ShapeError("prior.cov", f"expected shape ({n}, {n}), got {np.shape(cov)}")
         if isinstance(tasks, TaskTerm):
-            tasks = [tasks]
-        try:
-            tasks = list(tasks)
-        except TypeError as exc:
-            raise InvalidInputError(
-                "tasks", f"expected a sequence of TaskTerm, got {type(tasks).__name__}"
-            ) from exc
-        names = set()
-        for i, t in enumerate(tasks):
-            if not isinstance(t, TaskTerm):
+            tasks = (tasks,)
+        elif type(tasks) is not tuple:
+            try:
+                tasks = tuple(tasks)
+            except TypeError as exc:
                 raise InvalidInputError(
-                    f"tasks[{i}]", f"expected a TaskTerm, got {type(t).__name__}"
-                )
-            if t.J.shape[1] != n:
-                raise ShapeError(
-                    f"tasks[{i}].J", f"has {t.J.shape[1]} columns, the prior has n = {n}"
-                )
-            if t.name in names:
-                raise InvalidInputError(f"tasks[{i}].name", f"duplicate task name {t.name!r}")
-            names.add(t.name)
+                    "tasks", f"expected a sequence of TaskTerm, got {type(tasks).__name__}"
+                ) from exc
         if limits is not None:
             if not isinstance(limits, Limits):
                 raise InvalidInputError("limits", f"expected Limits, got {type(limits).__name__}")
@@ -399,75 +440,79 @@ class Problem:
                 limits = None
             elif limits.n != n:
                 raise ShapeError("limits", f"limits are for {limits.n} joints, the prior has {n}")
-        self._fill(prior, tuple(tasks), limits)
-
-    @classmethod
-    def trusted(
-        cls, prior: Gaussian, tasks: Sequence[TaskTerm] = (), limits: Limits | None = None
-    ) -> Problem:
-        """Build without the checks of the constructor, for the library's own control loop.
-
-        The caller guarantees what the constructor checks: ``prior`` a :class:`Gaussian`,
-        ``tasks`` a list or tuple of :class:`TaskTerm` with unique names whose ``J`` have n
-        columns, and ``limits`` None or :class:`Limits` for n joints (empty limits are still
-        dropped). The stacked arrays are built exactly as by the constructor (same values,
-        float64, C-contiguous), so a solver cannot tell the two apart. Not for user input.
-        """
-        p = object.__new__(cls)
-        if limits is not None and limits.is_empty:
-            limits = None
-        p._fill(prior, tuple(tasks), limits)
-        return p
-
-    def _fill(self, prior: Gaussian, tasks: tuple[TaskTerm, ...], limits: Limits | None):
-        """Store the inputs and build the stacked arrays (float64, C-contiguous, fresh)."""
         self.prior = prior
         self.tasks = tasks
         self.limits = limits
-        f8 = np.float64
+        # The term's arrays are checked where they are built (TaskTerm, Gaussian); their
+        # types and shapes are checked again here (O(1) per term: attributes can be
+        # reassigned), since the compiled kernels rely on them.
         k = len(tasks)
-        done = False
-        if k == 1:  # the common case, without concatenations
-            t = tasks[0]
-            m = t.J.shape[0]
-            b = np.subtract(t.target.mean, t.bias, dtype=f8)
-            cov = t.target.cov
-            if b.shape == (m,) and cov.shape == (m, m):
-                self.offsets = np.array((0, m), dtype=np.int64)
-                self.J = np.array(t.J, dtype=f8, order="C")
-                self.b = b
-                self.S = np.array(cov, dtype=f8, order="C")
-                done = True
-        if not done and k:
-            offsets = [0]
-            m = 0
-            for t in tasks:
-                m += t.J.shape[0]
-                offsets.append(m)
-            J = np.empty((m, tasks[0].J.shape[1]))  # C order whatever the tasks' layout
-            np.concatenate([t.J for t in tasks], axis=0, out=J)
-            self.J = J
-            b = np.empty(m)
-            S = np.zeros((m, m))
-            o0 = 0
-            for t, o1 in zip(tasks, offsets[1:]):
-                np.subtract(t.target.mean, t.bias, out=b[o0:o1])
-                S[o0:o1, o0:o1] = t.target.cov
-                o0 = o1
-            self.offsets = np.array(offsets, dtype=np.int64)
-            self.b = b
-            self.S = S
-        elif not k:
-            n = prior.mean.shape[0]
-            self.offsets = np.zeros(1, dtype=np.int64)
-            self.J = np.zeros((0, n))
-            self.b = np.zeros(0)
-            self.S = np.zeros((0, 0))
-        # float64 C-contiguous views or copies of the prior (the compiled kernels rely on
-        # the layout; a copy only where the prior's arrays do not have it). The prior's arrays
-        # must not be changed in place while a Solution's lazy covariance is still unread.
-        self.mu_q = np.ascontiguousarray(prior.mean, dtype=f8)
-        self.Sq = np.ascontiguousarray(prior.cov, dtype=f8)
+        offsets = [0]
+        M = 0
+        for i, t in enumerate(tasks):
+            if not isinstance(t, TaskTerm):
+                raise InvalidInputError(
+                    f"tasks[{i}]", f"expected a TaskTerm, got {type(t).__name__}"
+                )
+            J, bias, g = t.J, t.bias, t.target
+            if not isinstance(g, Gaussian):
+                raise InvalidInputError(
+                    f"tasks[{i}].target", f"expected a Gaussian, got {type(g).__name__}"
+                )
+            m = g.mean.shape[0]
+            if not (type(J) is _ND and J.dtype is _F8 and J.shape == (m, n)):
+                if type(J) is _ND and J.ndim == 2 and J.shape[0] == m:
+                    raise ShapeError(
+                        f"tasks[{i}].J", f"has {J.shape[1]} columns, the prior has n = {n}"
+                    )
+                raise ShapeError(
+                    f"tasks[{i}].J",
+                    f"expected a float64 array ({m}, {n}), got {type(J).__name__} "
+                    f"of shape {np.shape(J)}",
+                )
+            if not (
+                type(bias) is _ND
+                and bias.dtype is _F8
+                and bias.shape == (m,)
+                and g.mean.dtype is _F8
+                and type(g.cov) is _ND
+                and g.cov.dtype is _F8
+                and g.cov.shape == (m, m)
+            ):
+                raise ShapeError(
+                    f"tasks[{i}]",
+                    f"bias {np.shape(bias)}, target mean {np.shape(g.mean)} and cov "
+                    f"{np.shape(g.cov)} do not fit J ({m}, {n}) (a changed TaskTerm)",
+                )
+            M += m
+            offsets.append(M)
+        if k > 1:
+            names = {t.name for t in tasks}
+            if len(names) < k:
+                seen = set()
+                for i, t in enumerate(tasks):
+                    if t.name in seen:
+                        raise InvalidInputError(
+                            f"tasks[{i}].name", f"duplicate task name {t.name!r}"
+                        )
+                    seen.add(t.name)
+        J = np.empty((M, n))
+        b = np.empty(M)
+        S = np.empty((M, M))
+        for i, t in enumerate(tasks):
+            g = t.target
+            if not _kernels.put_task(J, b, S, offsets[i], t.J, t.bias, g.mean, g.cov):
+                raise NonFiniteError(
+                    f"tasks[{i}]", f"the target mean − bias of task {t.name!r} overflows"
+                )
+        self.J = J
+        self.b = b
+        self.S = S
+        self.offsets = np.array(offsets, dtype=np.int64)
+        # C-contiguous views (copies only where the prior's arrays are not): the prior's
+        # arrays must not be changed in place while a Solution's lazy covariance is unread.
+        self.mu_q = mean if mean.flags.c_contiguous else np.ascontiguousarray(mean)
+        self.Sq = cov if cov.flags.c_contiguous else np.ascontiguousarray(cov)
 
     @property
     def n(self) -> int:
@@ -495,6 +540,30 @@ class Problem:
     def __repr__(self) -> str:
         lim = "" if self.limits is None else ", limits"
         return f"Problem(n={self.n}, tasks={self.task_names}{lim})"
+
+
+class Arrays:
+    """The stacked arrays of a system that a solver derives from a checked :class:`Problem`
+    (the prior conditioned on the equality rows, the first tasks of a recursion, the problem
+    on the null space of the equalities, a perturbed copy for a sensitivity estimate): the
+    attributes the kernels read, with a Problem's meaning and layout (float64, C-contiguous;
+    ``offsets`` int64). Internal to the solvers, built from a Problem's arrays only; a
+    Problem is not one of these, it has the same attributes."""
+
+    __slots__ = ("J", "S", "Sq", "b", "mu_q", "offsets")
+
+    def __init__(self, mu_q, Sq, J, b, S, offsets):
+        c = np.ascontiguousarray
+        self.mu_q = c(mu_q, dtype=np.float64)  # (n,)
+        self.Sq = c(Sq, dtype=np.float64)  # (n, n)
+        self.J = c(J, dtype=np.float64)  # (M, n)
+        self.b = c(b, dtype=np.float64)  # (M,)
+        self.S = c(S, dtype=np.float64)  # (M, M)
+        self.offsets = c(offsets, dtype=np.int64)  # (k+1,)
+
+    @property
+    def n(self) -> int:
+        return self.mu_q.shape[0]
 
 
 class Solution:

@@ -6,8 +6,9 @@ finite differences; ``compute_target``: the control law on the task state), and 
 that turns them into the :class:`wbc.solvers.TaskTerm` of one tick.
 
 The helpers here parse the user-facing forms of gains, targets, covariances and activity
-windows once, at construction or at :meth:`Task.bind`, so that the per-tick path does no
-validation of data the library produced itself.
+windows once, at construction or at :meth:`Task.bind`; what a tick produces (the target
+Gaussian, the term) goes through the checked constructors of :mod:`wbc.solvers`, which are
+cheap enough for the loop (one compiled pass over the arrays).
 """
 
 from __future__ import annotations
@@ -28,29 +29,6 @@ from wbc.errors import (
 from wbc.solvers import Gaussian, TaskTerm
 
 __all__ = ["Prior", "Task"]
-
-# ---------------------------------------------------------------------------------- terms
-
-_TRUSTED_TERM = TaskTerm.trusted
-
-
-def make_term(name: str, J: np.ndarray, bias: np.ndarray, target: Gaussian) -> TaskTerm:
-    """A TaskTerm from library-computed arrays (float64, matching shapes), built without
-    checks (:meth:`wbc.solvers.TaskTerm.trusted`)."""
-    return _TRUSTED_TERM(name, J, bias, target)
-
-
-#: The library's ``compute_jacobian`` / ``compute_bias`` implementations: a task whose
-#: geometry is all from here gets its term built without re-checking J and bias.
-_TRUSTED_GEOMETRY: set = set()
-
-
-def trusted_geometry(fn):
-    """Decorator: mark a library ``compute_jacobian`` / ``compute_bias`` as trusted (float64,
-    finite, of the task's shape for a finite state)."""
-    _TRUSTED_GEOMETRY.add(fn)
-    return fn
-
 
 # ---------------------------------------------------------------------------------- parsing
 
@@ -273,7 +251,6 @@ class Task:
         self._name = check_name(name)
         self._active = active_window(f"{name}.active", active)
         self._model = None
-        self._trusted = False
 
     @property
     def name(self) -> str:
@@ -302,10 +279,6 @@ class Task:
             dimension.
         """
         self._bind(model)
-        cls = type(self)
-        self._trusted = (
-            cls.compute_jacobian in _TRUSTED_GEOMETRY and cls.compute_bias in _TRUSTED_GEOMETRY
-        )
         self._model = model
         return self
 
@@ -332,46 +305,64 @@ class Task:
         raise NotImplementedError
 
     def compute_term(self, model, t: float) -> TaskTerm:
-        """The term of this tick: ``TaskTerm(name, J, J̇ q̇, target)``.
+        """The term of this tick: ``TaskTerm(name, J, J̇ q̇, target)``, checked.
 
-        ``model`` must have been ``update``-d with the tick's state. The target's type and
-        shapes (mean (m,), cov (m, m)) are checked; ``J`` (``nv`` columns) and ``bias`` are
-        checked unless both come from the library's geometry (:class:`FrameTask`,
-        :class:`ComTask`, :class:`JointTask`), whose terms are built without checks
-        (``TaskTerm.trusted``). Either way the term is consistent with the model, which
-        lets :class:`wbc.control.Controller` build its Problem without re-checking it.
+        ``model`` must have been ``update``-d with the tick's state. ``J`` (``nv`` columns),
+        ``bias`` and the target (a :class:`~wbc.solvers.Gaussian` of the task's dimension)
+        are checked, whoever computed them (the library's geometry or a user's).
 
         Raises
         ------
-        InvalidInputError, ShapeError, NonFiniteError
-            The target is not a Gaussian of the task's dimension (``param`` ``"<name>.target"``),
-            or a user geometry returned a bad ``J`` or ``bias`` (``"<name>.J"``, ...).
+        InvalidInputError, ShapeError, NonFiniteError, NotPSDError
+            The target is not a Gaussian of the task's dimension, or is not finite or PSD
+            (``param`` ``"<name>.target"``, ``"<name>.target.mean"``, ...), or the geometry
+            returned a bad ``J`` or ``bias`` (``"<name>.J"``, ``"<name>.bias"``).
         """
         if self._model is not model:
             self.bind(model)
+        name = self._name
         J = self.compute_jacobian(model)  # (m, n)
-        if not self._trusted:  # a user's geometry: a typed error, not numpy's
-            J = as_matrix(f"{self._name}.J", J, cols=int(model.nv))
+        nv = model.nv
+        if not (type(J) is np.ndarray and J.ndim == 2 and J.shape[1] == nv):
+            J = as_matrix(f"{name}.J", J, cols=int(nv))  # a typed error, not numpy's
         x = self.compute_position(model)  # (m,)
         xd = J.dot(model.qd)  # (m,)
-        target = self.compute_target(t, x, xd)
+        try:
+            target = self.compute_target(t, x, xd)
+        except InvalidInputError as exc:
+            # a law fed a non-finite task state: name the geometry that produced it
+            as_matrix(f"{name}.J", J, cols=int(nv))
+            as_vector(f"{name}.position", x)
+            raise _named(exc, name) from exc
         bias = self.compute_bias(model)  # (m,)
         if not isinstance(target, Gaussian):
             raise InvalidInputError(
-                f"{self._name}.target", f"expected a Gaussian, got {type(target).__name__}"
+                f"{name}.target", f"expected a Gaussian, got {type(target).__name__}"
             )
         m = J.shape[0]
-        if target.mean.shape != (m,) or target.cov.shape != (m, m):
+        if target.mean.shape != (m,):
             raise ShapeError(
-                f"{self._name}.target",
+                f"{name}.target",
                 f"has mean {target.mean.shape} and cov {target.cov.shape}, the task has {m} rows",
             )
-        if self._trusted:
-            return _TRUSTED_TERM(self._name, J, bias, target)
-        return TaskTerm(self._name, J, bias, target)  # a user's geometry: checked
+        return TaskTerm(name, J, bias, target)
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self._name!r})"
+
+
+def _named(exc: InvalidInputError, task: str) -> InvalidInputError:
+    """``exc`` raised by a Gaussian of a task's control law built under a generic name
+    (``"gaussian.mean"``, a ProMP controller's ``"acceleration.cov"``), renamed
+    ``"<task>.target.mean"``; any other error as it is."""
+    head, _, field = exc.param.rpartition(".")
+    if not head or "." in head or field not in ("mean", "cov"):
+        return exc
+    detail = str(exc)[len(exc.param) + 2 :]
+    try:
+        return type(exc)(f"{task}.target.{field}", detail)
+    except TypeError:  # a subclass with another signature
+        return exc
 
 
 class Prior:

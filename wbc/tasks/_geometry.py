@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from wbc.errors import InvalidInputError, UnknownNameError
-from wbc.tasks._base import Task, axes_rows, joint_indices, trusted_geometry
+from wbc.tasks._base import Task, axes_rows, joint_indices
 
 __all__ = ["ComTask", "FrameTask", "JointTask"]
 
@@ -50,12 +50,10 @@ class FrameTask(Task):
         v = model.frame_position(self.frame)
         return v if self._rows is None else v[self._rows]
 
-    @trusted_geometry
     def compute_jacobian(self, model) -> np.ndarray:
         v = model.frame_jacobian(self.frame)
         return v if self._rows is None else v[self._rows]
 
-    @trusted_geometry
     def compute_bias(self, model) -> np.ndarray:
         v = model.frame_bias(self.frame)
         return v if self._rows is None else v[self._rows]
@@ -90,12 +88,10 @@ class ComTask(Task):
         v = model.com()
         return v if self._rows is None else v[self._rows]
 
-    @trusted_geometry
     def compute_jacobian(self, model) -> np.ndarray:
         v = model.com_jacobian()
         return v if self._rows is None else v[self._rows]
 
-    @trusted_geometry
     def compute_bias(self, model) -> np.ndarray:
         v = model.com_bias()
         return v if self._rows is None else v[self._rows]
@@ -193,13 +189,11 @@ class JointTask(Task):
             return model.q[self._qidx]
         return model.q if self._all else model.q[self._idx]
 
-    @trusted_geometry
     def compute_jacobian(self, model) -> np.ndarray:
         if self._model is not model:
             self.bind(model)
         return self._S
 
-    @trusted_geometry
     def compute_bias(self, model) -> np.ndarray:
         if self._model is not model:
             self.bind(model)

@@ -14,9 +14,10 @@ __all__ = ["Attractor", "ComAttractor", "Posture"]
 class _PDLaw:
     """``ẍ* = kp (x* − x) − kd ẋ`` with covariance ``cov(t)``."""
 
-    __slots__ = ("_cov", "_kd_raw", "_kp_raw", "_target", "kd", "kp")
+    __slots__ = ("_cov", "_kd_raw", "_kp_raw", "_name", "_target", "kd", "kp")
 
     def __init__(self, name: str, target, kp, kd, cov, target_param: str = "target"):
+        self._name = f"{name}.target"
         self._target = VectorSpec(target_param, target, label=f"{name}.{target_param}")
         self._kp_raw, self._kd_raw = kp, kd
         self.kp = gains("kp", kp, None)
@@ -37,7 +38,7 @@ class _PDLaw:
 
     def __call__(self, t: float, x: np.ndarray, xd: np.ndarray) -> Gaussian:
         mean = self.kp * (self._target(t) - x) - self.kd * xd  # (m,)
-        return Gaussian.trusted(mean, self._cov(t))
+        return Gaussian(mean, self._cov(t), name=self._name)
 
 
 class Attractor(FrameTask):

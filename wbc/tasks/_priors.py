@@ -8,7 +8,6 @@ from wbc._validation import as_positive
 from wbc.errors import InvalidInputError, ShapeError
 from wbc.solvers import Gaussian
 from wbc.tasks._base import Prior, VectorSpec, check_controller, gains
-from wbc.tasks._promp_tasks import acceleration_of
 
 __all__ = ["DefaultPrior", "JointPrior"]
 
@@ -38,7 +37,6 @@ class JointPrior(Prior):
         super().__init__()
         check_controller("controller", controller)
         self.controller = controller
-        self._accel, self._accel_of = acceleration_of(controller), controller
         self.t_start = float(as_positive("t_start", t_start, allow_zero=True))
         self.base_sigma = as_positive("base_sigma", base_sigma)
         self._floating = False
@@ -70,10 +68,8 @@ class JointPrior(Prior):
         if self._floating:
             return self._floating_prior(model, t)
         y = np.concatenate((model.q, model.qd))  # (2n,)
-        if self.controller is not self._accel_of:  # the controller was replaced
-            self._accel, self._accel_of = acceleration_of(self.controller), self.controller
         tau = float(t) - self.t_start
-        g = self._accel(tau if tau > 0.0 else 0.0, y)
+        g = self.controller.acceleration(tau if tau > 0.0 else 0.0, y)
         n = y.shape[0] // 2
         if (
             not isinstance(g, Gaussian)
@@ -96,13 +92,11 @@ class JointPrior(Prior):
         cov = np.zeros((n, n))
         cov[:nb, :nb] = self._base_cov
         cov[nb:, nb:] = g.cov
-        return Gaussian.trusted(mean, cov)
+        return Gaussian(mean, cov, name="prior")
 
     def _accel_of_joints(self, y: np.ndarray, t: float) -> Gaussian:
-        if self.controller is not self._accel_of:
-            self._accel, self._accel_of = acceleration_of(self.controller), self.controller
         tau = float(t) - self.t_start
-        g = self._accel(tau if tau > 0.0 else 0.0, y)
+        g = self.controller.acceleration(tau if tau > 0.0 else 0.0, y)
         n = y.shape[0] // 2
         if (
             not isinstance(g, Gaussian)
@@ -252,7 +246,7 @@ class DefaultPrior(Prior):
         else:
             Minv = np.linalg.inv(model.mass_matrix())
             cov = self._var * 0.5 * (Minv + Minv.T)
-        return Gaussian.trusted(mean, cov)
+        return Gaussian(mean, cov, name="prior")
 
     def __repr__(self) -> str:
         return f"DefaultPrior(sigma={self.sigma}, weighting={self.weighting!r})"

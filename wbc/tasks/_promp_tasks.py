@@ -6,7 +6,6 @@ import numpy as np
 
 from wbc._validation import as_positive
 from wbc.errors import ShapeError
-from wbc.promp import ProMPController
 from wbc.solvers import Gaussian
 from wbc.tasks._base import check_controller
 from wbc.tasks._geometry import ComTask, FrameTask, JointTask
@@ -14,28 +13,14 @@ from wbc.tasks._geometry import ComTask, FrameTask, JointTask
 __all__ = ["ComProMPTask", "FrameProMPTask", "JointProMPTask"]
 
 
-def acceleration_of(controller):
-    """The function ``(t, y) -> Gaussian`` that a task or prior calls every tick: a
-    :class:`~wbc.promp.ProMPController`'s unchecked ``_acceleration_trusted`` (the task
-    hands it a float time ``>= 0`` and a finite float64 state computed by the library), or
-    the ``acceleration`` of any other controller (a subclass that overrides it included)."""
-    if (
-        isinstance(controller, ProMPController)
-        and type(controller).acceleration is ProMPController.acceleration
-    ):
-        return controller._acceleration_trusted
-    return controller.acceleration
-
-
 class _ProMPLaw:
     """``ẍ ~ controller.acceleration(max(t − t_start, 0), [x; ẋ])``."""
 
-    __slots__ = ("_accel", "_accel_of", "controller", "t_start")
+    __slots__ = ("controller", "t_start")
 
     def __init__(self, controller, t_start: float):
         check_controller("controller", controller)
         self.controller = controller
-        self._accel, self._accel_of = acceleration_of(controller), controller
         self.t_start = float(as_positive("t_start", t_start, allow_zero=True))
 
     def bind(self, task_name: str, m: int) -> None:
@@ -46,10 +31,8 @@ class _ProMPLaw:
             )
 
     def __call__(self, t: float, x: np.ndarray, xd: np.ndarray) -> Gaussian:
-        if self.controller is not self._accel_of:  # the controller was replaced
-            self._accel, self._accel_of = acceleration_of(self.controller), self.controller
         tau = float(t) - self.t_start
-        return self._accel(tau if tau > 0.0 else 0.0, np.concatenate((x, xd)))
+        return self.controller.acceleration(tau if tau > 0.0 else 0.0, np.concatenate((x, xd)))
 
 
 class FrameProMPTask(FrameTask):
