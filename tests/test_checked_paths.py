@@ -302,6 +302,31 @@ def test_problem_keeps_limits_and_drops_empty_ones():
         Problem(p.prior, [p.tasks[0], p.tasks[0]])
 
 
+def test_dtype_instances_and_byte_order():
+    """float64 arrays whose dtype is an equal but distinct object (arrays made by compiled
+    code) take the quick path; byte-swapped ones are converted, never read raw."""
+    from wbc.tasks import _kernels as task_kernels
+
+    ones = np.ones(3)
+    made = task_kernels.pd_mean(ones, ones, 2.0 * ones, ones, ones)  # (1 (2 − 1) − 1) = 0
+    np.testing.assert_array_equal(made, np.zeros(3))
+    g = Gaussian(made, np.eye(3))
+    assert g.mean is made
+    t = TaskTerm("a", np.eye(3), made, g)
+    p = Problem(Gaussian(np.zeros(3), np.eye(3)), [t])
+    np.testing.assert_array_equal(p.b, np.zeros(3))
+    swapped = np.arange(3.0).astype(">f8")
+    g = Gaussian(swapped, np.eye(3).astype(">f8"))
+    assert g.mean.dtype == np.float64 and g.mean.dtype.isnative
+    t = TaskTerm("b", np.eye(3).astype(">f8"), swapped, g)
+    p = Problem(Gaussian(np.zeros(3), np.eye(3)), [t])
+    np.testing.assert_array_equal(p.b, np.zeros(3))  # mean − bias = 0
+    np.testing.assert_array_equal(p.J, np.eye(3))
+    t.bias = swapped  # reassigned raw: refused, not misread
+    with pytest.raises(ShapeError):
+        Problem(Gaussian(np.zeros(3), np.eye(3)), [t])
+
+
 @pytest.mark.parametrize("name", available_solvers())
 def test_every_solver_gets_only_checked_problems(name):
     """A solver is handed a Problem, and a Problem exists only checked: a NaN anywhere is

@@ -549,7 +549,7 @@ class ProMPController:
         two_d = 2 * self._d
         if not (
             type(y) is np.ndarray
-            and y.dtype is _F8
+            and y.dtype == _F8
             and y.shape == (two_d,)
             and math.isfinite(sum(y.tolist()))  # NaN, ±inf: a non-finite sum
         ):

@@ -184,13 +184,14 @@ def _one_step(p: Problem | Arrays, mode: int, problem: Problem) -> Solution:
 
     ``p``: the arrays solved (``problem``'s, or a system derived from it); ``problem``: the
     problem the errors name."""
-    status, qdd, L, JS, eta = _kernels.bayes_one_step(p.mu_q, p.Sq, p.J, p.b, p.S)
+    qdd = np.empty(p.mu_q.shape[0])
+    status, eta = _kernels.bayes_one_step(p.mu_q, p.Sq, p.J, p.b, p.S, qdd)
     if status == _kernels.OK and eta <= ETA_TOL:
         if mode:
             sampled = mode == 2
 
             def cov():
-                return _kernels.posterior_cov(p.Sq, JS, L, p.S, sampled)
+                return _kernels.posterior_cov(p.Sq, p.J, p.S, sampled)
         else:
             cov = None
         return Solution(
@@ -295,14 +296,15 @@ def _eq_one_step(
     """
     rows = _independent_rows(A, p.Sq)
     aug = _exact_rows(p, A, bA, rows)
-    status, qdd, L, JS, eta = _kernels.bayes_one_step(aug.mu_q, aug.Sq, aug.J, aug.b, aug.S)
+    qdd = np.empty(aug.mu_q.shape[0])
+    status, eta = _kernels.bayes_one_step(aug.mu_q, aug.Sq, aug.J, aug.b, aug.S, qdd)
     res = row_residual(A, bA, qdd) if status == _kernels.OK and eta <= ETA_TOL else np.inf
     if res <= CONSISTENCY_TOL:  # eta bounds the rows solved; res also the ones left out
         if mode:
             sampled = mode == 2
 
             def cov():
-                return _kernels.posterior_cov(aug.Sq, JS, L, aug.S, sampled)
+                return _kernels.posterior_cov(aug.Sq, aug.J, aug.S, sampled)
         else:
             cov = None
         info = {

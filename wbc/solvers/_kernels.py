@@ -21,6 +21,11 @@ _I = types.int64[::1]
 
 #: Below this many multiply-adds a product is done in plain loops (a BLAS call costs more).
 _BLAS_MIN = 4000
+_SYM_BLAS_MIN = 10**9
+
+#: Floating-point flags of the one-step kernels: reassociation (vectorised sums) and fused
+#: multiply-adds; not the flags that assume no NaN or inf (their checks rely on them).
+_FM = {"reassoc", "contract"}
 
 
 def _entry(dispatcher):
@@ -29,7 +34,7 @@ def _entry(dispatcher):
     return dispatcher.overloads[sig].entry_point
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _matmul(A, B):
     """A @ B for C-contiguous A (r, k), B (k, c)."""
     r, k = A.shape
@@ -45,12 +50,12 @@ def _matmul(A, B):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _matmul_bt_sym(A, B, S):
     """S + A @ Bᵀ for a result known to be symmetric (A, B (r, k) C-contiguous); only the
     lower triangle is exact (the BLAS branch leaves rounding-level asymmetry above it)."""
     r, k = A.shape
-    if r * r * k >= _BLAS_MIN:
+    if r * r * k >= _SYM_BLAS_MIN:
         out = A @ B.T
         out += S
         return out
@@ -65,7 +70,7 @@ def _matmul_bt_sym(A, B, S):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _cholesky(A, L):
     """Lower Cholesky factor of A into L; False when A is not positive definite."""
     n = A.shape[0]
@@ -87,7 +92,7 @@ def _cholesky(A, L):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _cho_solve_vec(L, x):
     """Solve (L Lᵀ) y = x in place; x (n,)."""
     n = x.shape[0]
@@ -103,7 +108,7 @@ def _cho_solve_vec(L, x):
         x[i] = s / L[i, i]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _cho_solve_rows(L, X):
     """Solve (L Lᵀ) Y = X in place, row-oriented; X (n, k) C-contiguous."""
     n, k = X.shape
@@ -151,7 +156,7 @@ def _condition(A):
     return w[-1] / w[0]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _task_rows_eta(J, b, S, x, lam):
     """Backward error of the task rows of the optimality conditions, ``J x + S λ = b``.
 
@@ -182,24 +187,26 @@ def _task_rows_eta(J, b, S, x, lam):
     return eta
 
 
-@njit(types.Tuple((types.int64, _V, _M, _M, types.float64))(_V, _M, _M, _V, _M), cache=True)
-def _bayes_one_step(mu_q, Sq, J, b, S):
+@njit(types.Tuple((types.int64, types.float64))(_V, _M, _M, _V, _M, _V), cache=True, fastmath=_FM)
+def _bayes_one_step(mu_q, Sq, J, b, S, qdd):
     """All tasks at once, covariance form: ``qdd = μ_q + Σ_q Jᵀ λ`` with
-    ``λ = A⁻¹ (b − J μ_q)``, ``A = S + J Σ_q Jᵀ``.
+    ``λ = A⁻¹ (b − J μ_q)``, ``A = S + J Σ_q Jᵀ``, written into ``qdd`` (n,).
 
-    Returns (status, qdd (n,), L = chol(A) (M, M), J Σ_q (M, n), eta); the middle two let
-    :func:`posterior_cov` build the covariance only when it is asked for. ``eta`` is the
-    backward error of the optimality conditions ``qdd = μ_q + Σ_q Jᵀ λ`` (exact by
-    construction) and ``J qdd + S λ = b`` (:func:`_task_rows_eta`): large when ``A`` is so
-    ill-conditioned that its Cholesky solve lost the answer (tiny covariances on more task
-    rows than joints, conflicting exact tasks).
+    Returns (status, eta). ``eta`` is the backward error of the optimality conditions
+    ``qdd = μ_q + Σ_q Jᵀ λ`` (exact by construction) and ``J qdd + S λ = b``
+    (:func:`_task_rows_eta`): large when ``A`` is so ill-conditioned that its Cholesky solve
+    lost the answer (tiny covariances on more task rows than joints, conflicting exact
+    tasks). Only scalars are returned (boxing arrays costs more than the arithmetic at
+    these sizes); :func:`_posterior_cov` recomputes the factors when the covariance is read.
     """
     m, n = J.shape
     JS = _matmul(J, Sq)  # (M, n)
     A = _matmul_bt_sym(JS, J, S)  # (M, M)
     L = np.empty((m, m))
+    for j in range(n):
+        qdd[j] = mu_q[j]
     if not _cholesky(A, L):
-        return NOT_POSITIVE_DEFINITE, mu_q, L, JS, np.inf
+        return NOT_POSITIVE_DEFINITE, np.inf
     r = b.copy()
     for i in range(m):
         s = 0.0
@@ -207,19 +214,26 @@ def _bayes_one_step(mu_q, Sq, J, b, S):
             s += J[i, j] * mu_q[j]
         r[i] -= s
     _cho_solve_vec(L, r)  # λ
-    qdd = mu_q.copy()
     for i in range(m):
         ri = r[i]
         for j in range(n):
             qdd[j] += ri * JS[i, j]
     if not (_finite(qdd) and _finite(r)):
-        return NON_FINITE, qdd, L, JS, np.inf
-    return OK, qdd, L, JS, _task_rows_eta(J, b, S, qdd, r)
+        return NON_FINITE, np.inf
+    return OK, _task_rows_eta(J, b, S, qdd, r)
 
 
-@njit(_M(_M, _M, _M, _M, types.boolean), cache=True)
-def _posterior_cov(Sq, JS, L, S, sampled):
-    """``Σ_q − (JΣ_q)ᵀ A⁻¹ (JΣ_q)``, plus ``K S Kᵀ`` with ``K = (A⁻¹ J Σ_q)ᵀ`` if sampled."""
+@njit(_M(_M, _M, _M, types.boolean), cache=True, fastmath=_FM)
+def _posterior_cov(Sq, J, S, sampled):
+    """``Σ_q − (JΣ_q)ᵀ A⁻¹ (JΣ_q)``, plus ``K S Kᵀ`` with ``K = (A⁻¹ J Σ_q)ᵀ`` if sampled
+    (``A = S + J Σ_q Jᵀ``, factored again: the same arithmetic as :func:`_bayes_one_step`,
+    which succeeded on these arrays)."""
+    m = J.shape[0]
+    JS = _matmul(J, Sq)
+    A = _matmul_bt_sym(JS, J, S)
+    L = np.empty((m, m))
+    if not _cholesky(A, L):
+        return np.full(Sq.shape, np.nan)
     Y = JS.copy()
     _cho_solve_rows(L, Y)  # (M, n) = A⁻¹ J Σ_q
     cov = Sq - np.ascontiguousarray(JS.T) @ Y

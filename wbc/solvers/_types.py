@@ -63,8 +63,8 @@ class Gaussian:
         if (
             type(mean) is _ND
             and type(cov) is _ND
-            and mean.dtype is _F8
-            and cov.dtype is _F8
+            and mean.dtype == _F8
+            and cov.dtype == _F8
             and mean.ndim == 1
             and cov.shape == (mean.shape[0], mean.shape[0])
         ):
@@ -130,8 +130,8 @@ class TaskTerm:
         if not (
             type(J) is _ND
             and type(bias) is _ND
-            and J.dtype is _F8
-            and bias.dtype is _F8
+            and J.dtype == _F8
+            and bias.dtype == _F8
             and J.ndim == 2
             and J.shape[0] == m
             and bias.shape == (m,)
@@ -419,10 +419,10 @@ class Problem:
         if not isinstance(prior, Gaussian):
             raise InvalidInputError("prior", f"expected a Gaussian, got {type(prior).__name__}")
         mean, cov = prior.mean, prior.cov
-        if not (type(mean) is _ND and mean.dtype is _F8 and mean.ndim == 1):
+        if not (type(mean) is _ND and mean.dtype == _F8 and mean.ndim == 1):
             raise ShapeError("prior.mean", "expected a float64 array (n,) (a changed Gaussian)")
         n = mean.shape[0]
-        if not (type(cov) is _ND and cov.dtype is _F8 and cov.shape == (n, n)):
+        if not (type(cov) is _ND and cov.dtype == _F8 and cov.shape == (n, n)):
             raise ShapeError("prior.cov", f"expected shape ({n}, {n}), got {np.shape(cov)}")
         if isinstance(tasks, TaskTerm):
             tasks = (tasks,)
@@ -460,7 +460,7 @@ class Problem:
                     f"tasks[{i}].target", f"expected a Gaussian, got {type(g).__name__}"
                 )
             m = g.mean.shape[0]
-            if not (type(J) is _ND and J.dtype is _F8 and J.shape == (m, n)):
+            if not (type(J) is _ND and J.dtype == _F8 and J.shape == (m, n)):
                 if type(J) is _ND and J.ndim == 2 and J.shape[0] == m:
                     raise ShapeError(
                         f"tasks[{i}].J", f"has {J.shape[1]} columns, the prior has n = {n}"
@@ -472,11 +472,11 @@ class Problem:
                 )
             if not (
                 type(bias) is _ND
-                and bias.dtype is _F8
+                and bias.dtype == _F8
                 and bias.shape == (m,)
-                and g.mean.dtype is _F8
+                and g.mean.dtype == _F8
                 and type(g.cov) is _ND
-                and g.cov.dtype is _F8
+                and g.cov.dtype == _F8
                 and g.cov.shape == (m, m)
             ):
                 raise ShapeError(

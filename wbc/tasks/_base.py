@@ -279,6 +279,7 @@ class Task:
             dimension.
         """
         self._bind(model)
+        self._nv = int(model.nv)
         self._model = model
         return self
 
@@ -322,16 +323,16 @@ class Task:
             self.bind(model)
         name = self._name
         J = self.compute_jacobian(model)  # (m, n)
-        nv = model.nv
+        nv = self._nv
         if not (type(J) is np.ndarray and J.ndim == 2 and J.shape[1] == nv):
-            J = as_matrix(f"{name}.J", J, cols=int(nv))  # a typed error, not numpy's
+            J = as_matrix(f"{name}.J", J, cols=nv)  # a typed error, not numpy's
         x = self.compute_position(model)  # (m,)
         xd = J.dot(model.qd)  # (m,)
         try:
             target = self.compute_target(t, x, xd)
         except InvalidInputError as exc:
             # a law fed a non-finite task state: name the geometry that produced it
-            as_matrix(f"{name}.J", J, cols=int(nv))
+            as_matrix(f"{name}.J", J, cols=nv)
             as_vector(f"{name}.position", x)
             raise _named(exc, name) from exc
         bias = self.compute_bias(model)  # (m,)

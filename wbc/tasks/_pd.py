@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from wbc.solvers import Gaussian
+from wbc.tasks import _kernels
 from wbc.tasks._base import CovarianceSpec, VectorSpec, damping, gains
 from wbc.tasks._geometry import ComTask, FrameTask, JointTask
 
@@ -14,7 +15,18 @@ __all__ = ["Attractor", "ComAttractor", "Posture"]
 class _PDLaw:
     """``ẍ* = kp (x* − x) − kd ẋ`` with covariance ``cov(t)``."""
 
-    __slots__ = ("_cov", "_kd_raw", "_kp_raw", "_name", "_target", "kd", "kp")
+    __slots__ = (
+        "_cov",
+        "_kd_raw",
+        "_kd_v",
+        "_kp_raw",
+        "_kp_v",
+        "_m",
+        "_name",
+        "_target",
+        "kd",
+        "kp",
+    )
 
     def __init__(self, name: str, target, kp, kd, cov, target_param: str = "target"):
         self._name = f"{name}.target"
@@ -23,12 +35,17 @@ class _PDLaw:
         self.kp = gains("kp", kp, None)
         self.kd = damping(self.kp, kd, "kd", None)
         self._cov = CovarianceSpec("cov", cov, label=f"{name}.cov")
+        self._m = None
 
     def bind(self, m: int) -> None:
         self._target.bind(m)
         self.kp = gains("kp", self._kp_raw, m)
         self.kd = damping(self.kp, self._kd_raw, "kd", m)
         self._cov.bind(m)
+        # the gains as float64 vectors (m,), for the compiled law
+        self._kp_v = np.ascontiguousarray(np.broadcast_to(self.kp, (m,)), dtype=np.float64)
+        self._kd_v = np.ascontiguousarray(np.broadcast_to(self.kd, (m,)), dtype=np.float64)
+        self._m = m
 
     def target(self, t: float) -> np.ndarray:
         return self._target(t)
@@ -37,7 +54,19 @@ class _PDLaw:
         return self._cov(t)
 
     def __call__(self, t: float, x: np.ndarray, xd: np.ndarray) -> Gaussian:
-        mean = self.kp * (self._target(t) - x) - self.kd * xd  # (m,)
+        target = self._target(t)  # (m,) float64, checked
+        m = (self._m,)
+        if (
+            type(x) is np.ndarray
+            and type(xd) is np.ndarray
+            and x.dtype == np.float64
+            and xd.dtype == np.float64
+            and x.shape == m
+            and xd.shape == m
+        ):
+            mean = _kernels.pd_mean(self._kp_v, self._kd_v, target, x, xd)  # (m,)
+        else:  # another geometry's output: numpy's rules (the Gaussian checks the result)
+            mean = self.kp * (target - x) - self.kd * xd
         return Gaussian(mean, self._cov(t), name=self._name)
 
 

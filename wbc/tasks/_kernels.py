@@ -1,0 +1,33 @@
+"""Compiled per-tick arithmetic of the task laws (numba, cached on disk).
+
+At the sizes of a task (m ≤ 7) the four numpy operations of a PD law cost more in call
+overhead than in arithmetic; one compiled call does them. The kernels are called through
+their compiled entry points (see ``wbc.solvers._kernels``): the callers check the types and
+shapes first.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, types
+
+_VA = types.float64[:]  # (m,) any layout
+_V = types.float64[::1]
+
+
+def _entry(dispatcher):
+    (sig,) = dispatcher.signatures
+    return dispatcher.overloads[sig].entry_point
+
+
+@njit(_V(_VA, _VA, _VA, _VA, _VA), cache=True)
+def _pd_mean(kp, kd, target, x, xd):
+    """``kp (target − x) − kd xd`` (m,), every argument (m,)."""
+    m = x.shape[0]
+    out = np.empty(m)
+    for i in range(m):
+        out[i] = kp[i] * (target[i] - x[i]) - kd[i] * xd[i]
+    return out
+
+
+pd_mean = _entry(_pd_mean)
