@@ -20,8 +20,9 @@ damped     λI-regularised least squares on the task means ("standard approach")
 ========== =======================================================================
 
 Everything is validated when it is built (``Gaussian``, ``TaskTerm``, ``Problem``), never in
-``solve``; ``Gaussian.trusted``, ``TaskTerm.trusted`` and ``Problem.trusted`` skip the checks
-for the library's own control loop, which produces float64 arrays of matching shapes.
+``solve``. There is one constructor per type and it always checks, cheaply enough for a
+control loop (one compiled pass over float64 arrays); a mis-shaped or non-finite input
+raises a typed error from :mod:`wbc.errors` whoever built it.
 
 Failures raise :class:`wbc.errors.SolverError` (or :class:`~wbc.errors.InfeasibleError`,
 :class:`~wbc.errors.SolverTimeoutError`); a solver never returns an unchecked vector:

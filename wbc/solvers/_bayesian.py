@@ -32,6 +32,7 @@ ERROR_BOUND_TOL = 1e-5
 #: which the recursion's own answer is returned.
 AGREEMENT_TOL = 1e-9
 _COVARIANCES = {None: 0, "posterior": 1, "sampled": 2}
+_bayes_one_step, _OK = _kernels.bayes_one_step, _kernels.OK
 
 
 @register_solver
@@ -185,8 +186,8 @@ def _one_step(p: Problem | Arrays, mode: int, problem: Problem) -> Solution:
     ``p``: the arrays solved (``problem``'s, or a system derived from it); ``problem``: the
     problem the errors name."""
     qdd = np.empty(p.mu_q.shape[0])
-    status, eta = _kernels.bayes_one_step(p.mu_q, p.Sq, p.J, p.b, p.S, qdd)
-    if status == _kernels.OK and eta <= ETA_TOL:
+    status, eta = _bayes_one_step(p.mu_q, p.Sq, p.J, p.b, p.S, qdd)
+    if status == _OK and eta <= ETA_TOL:
         if mode:
             sampled = mode == 2
 

@@ -51,6 +51,20 @@ def _matmul(A, B):
 
 
 @njit(cache=True, fastmath=_FM)
+def _sym_into(A, B, S, out):
+    """``out`` (r, r) = S + A @ Bᵀ for a result known to be symmetric (A, B (r, k)
+    C-contiguous): the lower triangle by sums, mirrored (exactly symmetric)."""
+    r, k = A.shape
+    for i in range(r):
+        for j in range(i + 1):
+            s = S[i, j]
+            for p in range(k):
+                s += A[i, p] * B[j, p]
+            out[i, j] = s
+            out[j, i] = s
+
+
+@njit(cache=True, fastmath=_FM)
 def _matmul_bt_sym(A, B, S):
     """S + A @ Bᵀ for a result known to be symmetric (A, B (r, k) C-contiguous); only the
     lower triangle is exact (the BLAS branch leaves rounding-level asymmetry above it)."""
@@ -201,18 +215,20 @@ def _bayes_one_step(mu_q, Sq, J, b, S, qdd):
     """
     m, n = J.shape
     JS = _matmul(J, Sq)  # (M, n)
-    A = _matmul_bt_sym(JS, J, S)  # (M, M)
-    L = np.empty((m, m))
+    ws = np.empty(2 * m * m + m)  # one allocation for A, L and λ
+    A = ws[: m * m].reshape((m, m))  # (M, M)
+    L = ws[m * m : 2 * m * m].reshape((m, m))
+    r = ws[2 * m * m :]
+    _sym_into(JS, J, S, A)
     for j in range(n):
         qdd[j] = mu_q[j]
     if not _cholesky(A, L):
         return NOT_POSITIVE_DEFINITE, np.inf
-    r = b.copy()
     for i in range(m):
-        s = 0.0
+        s = b[i]
         for j in range(n):
-            s += J[i, j] * mu_q[j]
-        r[i] -= s
+            s -= J[i, j] * mu_q[j]
+        r[i] = s
     _cho_solve_vec(L, r)  # λ
     for i in range(m):
         ri = r[i]
