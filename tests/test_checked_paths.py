@@ -194,9 +194,17 @@ def test_problem_rechecks_terms_changed_after_construction():
 
     t = term()
     t.J = np.ones((3, 4), dtype=np.float32)
-    with pytest.raises(ShapeError) as err:
+    with pytest.raises(ShapeError, match="float32") as err:
         Problem(prior, [t])
-    assert err.value.param == "tasks[0].J"
+    assert err.value.param == "tasks[0]"
+    t = term()
+    t.target.mean = np.zeros((3, 1))  # a 2-D mean: never handed to the kernels
+    with pytest.raises(ShapeError):
+        Problem(prior, [t])
+    t = term()
+    t.target.mean = [0.0, 0.0, 0.0]
+    with pytest.raises(ShapeError):
+        Problem(prior, [t])
     t = term()
     t.J = np.ones((2, 4))
     with pytest.raises(ShapeError):

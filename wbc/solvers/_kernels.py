@@ -539,18 +539,21 @@ GAUSSIAN_OK, GAUSSIAN_SYMMETRISE, GAUSSIAN_REFER = 0, 1, 2
 @njit(types.int64(_VA, _MA, types.float64), cache=True)
 def _check_gaussian(mean, cov, rtol):
     """The quick check of a Gaussian's float64 arrays, mean (k,) and cov (k, k) (the caller
-    checked the types and shapes): O(k²), plus an O(k³) Cholesky factorisation for a
+    checked the types and dimensions): O(k²), plus an O(k³) Cholesky factorisation for a
     covariance that is not diagonal; no eigen-decomposition.
 
-    Returns :data:`GAUSSIAN_OK` when every entry is finite, ``cov`` is exactly symmetric and
-    positive semi-definite to ``rtol`` of its largest entry (a diagonal one: no entry below
-    ``−rtol · scale``; any other: the Cholesky factorisation of ``cov + rtol · scale · I``
-    succeeds, i.e. no eigenvalue below ``−rtol · scale``), :data:`GAUSSIAN_SYMMETRISE` when
-    so but ``cov`` is symmetric only to ``rtol · scale`` (the caller symmetrises it), and
-    :data:`GAUSSIAN_REFER` otherwise: the caller's full check (eigenvalues) decides, and
+    Returns :data:`GAUSSIAN_OK` when the shapes fit, every entry is finite, ``cov`` is
+    exactly symmetric and positive semi-definite to ``rtol`` of its largest entry (a
+    diagonal one: no entry below ``−rtol · scale``; any other: the Cholesky factorisation
+    of ``cov + rtol · scale · I`` succeeds, i.e. no eigenvalue below ``−rtol · scale``),
+    :data:`GAUSSIAN_SYMMETRISE` when so but ``cov`` is symmetric only to ``rtol · scale``
+    (the caller symmetrises it), and :data:`GAUSSIAN_REFER` otherwise: the caller's full
+    check (eigenvalues) decides, and
     raises the typed error.
     """
     k = mean.shape[0]
+    if cov.shape[0] != k or cov.shape[1] != k:
+        return GAUSSIAN_REFER
     for i in range(k):
         if not np.isfinite(mean[i]):
             return GAUSSIAN_REFER
@@ -611,14 +614,30 @@ def _all_finite(A, v):
     return True
 
 
-@njit(types.boolean(_M, _V, _M, types.int64, _MA, _VA, _VA, _MA), cache=True)
+#: Codes of :func:`_put_task`.
+TERM_OK, TERM_OVERFLOW, TERM_SHAPE = 0, 1, 2
+
+
+@njit(types.int64(_M, _V, _M, types.int64, _MA, _VA, _VA, _MA), cache=True)
 def _put_task(J, b, S, o0, Ji, bias, mean, cov):
     """Write one task (``Ji`` (m, n), ``bias`` (m,), target ``mean`` (m,), ``cov`` (m, m))
     into rows ``o0 : o0 + m`` of the stacked ``J`` (M, n), ``b`` (M,) = mean − bias and
-    ``S`` (M, M) (its rows there: the block, zeros elsewhere). False when ``b`` overflows."""
-    m, n = Ji.shape
+    ``S`` (M, M) (its rows there: the block, zeros elsewhere). Returns :data:`TERM_SHAPE`
+    (nothing written) when the shapes do not fit, :data:`TERM_OVERFLOW` when ``b``
+    overflows, else :data:`TERM_OK`."""
+    m = mean.shape[0]
+    n = J.shape[1]
     M = S.shape[0]
-    ok = True
+    if (
+        Ji.shape[0] != m
+        or Ji.shape[1] != n
+        or bias.shape[0] != m
+        or cov.shape[0] != m
+        or cov.shape[1] != m
+        or o0 + m > M
+    ):
+        return TERM_SHAPE
+    code = TERM_OK
     for i in range(m):
         r = o0 + i
         for j in range(n):
@@ -626,14 +645,14 @@ def _put_task(J, b, S, o0, Ji, bias, mean, cov):
         v = mean[i] - bias[i]
         b[r] = v
         if not np.isfinite(v):
-            ok = False
+            code = TERM_OVERFLOW
         for j in range(o0):
             S[r, j] = 0.0
         for j in range(m):
             S[r, o0 + j] = cov[i, j]
         for j in range(o0 + m, M):
             S[r, j] = 0.0
-    return ok
+    return code
 
 
 check_gaussian = _entry(_check_gaussian)

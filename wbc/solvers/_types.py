@@ -63,11 +63,11 @@ class Gaussian:
         if (
             type(mean) is _ND
             and type(cov) is _ND
-            and mean.dtype == _F8
-            and cov.dtype == _F8
             and mean.ndim == 1
-            and cov.shape == (mean.shape[0], mean.shape[0])
-        ):
+            and cov.ndim == 2
+            and (mean.dtype is _F8 or mean.dtype == _F8)
+            and (cov.dtype is _F8 or cov.dtype == _F8)
+        ):  # the kernel checks the shapes
             code = _kernels.check_gaussian(mean, cov, PSD_RTOL)
             if code == _kernels.GAUSSIAN_OK:
                 self.mean = mean
@@ -130,8 +130,8 @@ class TaskTerm:
         if not (
             type(J) is _ND
             and type(bias) is _ND
-            and J.dtype == _F8
-            and bias.dtype == _F8
+            and (J.dtype is _F8 or J.dtype == _F8)
+            and (bias.dtype is _F8 or bias.dtype == _F8)
             and J.ndim == 2
             and J.shape[0] == m
             and bias.shape == (m,)
@@ -140,7 +140,7 @@ class TaskTerm:
             J = as_matrix(f"{name}.J", J, rows=m)
             bias = as_vector(f"{name}.bias", bias, m)
         self.name = name
-        self.J = J if J.flags.c_contiguous else np.ascontiguousarray(J)
+        self.J = np.ascontiguousarray(J)  # the same array when it is C-contiguous
         self.bias = bias
         self.target = target
 
@@ -380,6 +380,43 @@ def torque_limits(M, h, tau_min, tau_max) -> Limits:
     return Limits(G=G, h=rhs)
 
 
+def _describe(*arrays) -> str:
+    return ", ".join(
+        f"{getattr(a, 'dtype', type(a).__name__)} {np.shape(a) if hasattr(a, 'shape') else ''}"
+        for a in arrays
+    )
+
+
+def _refuse_term(code: int, i: int, t: TaskTerm, n: int) -> None:
+    """The typed error for a term :func:`_kernels.put_task` refused (``code``)."""
+    J, m = t.J, t.target.mean.shape[0]
+    if code == _kernels.TERM_OVERFLOW:
+        raise NonFiniteError(f"tasks[{i}]", f"the target mean − bias of task {t.name!r} overflows")
+    if J.shape[0] == m and J.shape[1] != n:
+        raise ShapeError(f"tasks[{i}].J", f"has {J.shape[1]} columns, the prior has n = {n}")
+    raise ShapeError(
+        f"tasks[{i}]",
+        f"J {J.shape}, bias {t.bias.shape}, target mean {t.target.mean.shape} and cov "
+        f"{t.target.cov.shape} do not fit (m = {m}, n = {n}; a changed TaskTerm)",
+    )
+
+
+_OFFSETS: dict[tuple[int, ...], np.ndarray] = {}
+
+
+def _offsets(offsets: list[int]) -> np.ndarray:
+    """The row offsets as a read-only int64 array, shared between problems of one layout
+    (a control loop builds the same layout every tick; at most 256 layouts are kept)."""
+    key = tuple(offsets)
+    a = _OFFSETS.get(key)
+    if a is None:
+        a = np.array(offsets, dtype=np.int64)
+        a.setflags(write=False)
+        if len(_OFFSETS) < 256:
+            _OFFSETS[key] = a
+    return a
+
+
 class Problem:
     """One instant of task-priority control: a prior over ``qdd`` and an ordered task list.
 
@@ -419,10 +456,12 @@ class Problem:
         if not isinstance(prior, Gaussian):
             raise InvalidInputError("prior", f"expected a Gaussian, got {type(prior).__name__}")
         mean, cov = prior.mean, prior.cov
-        if not (type(mean) is _ND and mean.dtype == _F8 and mean.ndim == 1):
+        if not (type(mean) is _ND and (mean.dtype is _F8 or mean.dtype == _F8) and mean.ndim == 1):
             raise ShapeError("prior.mean", "expected a float64 array (n,) (a changed Gaussian)")
         n = mean.shape[0]
-        if not (type(cov) is _ND and cov.dtype == _F8 and cov.shape == (n, n)):
+        if not (
+            type(cov) is _ND and (cov.dtype is _F8 or cov.dtype == _F8) and cov.shape == (n, n)
+        ):
             raise ShapeError("prior.cov", f"expected shape ({n}, {n}), got {np.shape(cov)}")
         if isinstance(tasks, TaskTerm):
             tasks = (tasks,)
@@ -444,8 +483,8 @@ class Problem:
         self.tasks = tasks
         self.limits = limits
         # The term's arrays are checked where they are built (TaskTerm, Gaussian); their
-        # types and shapes are checked again here (O(1) per term: attributes can be
-        # reassigned), since the compiled kernels rely on them.
+        # types and dimensions are checked again here, and their shapes by the compiled
+        # stacking (O(1) per term: attributes can be reassigned; the kernels rely on them).
         k = len(tasks)
         offsets = [0]
         M = 0
@@ -454,37 +493,32 @@ class Problem:
                 raise InvalidInputError(
                     f"tasks[{i}]", f"expected a TaskTerm, got {type(t).__name__}"
                 )
-            J, bias, g = t.J, t.bias, t.target
+            g = t.target
             if not isinstance(g, Gaussian):
                 raise InvalidInputError(
                     f"tasks[{i}].target", f"expected a Gaussian, got {type(g).__name__}"
                 )
-            m = g.mean.shape[0]
-            if not (type(J) is _ND and J.dtype == _F8 and J.shape == (m, n)):
-                if type(J) is _ND and J.ndim == 2 and J.shape[0] == m:
-                    raise ShapeError(
-                        f"tasks[{i}].J", f"has {J.shape[1]} columns, the prior has n = {n}"
-                    )
-                raise ShapeError(
-                    f"tasks[{i}].J",
-                    f"expected a float64 array ({m}, {n}), got {type(J).__name__} "
-                    f"of shape {np.shape(J)}",
-                )
+            J, bias, mu, cv = t.J, t.bias, g.mean, g.cov
             if not (
-                type(bias) is _ND
-                and bias.dtype == _F8
-                and bias.shape == (m,)
-                and g.mean.dtype == _F8
-                and type(g.cov) is _ND
-                and g.cov.dtype == _F8
-                and g.cov.shape == (m, m)
+                type(J) is _ND
+                and type(bias) is _ND
+                and type(mu) is _ND
+                and type(cv) is _ND
+                and J.ndim == 2
+                and bias.ndim == 1
+                and mu.ndim == 1
+                and cv.ndim == 2
+                and (J.dtype is _F8 or J.dtype == _F8)
+                and (bias.dtype is _F8 or bias.dtype == _F8)
+                and (mu.dtype is _F8 or mu.dtype == _F8)
+                and (cv.dtype is _F8 or cv.dtype == _F8)
             ):
                 raise ShapeError(
                     f"tasks[{i}]",
-                    f"bias {np.shape(bias)}, target mean {np.shape(g.mean)} and cov "
-                    f"{np.shape(g.cov)} do not fit J ({m}, {n}) (a changed TaskTerm)",
+                    "J, bias, target mean and cov must be float64 arrays of 2, 1, 1 and 2 "
+                    f"dimensions, got {_describe(J, bias, mu, cv)} (a changed TaskTerm)",
                 )
-            M += m
+            M += mu.shape[0]
             offsets.append(M)
         if k > 1:
             names = {t.name for t in tasks}
@@ -501,18 +535,17 @@ class Problem:
         S = np.empty((M, M))
         for i, t in enumerate(tasks):
             g = t.target
-            if not _kernels.put_task(J, b, S, offsets[i], t.J, t.bias, g.mean, g.cov):
-                raise NonFiniteError(
-                    f"tasks[{i}]", f"the target mean − bias of task {t.name!r} overflows"
-                )
+            code = _kernels.put_task(J, b, S, offsets[i], t.J, t.bias, g.mean, g.cov)
+            if code:
+                _refuse_term(code, i, t, n)
         self.J = J
         self.b = b
         self.S = S
-        self.offsets = np.array(offsets, dtype=np.int64)
+        self.offsets = _offsets(offsets)
         # C-contiguous views (copies only where the prior's arrays are not): the prior's
         # arrays must not be changed in place while a Solution's lazy covariance is unread.
-        self.mu_q = mean if mean.flags.c_contiguous else np.ascontiguousarray(mean)
-        self.Sq = cov if cov.flags.c_contiguous else np.ascontiguousarray(cov)
+        self.mu_q = np.ascontiguousarray(mean)
+        self.Sq = np.ascontiguousarray(cov)
 
     @property
     def n(self) -> int:

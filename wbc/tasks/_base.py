@@ -299,6 +299,11 @@ class Task:
         """``J̇ q̇`` (m,) [m/s² or rad/s²]: ``ẍ`` at ``q̈ = 0``."""
         raise NotImplementedError
 
+    def _velocity(self, model, J: np.ndarray) -> np.ndarray:
+        """``ẋ = J q̇`` (m,) for the ``J`` of this tick (a task whose ``J`` selects joints
+        reads them instead of multiplying)."""
+        return J.dot(model.qd)
+
     # The control law.
     def compute_target(self, t: float, x: np.ndarray, xd: np.ndarray) -> Gaussian:
         """The Gaussian over ``ẍ`` (m,) the task asks for at time ``t`` [s] and task state
@@ -327,7 +332,7 @@ class Task:
         if not (type(J) is np.ndarray and J.ndim == 2 and J.shape[1] == nv):
             J = as_matrix(f"{name}.J", J, cols=nv)  # a typed error, not numpy's
         x = self.compute_position(model)  # (m,)
-        xd = J.dot(model.qd)  # (m,)
+        xd = self._velocity(model, J)  # (m,)
         try:
             target = self.compute_target(t, x, xd)
         except InvalidInputError as exc:
@@ -336,17 +341,17 @@ class Task:
             as_vector(f"{name}.position", x)
             raise _named(exc, name) from exc
         bias = self.compute_bias(model)  # (m,)
-        if not isinstance(target, Gaussian):
-            raise InvalidInputError(
-                f"{name}.target", f"expected a Gaussian, got {type(target).__name__}"
-            )
-        m = J.shape[0]
-        if target.mean.shape != (m,):
-            raise ShapeError(
-                f"{name}.target",
-                f"has mean {target.mean.shape} and cov {target.cov.shape}, the task has {m} rows",
-            )
-        return TaskTerm(name, J, bias, target)
+        try:
+            return TaskTerm(name, J, bias, target)  # checks the target's type, J, bias
+        except ShapeError as exc:
+            m = J.shape[0]
+            if isinstance(target, Gaussian) and target.mean.shape != (m,):
+                raise ShapeError(
+                    f"{name}.target",
+                    f"has mean {target.mean.shape} and cov {target.cov.shape}, the task has "
+                    f"{m} rows",
+                ) from exc
+            raise
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self._name!r})"

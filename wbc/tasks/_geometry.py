@@ -194,6 +194,12 @@ class JointTask(Task):
             self.bind(model)
         return self._S
 
+    def _velocity(self, model, J: np.ndarray) -> np.ndarray:
+        if J is not self._S:  # a subclass's own Jacobian
+            return J.dot(model.qd)
+        qd = model.qd
+        return qd if self._all else qd[self._idx]  # = S q̇ exactly (a selection)
+
     def compute_bias(self, model) -> np.ndarray:
         if self._model is not model:
             self.bind(model)
