@@ -53,15 +53,36 @@ def _matmul(A, B):
 @njit(cache=True, fastmath=_FM)
 def _sym_into(A, B, S, out):
     """``out`` (r, r) = S + A @ Bᵀ for a result known to be symmetric (A, B (r, k)
-    C-contiguous): the lower triangle by sums, mirrored (exactly symmetric)."""
+    C-contiguous): the lower triangle by sums, four rows of ``B`` at a time (they share the
+    loads of a row of ``A``), mirrored (exactly symmetric)."""
     r, k = A.shape
     for i in range(r):
-        for j in range(i + 1):
-            s = S[i, j]
+        a = A[i]
+        j = 0
+        while j + 3 <= i:
+            b0, b1, b2, b3 = B[j], B[j + 1], B[j + 2], B[j + 3]
+            s0 = s1 = s2 = s3 = 0.0
             for p in range(k):
-                s += A[i, p] * B[j, p]
-            out[i, j] = s
-            out[j, i] = s
+                ap = a[p]
+                s0 += ap * b0[p]
+                s1 += ap * b1[p]
+                s2 += ap * b2[p]
+                s3 += ap * b3[p]
+            out[i, j] = S[i, j] + s0
+            out[i, j + 1] = S[i, j + 1] + s1
+            out[i, j + 2] = S[i, j + 2] + s2
+            out[i, j + 3] = S[i, j + 3] + s3
+            j += 4
+        while j <= i:
+            bj = B[j]
+            s0 = 0.0
+            for p in range(k):
+                s0 += a[p] * bj[p]
+            out[i, j] = S[i, j] + s0
+            j += 1
+    for i in range(r):
+        for j in range(i):
+            out[j, i] = out[i, j]
 
 
 @njit(cache=True, fastmath=_FM)
