@@ -11,6 +11,7 @@ from time import perf_counter
 import numpy as np
 
 from wbc.control._controller import Controller, _with_context
+from wbc.control._placo import PlacoController
 from wbc.control._rollout import CHANNELS, ROLLOUT_TIMING, Rollout
 from wbc.control._wholebody import WholeBodyController
 from wbc.errors import InvalidInputError, SimulationError, SolverError, WbcError
@@ -160,7 +161,7 @@ def simulate(
     c_bodies: list[tuple[str, str]] = []
     c_dist: list[float] = []
     c_pos: list[np.ndarray] = []
-    whole = isinstance(controller, WholeBodyController)
+    whole = isinstance(controller, WholeBodyController | PlacoController)
     frames = tuple(controller.contacts.frames) if whole else ()
     FORCES = np.empty((N, len(frames), 3)) if frames else None
     CONE = np.zeros(N, dtype=bool) if frames else None
