@@ -134,7 +134,7 @@ def main() -> None:
             ph = np.zeros((len(xs), 7))
             for k, (q, qd) in enumerate(xs):
                 try:
-                    ctrl.step(k * DT, q, qd, check=False)
+                    ctrl.step(k * DT, q, qd)
                 except SolverError:  # counted, and left out of the medians
                     failed[name].add(k)
                     ph[k] = np.nan

@@ -424,8 +424,6 @@ class PlacoController(Controller):
         self._dt = as_positive("dt", dt)
         if not math.isfinite(self._dt):
             raise InvalidInputError("dt", f"expected a finite step [s], got {dt}")
-        self._model_trusts = True
-        self._trusted_terms = False
         self._contacts = contacts
         self._mirror = bool(mirror_model)
         nv, na = int(model.nv), int(model.na)
@@ -727,7 +725,7 @@ class PlacoController(Controller):
                 )
         self._anchored = True
 
-    def step(self, t: float, q, qd, *, check: bool = True) -> Command:
+    def step(self, t: float, q, qd) -> Command:
         """One tick at time ``t`` [s] and state ``q`` (nq,), ``qd`` (nv,) (Pinocchio's
         conventions: what a FloatingPlant reports): ``(qdd (nv,), tau (na,) [N m],
         solution)`` (class docstring).
@@ -738,25 +736,24 @@ class PlacoController(Controller):
             PlaCo found no solution (status ``"infeasible"``), or its answer is not finite or
             leaves a torque on the base.
         ShapeError, NonFiniteError, InvalidInputError
-            A bad state (with ``check``), or a target function's bad output.
+            A bad state, or a target function's bad output.
         """
         t = _time(t)
         c0 = perf_counter()
         nv = self._nv
-        if check:
-            q = as_vector("q", q, nv + 1)
-            qd = as_vector("qd", qd, nv)
-            norm = float(np.linalg.norm(q[3:7]))
-            if not abs(norm - 1.0) < 1e-6:
-                raise InvalidInputError(
-                    "q", f"the base quaternion q[3:7] must have unit norm, got {norm}"
-                )
+        q = as_vector("q", q, nv + 1)
+        qd = as_vector("qd", qd, nv)
+        norm = float(np.linalg.norm(q[3:7]))
+        if not abs(norm - 1.0) < 1e-6:
+            raise InvalidInputError(
+                "q", f"the base quaternion q[3:7] must have unit norm, got {norm}"
+            )
         pr = self._pr
         pr.state.q = q
         pr.state.qd = qd
         pr.update_kinematics()
         if self._mirror:
-            self._model.update(q, qd, check=False)
+            self._model.update(q, qd)
         c1 = perf_counter()
         if not self._anchored:
             self._anchor()

@@ -21,6 +21,11 @@ _I = types.int64[::1]
 
 #: Below this many multiply-adds a product is done in plain loops (a BLAS call costs more).
 _BLAS_MIN = 4000
+_SYM_BLAS_MIN = 10**9
+
+#: Floating-point flags of the one-step kernels: reassociation (vectorised sums) and fused
+#: multiply-adds; not the flags that assume no NaN or inf (their checks rely on them).
+_FM = {"reassoc", "contract"}
 
 
 def _entry(dispatcher):
@@ -29,7 +34,7 @@ def _entry(dispatcher):
     return dispatcher.overloads[sig].entry_point
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _matmul(A, B):
     """A @ B for C-contiguous A (r, k), B (k, c)."""
     r, k = A.shape
@@ -45,12 +50,47 @@ def _matmul(A, B):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
+def _sym_into(A, B, S, out):
+    """``out`` (r, r) = S + A @ Bᵀ for a result known to be symmetric (A, B (r, k)
+    C-contiguous): the lower triangle by sums, four rows of ``B`` at a time (they share the
+    loads of a row of ``A``), mirrored (exactly symmetric)."""
+    r, k = A.shape
+    for i in range(r):
+        a = A[i]
+        j = 0
+        while j + 3 <= i:
+            b0, b1, b2, b3 = B[j], B[j + 1], B[j + 2], B[j + 3]
+            s0 = s1 = s2 = s3 = 0.0
+            for p in range(k):
+                ap = a[p]
+                s0 += ap * b0[p]
+                s1 += ap * b1[p]
+                s2 += ap * b2[p]
+                s3 += ap * b3[p]
+            out[i, j] = S[i, j] + s0
+            out[i, j + 1] = S[i, j + 1] + s1
+            out[i, j + 2] = S[i, j + 2] + s2
+            out[i, j + 3] = S[i, j + 3] + s3
+            j += 4
+        while j <= i:
+            bj = B[j]
+            s0 = 0.0
+            for p in range(k):
+                s0 += a[p] * bj[p]
+            out[i, j] = S[i, j] + s0
+            j += 1
+    for i in range(r):
+        for j in range(i):
+            out[j, i] = out[i, j]
+
+
+@njit(cache=True, fastmath=_FM)
 def _matmul_bt_sym(A, B, S):
     """S + A @ Bᵀ for a result known to be symmetric (A, B (r, k) C-contiguous); only the
     lower triangle is exact (the BLAS branch leaves rounding-level asymmetry above it)."""
     r, k = A.shape
-    if r * r * k >= _BLAS_MIN:
+    if r * r * k >= _SYM_BLAS_MIN:
         out = A @ B.T
         out += S
         return out
@@ -65,7 +105,7 @@ def _matmul_bt_sym(A, B, S):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _cholesky(A, L):
     """Lower Cholesky factor of A into L; False when A is not positive definite."""
     n = A.shape[0]
@@ -87,7 +127,7 @@ def _cholesky(A, L):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _cho_solve_vec(L, x):
     """Solve (L Lᵀ) y = x in place; x (n,)."""
     n = x.shape[0]
@@ -103,7 +143,7 @@ def _cho_solve_vec(L, x):
         x[i] = s / L[i, i]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _cho_solve_rows(L, X):
     """Solve (L Lᵀ) Y = X in place, row-oriented; X (n, k) C-contiguous."""
     n, k = X.shape
@@ -151,7 +191,7 @@ def _condition(A):
     return w[-1] / w[0]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def _task_rows_eta(J, b, S, x, lam):
     """Backward error of the task rows of the optimality conditions, ``J x + S λ = b``.
 
@@ -182,44 +222,55 @@ def _task_rows_eta(J, b, S, x, lam):
     return eta
 
 
-@njit(types.Tuple((types.int64, _V, _M, _M, types.float64))(_V, _M, _M, _V, _M), cache=True)
-def _bayes_one_step(mu_q, Sq, J, b, S):
+@njit(types.Tuple((types.int64, types.float64))(_V, _M, _M, _V, _M, _V), cache=True, fastmath=_FM)
+def _bayes_one_step(mu_q, Sq, J, b, S, qdd):
     """All tasks at once, covariance form: ``qdd = μ_q + Σ_q Jᵀ λ`` with
-    ``λ = A⁻¹ (b − J μ_q)``, ``A = S + J Σ_q Jᵀ``.
+    ``λ = A⁻¹ (b − J μ_q)``, ``A = S + J Σ_q Jᵀ``, written into ``qdd`` (n,).
 
-    Returns (status, qdd (n,), L = chol(A) (M, M), J Σ_q (M, n), eta); the middle two let
-    :func:`posterior_cov` build the covariance only when it is asked for. ``eta`` is the
-    backward error of the optimality conditions ``qdd = μ_q + Σ_q Jᵀ λ`` (exact by
-    construction) and ``J qdd + S λ = b`` (:func:`_task_rows_eta`): large when ``A`` is so
-    ill-conditioned that its Cholesky solve lost the answer (tiny covariances on more task
-    rows than joints, conflicting exact tasks).
+    Returns (status, eta). ``eta`` is the backward error of the optimality conditions
+    ``qdd = μ_q + Σ_q Jᵀ λ`` (exact by construction) and ``J qdd + S λ = b``
+    (:func:`_task_rows_eta`): large when ``A`` is so ill-conditioned that its Cholesky solve
+    lost the answer (tiny covariances on more task rows than joints, conflicting exact
+    tasks). Only scalars are returned (boxing arrays costs more than the arithmetic at
+    these sizes); :func:`_posterior_cov` recomputes the factors when the covariance is read.
     """
     m, n = J.shape
     JS = _matmul(J, Sq)  # (M, n)
-    A = _matmul_bt_sym(JS, J, S)  # (M, M)
-    L = np.empty((m, m))
+    ws = np.empty(2 * m * m + m)  # one allocation for A, L and λ
+    A = ws[: m * m].reshape((m, m))  # (M, M)
+    L = ws[m * m : 2 * m * m].reshape((m, m))
+    r = ws[2 * m * m :]
+    _sym_into(JS, J, S, A)
+    for j in range(n):
+        qdd[j] = mu_q[j]
     if not _cholesky(A, L):
-        return NOT_POSITIVE_DEFINITE, mu_q, L, JS, np.inf
-    r = b.copy()
+        return NOT_POSITIVE_DEFINITE, np.inf
     for i in range(m):
-        s = 0.0
+        s = b[i]
         for j in range(n):
-            s += J[i, j] * mu_q[j]
-        r[i] -= s
+            s -= J[i, j] * mu_q[j]
+        r[i] = s
     _cho_solve_vec(L, r)  # λ
-    qdd = mu_q.copy()
     for i in range(m):
         ri = r[i]
         for j in range(n):
             qdd[j] += ri * JS[i, j]
     if not (_finite(qdd) and _finite(r)):
-        return NON_FINITE, qdd, L, JS, np.inf
-    return OK, qdd, L, JS, _task_rows_eta(J, b, S, qdd, r)
+        return NON_FINITE, np.inf
+    return OK, _task_rows_eta(J, b, S, qdd, r)
 
 
-@njit(_M(_M, _M, _M, _M, types.boolean), cache=True)
-def _posterior_cov(Sq, JS, L, S, sampled):
-    """``Σ_q − (JΣ_q)ᵀ A⁻¹ (JΣ_q)``, plus ``K S Kᵀ`` with ``K = (A⁻¹ J Σ_q)ᵀ`` if sampled."""
+@njit(_M(_M, _M, _M, types.boolean), cache=True, fastmath=_FM)
+def _posterior_cov(Sq, J, S, sampled):
+    """``Σ_q − (JΣ_q)ᵀ A⁻¹ (JΣ_q)``, plus ``K S Kᵀ`` with ``K = (A⁻¹ J Σ_q)ᵀ`` if sampled
+    (``A = S + J Σ_q Jᵀ``, factored again: the same arithmetic as :func:`_bayes_one_step`,
+    which succeeded on these arrays)."""
+    m = J.shape[0]
+    JS = _matmul(J, Sq)
+    A = _matmul_bt_sym(JS, J, S)
+    L = np.empty((m, m))
+    if not _cholesky(A, L):
+        return np.full(Sq.shape, np.nan)
     Y = JS.copy()
     _cho_solve_rows(L, Y)  # (M, n) = A⁻¹ J Σ_q
     cov = Sq - np.ascontiguousarray(JS.T) @ Y
@@ -499,6 +550,135 @@ def _tri_solve(T, B, lower, trans):
     return X
 
 
+_VA = types.float64[:]  # (k,) any layout
+_MA = types.float64[:, :]  # (r, c) any layout
+
+#: Codes of :func:`_check_gaussian`.
+GAUSSIAN_OK, GAUSSIAN_SYMMETRISE, GAUSSIAN_REFER = 0, 1, 2
+
+
+@njit(types.int64(_VA, _MA, types.float64), cache=True)
+def _check_gaussian(mean, cov, rtol):
+    """The quick check of a Gaussian's float64 arrays, mean (k,) and cov (k, k) (the caller
+    checked the types and dimensions): O(k²), plus an O(k³) Cholesky factorisation for a
+    covariance that is not diagonal; no eigen-decomposition.
+
+    Returns :data:`GAUSSIAN_OK` when the shapes fit, every entry is finite, ``cov`` is
+    exactly symmetric and positive semi-definite to ``rtol`` of its largest entry (a
+    diagonal one: no entry below ``−rtol · scale``; any other: the Cholesky factorisation
+    of ``cov + rtol · scale · I`` succeeds, i.e. no eigenvalue below ``−rtol · scale``),
+    :data:`GAUSSIAN_SYMMETRISE` when so but ``cov`` is symmetric only to ``rtol · scale``
+    (the caller symmetrises it), and :data:`GAUSSIAN_REFER` otherwise: the caller's full
+    check (eigenvalues) decides, and
+    raises the typed error.
+    """
+    k = mean.shape[0]
+    if cov.shape[0] != k or cov.shape[1] != k:
+        return GAUSSIAN_REFER
+    for i in range(k):
+        if not np.isfinite(mean[i]):
+            return GAUSSIAN_REFER
+    scale = 0.0
+    diagonal = True
+    for i in range(k):
+        for j in range(k):
+            v = cov[i, j]
+            if not np.isfinite(v):
+                return GAUSSIAN_REFER
+            a = abs(v)
+            if a > scale:
+                scale = a
+            if i != j and v != 0.0:
+                diagonal = False
+    tol = rtol * scale
+    asym = 0.0
+    for i in range(k):
+        for j in range(i):
+            d = abs(cov[i, j] - cov[j, i])
+            if d > asym:
+                asym = d
+    if asym > tol:
+        return GAUSSIAN_REFER
+    code = GAUSSIAN_OK if asym == 0.0 else GAUSSIAN_SYMMETRISE
+    if diagonal:
+        for i in range(k):
+            if cov[i, i] < -tol:
+                return GAUSSIAN_REFER
+        return code
+    L = np.empty((k, k))
+    for j in range(k):
+        s = cov[j, j] + tol
+        for p in range(j):
+            s -= L[j, p] * L[j, p]
+        if not s > 0.0:
+            return GAUSSIAN_REFER
+        d = np.sqrt(s)
+        L[j, j] = d
+        for i in range(j + 1, k):
+            s = 0.5 * (cov[i, j] + cov[j, i])
+            for p in range(j):
+                s -= L[i, p] * L[j, p]
+            L[i, j] = s / d
+    return code
+
+
+@njit(types.boolean(_MA, _VA), cache=True)
+def _all_finite(A, v):
+    """Whether every entry of ``A`` (r, c) and ``v`` (k,) is finite."""
+    for i in range(A.shape[0]):
+        for j in range(A.shape[1]):
+            if not np.isfinite(A[i, j]):
+                return False
+    for x in v:
+        if not np.isfinite(x):
+            return False
+    return True
+
+
+#: Codes of :func:`_put_task`.
+TERM_OK, TERM_OVERFLOW, TERM_SHAPE = 0, 1, 2
+
+
+@njit(types.int64(_M, _V, _M, types.int64, _MA, _VA, _VA, _MA), cache=True)
+def _put_task(J, b, S, o0, Ji, bias, mean, cov):
+    """Write one task (``Ji`` (m, n), ``bias`` (m,), target ``mean`` (m,), ``cov`` (m, m))
+    into rows ``o0 : o0 + m`` of the stacked ``J`` (M, n), ``b`` (M,) = mean − bias and
+    ``S`` (M, M) (its rows there: the block, zeros elsewhere). Returns :data:`TERM_SHAPE`
+    (nothing written) when the shapes do not fit, :data:`TERM_OVERFLOW` when ``b``
+    overflows, else :data:`TERM_OK`."""
+    m = mean.shape[0]
+    n = J.shape[1]
+    M = S.shape[0]
+    if (
+        Ji.shape[0] != m
+        or Ji.shape[1] != n
+        or bias.shape[0] != m
+        or cov.shape[0] != m
+        or cov.shape[1] != m
+        or o0 + m > M
+    ):
+        return TERM_SHAPE
+    code = TERM_OK
+    for i in range(m):
+        r = o0 + i
+        for j in range(n):
+            J[r, j] = Ji[i, j]
+        v = mean[i] - bias[i]
+        b[r] = v
+        if not np.isfinite(v):
+            code = TERM_OVERFLOW
+        for j in range(o0):
+            S[r, j] = 0.0
+        for j in range(m):
+            S[r, o0 + j] = cov[i, j]
+        for j in range(o0 + m, M):
+            S[r, j] = 0.0
+    return code
+
+
+check_gaussian = _entry(_check_gaussian)
+all_finite = _entry(_all_finite)
+put_task = _entry(_put_task)
 bayes_one_step = _entry(_bayes_one_step)
 tri_solve = _entry(_tri_solve)
 rel_diff = _entry(_rel_diff)
