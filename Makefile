@@ -31,7 +31,7 @@ reproduce: $(STAMP)
 	$(PY) -m experiments.v_b
 	$(PY) -m experiments.icub_v_b
 	$(PY) -m experiments.v_c
-	$(PY) -m experiments.v_d
+	$(PY) -m experiments v_d
 	$(PY) -m experiments.singularity
 	$(PY) -m experiments.priority_models
 	$(PY) -m experiments.lasa_demo

@@ -14,7 +14,8 @@ import pytest
 from experiments._common import compose_config
 from wbc.errors import InvalidInputError, UnknownNameError
 
-EXPERIMENTS = ("icub_v_b", "singularity", "table3", "v_a", "v_b", "v_c", "v_d")
+# v_d has a schema (experiments/v_d/__init__.py), checked in tests/test_v_d.py
+EXPERIMENTS = ("icub_v_b", "singularity", "table3", "v_a", "v_b", "v_c")
 
 
 @pytest.mark.parametrize("name", EXPERIMENTS)

@@ -2,20 +2,31 @@
 
 The qualitative result: the left hand touches the table while both hands end within a few
 centimetres of their targets (the paper: 2–4 cm). The priority ablation and the stochastic
-switch reach the solver."""
+switch reach the solver. The experiment's cells, its schema and its report (every run in the
+folder, grouped by the config values that differ) are checked through ``EXPERIMENT``."""
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
+from hydra import compose, initialize_config_dir
+from hydra.errors import HydraException
+from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
-from experiments._common import compose_config
-from experiments.v_d import report, run
-from experiments.v_d.__main__ import variants
+import experiments
+from experiments._app import Run
+from experiments.v_d import EXPERIMENT, report, run, scene
+from wbc._io import _plain
 from wbc.errors import InvalidInputError, UnknownNameError
+from wbc.promp import PRIORITY_ABLATIONS
 from wbc.robots import get_robot
 
 BOUND_CM = 5.0  # both task errors at the end of the primitives
+CONF_DIR = Path(experiments.__file__).resolve().parent / "conf"
 
 
 @pytest.fixture(scope="module")
@@ -24,27 +35,81 @@ def out(tmp_path_factory):
     return tmp_path_factory.mktemp("v_d")
 
 
+def _compose(*overrides):
+    """The v_d schema composed with the shared groups and ``overrides``, as the runner does."""
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+        return compose("v_d", overrides=["experiment=v_d", *overrides])
+
+
 def _cfg(tmp_path, *overrides):
-    return compose_config(
-        "v_d", [f"out={tmp_path}", "demos.n_demos=5", "n_reproductions=2", *overrides]
-    )
+    return _compose(f"out={tmp_path}", "demos.n_demos=5", "n_reproductions=2", *overrides)
+
+
+def _run(cfg, record) -> Run:
+    conf = OmegaConf.to_container(cfg, resolve=True)
+    plain = json.loads(json.dumps(_plain(record), allow_nan=False))  # as saved
+    return Run(config=conf, record=plain, overrides=(), folder=Path("."), seconds=0.0, reused=False)
 
 
 def test_left_hand_touches_table_and_both_reach(out):
-    cfg = _cfg(out, "contact=blue", "object=marker", "solver=qp")
-    records = run.run(cfg, quiet=True)
-    assert len(records) == 2
+    cells = [_cfg(out, "contact=blue", "object=marker", "solver=qp", f"rep={i}") for i in (0, 1)]
+    EXPERIMENT.prepare(cells[0])
+    records = [EXPERIMENT.run_cell(c, out) for c in cells]
     for r in records:
         assert r["failure"] == ""
         assert r["hand_table_contact"], "the left hand never touched the table"
         assert r["left_error_cm"] < BOUND_CM
         assert r["right_error_cm"] < BOUND_CM
-    # resume: a second run reads the saved reproductions instead of simulating again
-    again = run.run(cfg, quiet=True)
-    assert [r["left_error_cm"] for r in again] == [r["left_error_cm"] for r in records]
-    # another priority variant is another file, not the saved one
-    other = run.rep_path(_cfg(out, "contact=blue", "object=marker", "priorities=equal"), 0)
-    assert other != run.rep_path(cfg, 0)
+        # the first touch is on the table top, at the contact location (within 3 cm)
+        p = np.asarray(r["first_contact_point"])
+        assert np.linalg.norm(p[:2] - scene.contact_target("blue")[:2]) < 0.03
+    # two reproductions start apart; one cell is deterministic given its config
+    assert records[0]["left_error_cm"] != records[1]["left_error_cm"]
+    again = EXPERIMENT.run_cell(cells[0], out)
+    assert again["left_error_cm"] == records[0]["left_error_cm"]
+    np.testing.assert_array_equal(again["left_path"], records[0]["left_path"])
+    # the report of these runs: the table has the cell, the figure and summary are written
+    runs = [_run(c, r) for c, r in zip(cells, records)]
+    paths = EXPERIMENT.report(cells[0], runs, out / "report")
+    assert {p.name for p in paths} == {"table2.md", "paths.png", "summary.json"}
+    text = (out / "report" / "table2.md").read_text()
+    mean = np.mean([r["left_error_cm"] for r in records])
+    assert f"| Blue — Marker | {mean:.2f} ± " in text
+
+
+def test_library_is_keyed_by_what_it_is_learned_from(out):
+    base = _cfg(out)
+    assert run.library_folder(base) == run.library_folder(_cfg(out, "rep=3", "solver=qp"))
+    for change in ("demos.target_noise=0.02", "init_noise=0.03", "demos.duration=2.5"):
+        assert run.library_folder(_cfg(out, change)) != run.library_folder(base), change
+    assert _cfg(out, "init_noise=0.03").demos.start_noise == 0.03
+
+
+def test_cells_cover_every_variant_combination_and_reproduction(out):
+    n_variants = len(PRIORITY_ABLATIONS) + 1  # + the learned priorities sampled
+    cells = EXPERIMENT.cells(_cfg(out, "n_reproductions=3"), [])
+    assert len(cells) == n_variants * 9 * 3 + 2  # + the two priority traces
+    assert len({tuple(ov) for ov in cells}) == len(cells)
+    cells = EXPERIMENT.cells(_cfg(out, "n_reproductions=1"), [])
+    keys = set()
+    for ov in cells:
+        c = _compose(f"out={out}", *ov)  # every cell composes on the base config
+        keys.add((c.kind, c.priorities, c.stochastic, c.contact, c.object, c.rep))
+    assert len(keys) == len(cells)
+    assert {k[1:3] for k in keys if k[0] == "reproduction"} == {
+        *((p, False) for p in PRIORITY_ABLATIONS),
+        ("learned", True),
+    }
+    assert {k[1] for k in keys if k[0] == "trace"} == {"learned", "time_average"}
+    few = EXPERIMENT.cells(
+        _cfg(out, "n_reproductions=1", "ablations=[equal]", "sampled=false", "trace=false"), []
+    )
+    assert len(few) == 9 and all("priorities=equal" in ov for ov in few)
+    with pytest.raises(UnknownNameError) as e:
+        EXPERIMENT.cells(_cfg(out, "ablations=[learned,greedy]"), [])
+    assert e.value.param == "ablations"
+    for key in ("n_reproductions", "ablations", "sampled", "trace"):
+        assert key in EXPERIMENT.not_in_key
 
 
 def _problem(cfg, robot, prims, i=0, t=1.0):
@@ -72,7 +137,7 @@ def test_priority_ablation_and_sampling_change_what_the_solver_receives(out):
     left = prims["left_green"]
     from wbc.promp import ProMPController
 
-    ctrl = ProMPController(left, float(base.dt))
+    ctrl = ProMPController(left, base.dt)
     np.testing.assert_allclose(covs["learned"]["left"], ctrl.priority_cov(t))
     np.testing.assert_allclose(covs["literal"]["left"], ctrl.command_cov(t))
     np.testing.assert_allclose(covs["time_average"]["left"], ctrl.priority_series().mean(axis=0))
@@ -110,31 +175,102 @@ def test_markdown_counts_cells_above_the_paper():
     assert "left 7/9, right 2/9 cells" in report.markdown(rows)
 
 
+def _fake(cfg_overrides, left, right, tmp_path, failure=""):
+    """A finished reproduction run with the given errors [cm] (no simulation)."""
+    cfg = _cfg(tmp_path, *cfg_overrides)
+    t = np.linspace(0.0, 2.0, 5)
+    goal = scene.contact_target(cfg.contact)
+    path = np.linspace(goal + [0, 0, 0.2], goal, 5)
+    rec = {
+        "kind": "reproduction",
+        "failure": failure,
+        "left_error_cm": None if failure else left,
+        "right_error_cm": None if failure else right,
+        "hand_table_contact": not failure,
+        "contact_at_end": False,
+        "first_contact_s": None if failure else 1.5,
+        "first_contact_point": None if failure else path[-1],
+        "other_contacts": [],
+        "saturated_ticks": 0,
+    }
+    if not failure:
+        rec.update(times=t, left_path=path, right_path=path - [0, 0.4, 0])
+    return _run(cfg, rec)
+
+
+def test_report_keeps_every_run_grouped_by_the_values_that_differ(tmp_path):
+    """Runs of two seeds and two solvers in one folder: one setup per (seed, solver), each
+    its own Table II section and ablation rows; nothing dropped; the failed run counted."""
+    runs, lefts = [], {}
+    rng = np.random.default_rng(0)
+    for seed in (0, 1):
+        for solver in ("bayesian", "qp"):
+            for i in range(3):
+                for prio in ("learned", "equal"):
+                    left, right = rng.uniform(1, 5, 2)
+                    ov = [f"seed={seed}", f"solver={solver}", f"priorities={prio}", f"rep={i}"]
+                    runs.append(_fake(ov, float(left), float(right), tmp_path))
+                    lefts.setdefault((seed, solver, prio), []).append(float(left))
+    runs.append(_fake(["seed=1", "solver=qp", "rep=3"], 0, 0, tmp_path, failure="SolverError"))
+    base = _cfg(tmp_path)
+    groups = report.group_runs(runs, base)
+    labels = [g["label"] for g in groups]
+    assert labels[0] == "seed=0, solver=bayesian"  # the base config's setup first
+    assert sorted(labels) == sorted(
+        f"seed={s}, solver={v}" for s in (0, 1) for v in ("bayesian", "qp")
+    )
+    assert sum(g["n_runs"] for g in groups) == len(runs)
+    EXPERIMENT.report(base, runs, tmp_path)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["n_runs"] == len(runs)
+    by_label = {s["label"]: s for s in summary["setups"]}
+    for (seed, solver, prio), values in lefts.items():
+        a = by_label[f"seed={seed}, solver={solver}"]["variants"][prio]["all"]
+        np.testing.assert_allclose(a["left_error_cm_mean"], np.mean(values))
+        failed = int((seed, solver, prio) == (1, "qp", "learned"))
+        assert a["n_reproductions"] == len(values) + failed
+    assert by_label["seed=1, solver=qp"]["variants"]["learned"]["all"]["n_failed"] == 1
+    text = (tmp_path / "table2.md").read_text()
+    for label in labels:
+        assert f"## {label}: Table II" in text
+        assert sum(line.startswith(f"| {label} |") for line in text.splitlines()) == 2
+    # one setup only: no setup column, the solver in the header
+    assert EXPERIMENT.describe(runs[-1]).endswith("FAILED SolverError")
+    assert "left" in EXPERIMENT.describe(runs[0]) and "touched yes" in EXPERIMENT.describe(runs[0])
+    one = [r for r in runs if r.config["seed"] == 0 and r.config["solver"]["name"] == "qp"]
+    EXPERIMENT.report(base, one, tmp_path / "one")
+    text = (tmp_path / "one" / "table2.md").read_text()
+    assert "solver qp (backend=daqp)" in text and "| setup |" not in text
+
+
 def test_bad_config_is_a_named_error(tmp_path):
-    with pytest.raises(UnknownNameError, match="contact"):
-        run.run(_cfg(tmp_path, "contact=purple"), quiet=True)
-    with pytest.raises(UnknownNameError) as e:
-        run.check_config(_cfg(tmp_path, "priorities=greedy"))
-    assert e.value.param == "priorities"
-    with pytest.raises(InvalidInputError) as e:
-        run.check_config(_cfg(tmp_path, "prior_scale=-1"))
-    assert e.value.param == "prior_scale"
-    with pytest.raises(InvalidInputError) as e:
-        run.check_config(_cfg(tmp_path, "stochastic=often"))
-    assert e.value.param == "stochastic"
-    with pytest.raises(UnknownNameError) as e:
-        run.check_config(_cfg(tmp_path, "prior_demos=some"))
-    assert e.value.param == "prior_demos"
-    with pytest.raises(InvalidInputError) as e:
-        run.check_config(_cfg(tmp_path, "robust=maybe"))
-    assert e.value.param == "robust"
-    with pytest.raises(UnknownNameError):
-        variants(["learned", "greedy"], True)
-    assert variants(["learned", "equal"], True) == [
-        ("learned", False),
-        ("equal", False),
-        ("learned", True),
-    ]
+    # the schema's defaults compose, with any solver of the group
+    assert _compose("out=x").experiment == "v_d"
+    for solver in ("qp", "damped", "nullspace", "hqp"):
+        assert _compose("out=x", f"solver={solver}").solver.name == solver
+    for bad, param in (
+        ("contact=purple", "contact"),
+        ("priorities=greedy", "priorities"),
+        ("prior_demos=some", "prior_demos"),
+        ("prior=flat", "prior"),
+        ("kind=movie", "kind"),
+    ):
+        with pytest.raises(UnknownNameError) as e:
+            EXPERIMENT.run_cell(_cfg(tmp_path, bad), tmp_path)
+        assert e.value.param == param
+    for bad, param in (
+        ("prior_scale=-1", "prior_scale"),
+        ("rep=-1", "rep"),
+        ("dt=0", "dt"),
+        ("init_noise=-0.1", "init_noise"),
+    ):
+        with pytest.raises(InvalidInputError) as e:
+            EXPERIMENT.run_cell(_cfg(tmp_path, bad), tmp_path)
+        assert e.value.param == param
+    # the types are the schema's: refused before anything runs
+    for bad in ("stochastic=often", "robust=maybe", "rep=1.5", "dt=abc", "contacts=blue"):
+        with pytest.raises((HydraException, OmegaConfBaseException)):
+            _cfg(tmp_path, bad)
 
 
 def test_own_prior_takes_each_arm_from_its_own_demonstrations(out):

@@ -1,7 +1,8 @@
-"""Table II from the saved reproductions: the table, the figure, ``summary.json``."""
+"""Table II from the runs in an output folder: the tables, the figures, ``summary.json``."""
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -9,10 +10,11 @@ import numpy as np
 
 from experiments.v_d import scene
 from wbc._io import atomic_open, save_json
+from wbc.promp import PRIORITY_ABLATIONS
 from wbc.robots import _icub
 
 SUMMARY_KIND = "wbc.experiments.v_d.summary"
-SUMMARY_VERSION = 2
+SUMMARY_VERSION = 3
 
 #: The paper's Table II (Sec. V-D): (left task error, right task error) [cm], (mean, std).
 PAPER = {
@@ -29,7 +31,7 @@ PAPER = {
 
 
 def _ms(values) -> tuple[float, float]:
-    v = np.asarray([x for x in values if not math.isnan(x)], dtype=float)
+    v = np.asarray([x for x in values if x is not None and not math.isnan(x)], dtype=float)
     if not v.size:
         return math.nan, math.nan
     return float(v.mean()), float(v.std(ddof=1)) if v.size > 1 else math.nan
@@ -135,80 +137,132 @@ def aggregate(records: list[dict]) -> dict:
     }
 
 
-def ablation_markdown(variants: dict[str, dict[tuple[str, str], list[dict]]]) -> str:
-    """The priority ablation: per variant, the errors over all nine cells and how many cells
-    the learned (deterministic) priorities beat it in (lower left + right error)."""
-    base = variants.get("learned")
-    lines = [
-        "| priorities | left err. [cm] | right err. [cm] | left + right [cm] "
-        "| touched table | in contact at end | torque saturated | failed "
-        "| cells where learned is better |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for name, runs in variants.items():
-        a = aggregate([r for recs in runs.values() for r in recs])
-        better = "—"
-        if base is not None and name != "learned":
-            wins = 0
-            for key, recs in runs.items():
-                sb, sv = stats(base[key]), stats(recs)
-                eb = sb["left_error_cm_mean"] + sb["right_error_cm_mean"]
-                ev = sv["left_error_cm_mean"] + sv["right_error_cm_mean"]
-                wins += bool(eb < ev or math.isnan(ev))
-            better = f"{wins}/{len(runs)}"
-        lines.append(
-            f"| {name} | {_fmt(a['left_error_cm_mean'], a['left_error_cm_std'])} "
-            f"| {_fmt(a['right_error_cm_mean'], a['right_error_cm_std'])} "
-            f"| {a['sum_error_cm_mean']:.2f} | {a['n_touched']}/{a['n_reproductions']} "
-            f"| {a['n_contact_at_end']}/{a['n_reproductions']} "
-            f"| {a['n_saturated']}/{a['n_reproductions']} | {a['n_failed']} | {better} |"
-        )
-    return "\n".join(lines) + "\n"
+def _setup_title(label: str) -> str:
+    return label or "base config"
 
 
-def plot(runs: dict[tuple[str, str], list[dict]], path: Path) -> None:
-    """Hand paths of every reproduction: top view and the left hand's height over time."""
+def plot(setups: list[dict], path: Path, common: str = "") -> None:
+    """Hand paths of every reproduction, one column per variant (priorities, sampled or
+    not) and two rows per setup: the top view (left contact point coloured by its contact
+    location, right palm grey; open circles: the contact targets, crosses: the objects;
+    filled triangles: where the left hand first touched the table, red crosses: the end of
+    a left hand that never touched it) and the left contact point's height over time
+    (triangles: the first contact). ``setups``: ``[{"label": str, "variants": {name:
+    {(contact, object): records}}}]``; ``common``: the setup shared by all (the title)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
     from matplotlib.patches import Rectangle
 
-    fig, (top, height) = plt.subplots(1, 2, figsize=(13, 5.5))
+    names = []
+    for s in setups:
+        names += [n for n in s["variants"] if n not in names]
+    names = sorted(names, key=_variant_order) or ["—"]
+    rows, cols = 2 * max(len(setups), 1), len(names)
+    fig, axes = plt.subplots(
+        rows,
+        cols,
+        figsize=(3.8 * cols + 0.6, 2.6 * rows),
+        squeeze=False,
+        gridspec_kw={"height_ratios": [0.6, 1.0] * (rows // 2)},
+    )
     (cx, cy), (hx, hy) = _icub.TABLE_CENTER, _icub.TABLE_HALF_SIZE
-    top.add_patch(Rectangle((cy - hy, cx - hx), 2 * hy, 2 * hx, color="0.85", zorder=0))
-    for (contact, _obj), recs in runs.items():
-        color = scene.COLORS[contact]
-        for r in recs:
-            if "left_path" not in r:
-                continue
-            xl, xr = np.asarray(r["left_path"]), np.asarray(r["right_path"])
-            top.plot(xl[:, 1], xl[:, 0], color=color, lw=0.6, alpha=0.6)
-            top.plot(xr[:, 1], xr[:, 0], color="0.3", lw=0.6, alpha=0.4)
-            height.plot(r["times"], 100 * (xl[:, 2] - _icub.TABLE_HEIGHT), color=color, lw=0.6)
-    for name in scene.CONTACTS:
-        g = scene.contact_target(name)
-        top.plot(g[1], g[0], "o", ms=9, mfc="none", color=scene.COLORS[name], label=name)
-    for name in scene.OBJECTS:
-        g = scene.object_target(name)
-        top.plot(g[1], g[0], "kx", ms=9)
-        top.annotate(name, (g[1], g[0]), textcoords="offset points", xytext=(5, 5))
-    top.invert_xaxis()
-    top.set_xlabel("y [m] (left is +y)")
-    top.set_ylabel("x [m] (forward)")
-    top.set_title("top view: left contact point (coloured), right palm (grey)")
-    top.set_aspect("equal", adjustable="datalim")
-    top.legend(loc="lower left", fontsize=8)
-    height.axhline(0.0, color="k", lw=1)
-    height.axhline(-100 * scene.CONTACT_DEPTH, color="k", ls="--", lw=0.8)
-    height.set_xlabel("t [s]")
-    height.set_ylabel("left contact point above the table top [cm]")
-    height.set_title("left hand height (dashed: the contact target)")
-    fig.suptitle("Table II: nine contact × object combinations, never demonstrated together")
-    fig.tight_layout()
+    # the top view's window: the targets and every path, 4 cm around (y decreasing: the
+    # robot's left is on the left of the figure)
+    pts = [scene.contact_target(c)[:2] for c in scene.CONTACTS]
+    pts += [scene.object_target(o)[:2] for o in scene.OBJECTS]
+    for s in setups:
+        for runs in s["variants"].values():
+            for recs in runs.values():
+                for r in recs:
+                    for key in ("left_path", "right_path"):
+                        if r.get(key) is not None:
+                            pts += list(np.asarray(r[key])[:, :2])
+    pts = np.asarray(pts)
+    xlim = (pts[:, 0].min() - 0.04, pts[:, 0].max() + 0.04)
+    ylim = (pts[:, 1].max() + 0.04, pts[:, 1].min() - 0.07)
+    for si, s in enumerate(setups):
+        for vi, name in enumerate(names):
+            top, height = axes[2 * si, vi], axes[2 * si + 1, vi]
+            top.add_patch(Rectangle((cy - hy, cx - hx), 2 * hy, 2 * hx, color="0.9", zorder=0))
+            runs = s["variants"].get(name, {})
+            recs_all = [r for recs in runs.values() for r in recs]
+            for (contact, _obj), recs in runs.items():
+                color = scene.COLORS[contact]
+                for r in recs:
+                    if r["failure"] or "left_path" not in r:
+                        continue
+                    xl, xr = np.asarray(r["left_path"]), np.asarray(r["right_path"])
+                    top.plot(xl[:, 1], xl[:, 0], color=color, lw=0.7, alpha=0.6)
+                    top.plot(xr[:, 1], xr[:, 0], color="0.35", lw=0.6, alpha=0.4)
+                    z = 100 * (xl[:, 2] - _icub.TABLE_HEIGHT)
+                    height.plot(r["times"], z, color=color, lw=0.7, alpha=0.7)
+                    if r.get("first_contact_point") is not None:
+                        p = np.asarray(r["first_contact_point"])
+                        kw = {"marker": "v", "ms": 6, "color": color, "mec": "k", "mew": 0.5}
+                        top.plot(p[1], p[0], ls="none", **kw)
+                        t0 = r["first_contact_s"]
+                        height.plot(t0, 100 * (p[2] - _icub.TABLE_HEIGHT), ls="none", **kw)
+                    else:
+                        top.plot(xl[-1, 1], xl[-1, 0], "x", color="crimson", ms=7, mew=1.5)
+            for c in scene.CONTACTS:
+                g = scene.contact_target(c)
+                top.plot(g[1], g[0], "o", ms=10, mfc="none", mew=1.5, color=scene.COLORS[c])
+            for o in scene.OBJECTS:
+                g = scene.object_target(o)
+                top.plot(g[1], g[0], "kx", ms=8)
+                if vi == 0:
+                    top.annotate(o, (g[1], g[0]), textcoords="offset points", xytext=(4, 4))
+            top.set_xlim(*ylim)
+            top.set_ylim(*xlim)
+            top.set_aspect("equal", adjustable="box")
+            a = aggregate(recs_all) if recs_all else None
+            head = f"{_setup_title(s['label'])}\n" if len(setups) > 1 else ""
+            if a:
+                head += (
+                    f"{name}: left {_fmt(a['left_error_cm_mean'], a['left_error_cm_std'])}, "
+                    f"right {_fmt(a['right_error_cm_mean'], a['right_error_cm_std'])} cm\n"
+                    f"touched {a['n_touched']}/{a['n_reproductions']}"
+                    f", at end {a['n_contact_at_end']}/{a['n_reproductions']}"
+                    f", failed {a['n_failed']}"
+                )
+            else:
+                head += f"{name}: no runs"
+                height.axis("off")
+            top.set_title(head, fontsize=8)
+            height.axhline(0.0, color="k", lw=1)
+            height.axhline(-100 * scene.CONTACT_DEPTH, color="k", ls="--", lw=0.8)
+            height.set_xlabel("t [s]", fontsize=8)
+            if vi == 0:
+                top.set_ylabel("x [m] (forward)", fontsize=8)
+                height.set_ylabel("left contact point\nabove the table [cm]", fontsize=8)
+            top.set_xlabel("y [m] (left is +y)", fontsize=8)
+            for ax in (top, height):
+                ax.tick_params(labelsize=7)
+                ax.grid(True, alpha=0.25)
+    handles = [
+        Line2D([], [], color=scene.COLORS[c], lw=1.5, label=f"left hand → {c}")
+        for c in scene.CONTACTS
+    ]
+    handles += [
+        Line2D([], [], color="0.35", lw=1, label="right palm"),
+        Line2D([], [], marker="o", mfc="none", color="k", ls="none", label="contact target"),
+        Line2D([], [], marker="x", color="k", ls="none", label="object"),
+        Line2D(
+            [], [], marker="v", color="0.6", mec="k", ls="none", label="first touch of the table"
+        ),
+        Line2D([], [], marker="x", color="crimson", ls="none", label="never touched (end)"),
+        Line2D([], [], color="k", ls="--", lw=0.8, label="contact target depth"),
+    ]
+    fig.legend(handles=handles, loc="lower center", ncol=5, fontsize=8)
+    title = "Table II: nine contact × object combinations, never demonstrated together"
+    fig.suptitle(title + (f"  ({common})" if common else ""), fontsize=10)
+    fig.tight_layout(rect=(0, 0.1 / rows, 1, 1 - 0.06 / rows))
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_open(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=100)
+        fig.savefig(f, format="png", dpi=90)
     plt.close(fig)
 
 
@@ -255,7 +309,10 @@ def plot_trace(tr: dict, path: Path) -> None:
         ax.set_xlabel("t [s]")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
-    fig.suptitle(f"V-D priorities: {learned['contact']} — {learned['object']}, reproduction 0")
+    setup = f" ({learned['setup']})" if learned.get("setup") else ""
+    fig.suptitle(
+        f"V-D priorities: {learned['contact']} — {learned['object']}, reproduction 0{setup}"
+    )
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_open(path, "wb") as f:
@@ -263,39 +320,227 @@ def plot_trace(tr: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def write(
-    out: Path,
-    variants: dict[str, dict[tuple[str, str], list[dict]]],
-    config: dict,
-    trace: dict | None = None,
-) -> dict:
-    """Summarise, write ``summary.json``, ``table2.md``, ``paths.png`` (and, with a
-    ``trace``, ``priorities.png``). ``variants``: {variant name: {(contact, object):
-    records}}; the table is the ``learned`` (deterministic) variant's, with the
-    ``learned+sampled`` one beside it when present."""
-    rows_of = {
-        name: [{"contact": c, "object": o, **stats(recs)} for (c, o), recs in runs.items()]
-        for name, runs in variants.items()
-    }
-    main = "learned" if "learned" in variants else next(iter(variants))
-    paper = {f"{c}-{o}": v for (c, o), v in PAPER.items()}
-    summary = {"variants": rows_of, "paper": paper, "config": config, "trace": trace}
-    summary["ablation"] = {
-        name: aggregate([r for recs in runs.values() for r in recs])
-        for name, runs in variants.items()
-    }
-    save_json(out / "summary.json", summary, kind=SUMMARY_KIND, version=SUMMARY_VERSION)
-    table = markdown(rows_of[main], rows_of.get("learned+sampled"))
-    ablation = ablation_markdown(variants)
-    with atomic_open(out / "table2.md", "w") as f:
-        f.write(
-            f"# Table II (paper Sec. V-D) on the simulated iCub ({main} priorities)\n\n"
-            + table
-            + "\n## Priority ablation (all nine cells)\n\n"
-            + ablation
+#: Config keys that say which cell a run is (not which setup): the variant, the
+#: combination, the reproduction; and keys that never change a record.
+CELL_KEYS = ("kind", "contact", "object", "rep", "priorities", "stochastic")
+NOT_SETUP = (*CELL_KEYS, "out", "experiment", "defaults")
+NOT_SETUP += ("n_reproductions", "ablations", "sampled", "trace")
+
+
+def _flat(d: dict, prefix: str = "") -> dict[str, str]:
+    """Dotted keys of a nested config and their values as canonical JSON text."""
+    out = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict) and v:
+            out.update(_flat(v, key + "."))
+        else:
+            out[key] = json.dumps(v, sort_keys=True)
+    return out
+
+
+def _setup_values(config: dict) -> dict[str, str]:
+    flat = _flat(config)
+    return {k: v for k, v in flat.items() if k.split(".")[0] not in NOT_SETUP}
+
+
+def _variant_order(name: str) -> tuple:
+    base, _, sampled = name.partition("+")
+    order = list(PRIORITY_ABLATIONS)
+    return (bool(sampled), order.index(base) if base in order else len(order), name)
+
+
+def _label(values: dict[str, str]) -> str:
+    parts = []
+    for k, v in values.items():
+        text = json.loads(v)
+        text = "—" if text is None else text
+        parts.append(f"{'solver' if k == 'solver.name' else k}={text}")
+    return ", ".join(parts)
+
+
+def group_runs(runs: list, cfg=None) -> list[dict]:
+    """The runs grouped by setup: the config values (other than the cell keys
+    :data:`CELL_KEYS` and the counts) that differ between runs. The setup of ``cfg`` (the
+    base config, when it has runs) comes first, the others sorted by label; a solver option
+    that only follows the solver (``form`` for bayesian, ``backend`` for qp) is not in the
+    label.
+
+    Returns ``[{"label": str, "values": {key: value}, "config": dict (the first run's),
+    "variants": {name: {(contact, object): [records by rep]}}, "traces": {priorities:
+    record}, "n_runs": int}]``."""
+    flats = [_setup_values(r.config) for r in runs]
+    keys = sorted({k for f in flats for k in f})
+    missing = json.dumps(None)
+    varying = [k for k in keys if len({f.get(k, missing) for f in flats}) > 1]
+    solver_of = [f.get("solver.name", missing) for f in flats]
+
+    def follows_solver(k: str) -> bool:
+        if not k.startswith("solver.options.") or "solver.name" not in varying:
+            return False
+        seen: dict[str, str] = {}
+        for s, f in zip(solver_of, flats):
+            if seen.setdefault(s, f.get(k, missing)) != f.get(k, missing):
+                return False
+        return True
+
+    varying = [k for k in varying if not follows_solver(k)]
+    groups: dict[tuple, dict] = {}
+    for run, f in zip(runs, flats):
+        values = {k: f.get(k, missing) for k in varying}
+        key = tuple(values.values())
+        g = groups.setdefault(
+            key,
+            {
+                "label": _label(values),
+                "values": {k: json.loads(v) for k, v in values.items()},
+                "config": {k: v for k, v in run.config.items() if k not in CELL_KEYS},
+                "variants": {},
+                "traces": {},
+                "n_runs": 0,
+                "_reps": {},
+            },
         )
-    plot(variants[main], out / "paths.png")
-    if trace is not None:
-        plot_trace(trace, out / "priorities.png")
-    summary["markdown"] = table + "\n" + ablation
-    return summary
+        g["n_runs"] += 1
+        c = run.config
+        if c["kind"] == "trace":
+            g["traces"][c["priorities"]] = run.record
+            continue
+        name = variant_name(c["priorities"], c["stochastic"])
+        cell = (c["contact"], c["object"])
+        g["_reps"].setdefault(name, {}).setdefault(cell, []).append((c["rep"], run.record))
+    base = None
+    if cfg is not None:
+        from omegaconf import OmegaConf
+
+        plain = OmegaConf.to_container(cfg, resolve=True)
+        plain = {k: v for k, v in plain.items() if k != "hydra"}
+        f = _setup_values(plain)
+        base = tuple(f.get(k, missing) for k in varying)
+    order = list(scene.CONTACTS), list(scene.OBJECTS)
+    out = sorted(groups.items(), key=lambda kv: (kv[0] != base, kv[1]["label"]))
+    result = []
+    for _, g in out:
+        reps = g.pop("_reps")
+        for name in sorted(reps, key=_variant_order):
+            cells = sorted(reps[name], key=lambda k: (order[0].index(k[0]), order[1].index(k[1])))
+            g["variants"][name] = {
+                cell: [r for _, r in sorted(reps[name][cell], key=lambda x: x[0])] for cell in cells
+            }
+        result.append(g)
+    return result
+
+
+def ablation_markdown(setups: list[dict]) -> str:
+    """The priority ablation: per setup and variant, the errors over all its cells and in
+    how many cells the learned (deterministic) priorities of the same setup beat it (lower
+    left + right error)."""
+    many = len(setups) > 1
+    lines = [
+        ("| setup " if many else "")
+        + "| priorities | left err. [cm] | right err. [cm] | left + right [cm] "
+        "| touched table | in contact at end | torque saturated | failed "
+        "| cells where learned is better |",
+        ("|---" if many else "") + "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for s in setups:
+        base = s["variants"].get("learned")
+        for name, runs in s["variants"].items():
+            a = aggregate([r for recs in runs.values() for r in recs])
+            better = "—"
+            if base is not None and name != "learned":
+                wins, n = 0, 0
+                for key, recs in runs.items():
+                    if key not in base:
+                        continue
+                    sb, sv = stats(base[key]), stats(recs)
+                    eb = sb["left_error_cm_mean"] + sb["right_error_cm_mean"]
+                    ev = sv["left_error_cm_mean"] + sv["right_error_cm_mean"]
+                    wins += bool(eb < ev or (math.isnan(ev) and not math.isnan(eb)))
+                    n += 1
+                better = f"{wins}/{n}"
+            lines.append(
+                (f"| {_setup_title(s['label'])} " if many else "")
+                + f"| {name} | {_fmt(a['left_error_cm_mean'], a['left_error_cm_std'])} "
+                f"| {_fmt(a['right_error_cm_mean'], a['right_error_cm_std'])} "
+                f"| {_fmt(a['sum_error_cm_mean'], math.nan)} "
+                f"| {a['n_touched']}/{a['n_reproductions']} "
+                f"| {a['n_contact_at_end']}/{a['n_reproductions']} "
+                f"| {a['n_saturated']}/{a['n_reproductions']} | {a['n_failed']} | {better} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def _common(setups: list[dict]) -> str:
+    """What every setup shares that a reader asks first: the solver and its options."""
+    conf = setups[0]["config"] if setups else {}
+    solver = conf.get("solver", {})
+    if not solver or any("solver.name" in s["values"] for s in setups):
+        return ""
+    opts = ", ".join(f"{k}={v}" for k, v in sorted((solver.get("options") or {}).items()))
+    return f"solver {solver.get('name')}" + (f" ({opts})" if opts else "")
+
+
+def report(cfg, runs: list, out: Path) -> list[Path]:
+    """Table II, the ablation, the figures and ``summary.json`` from every run in ``out``
+    (:func:`group_runs`: one section per setup); prints the tables; returns the paths
+    written."""
+    out = Path(out)
+    setups = group_runs(runs, cfg)
+    common = _common(setups)
+    sections, summary_setups = [], []
+    for s in setups:
+        rows_of = {
+            name: [{"contact": c, "object": o, **stats(recs)} for (c, o), recs in cells.items()]
+            for name, cells in s["variants"].items()
+        }
+        main = "learned" if "learned" in rows_of else next(iter(rows_of), None)
+        title = f"## {_setup_title(s['label'])}: Table II ({main} priorities)\n\n"
+        if main is None:
+            sections.append(title + "no reproductions\n")
+        else:
+            sections.append(title + markdown(rows_of[main], rows_of.get("learned+sampled")))
+        summary_setups.append(
+            {
+                "label": s["label"],
+                "values": s["values"],
+                "config": s["config"],
+                "n_runs": s["n_runs"],
+                "variants": {
+                    name: {
+                        "cells": rows,
+                        "all": aggregate(
+                            [r for recs in s["variants"][name].values() for r in recs]
+                        ),
+                    }
+                    for name, rows in rows_of.items()
+                },
+                "trace": s["traces"] or None,
+            }
+        )
+    ablation = ablation_markdown(setups)
+    n_runs = sum(s["n_runs"] for s in setups)
+    head = (
+        "# Table II (paper Sec. V-D) on the simulated iCub\n\n"
+        f"{n_runs} runs in {len(setups)} setup(s)" + (f"; {common}" if common else "") + ".\n\n"
+    )
+    text = head + "\n".join(sections) + "\n## Priority ablation (all cells)\n\n" + ablation
+    paths = [out / "table2.md", out / "paths.png", out / "summary.json"]
+    with atomic_open(paths[0], "w") as f:
+        f.write(text)
+    plot(setups, paths[1], common)
+    traced = next((s for s in setups if "learned" in s["traces"]), None)
+    if traced is not None:
+        tr = dict(traced["traces"])
+        if len(setups) > 1:
+            tr["learned"] = {**tr["learned"], "setup": _setup_title(traced["label"])}
+        plot_trace(tr, out / "priorities.png")
+        paths.insert(2, out / "priorities.png")
+    summary = {
+        "n_runs": n_runs,
+        "setups": summary_setups,
+        "paper": {f"{c}-{o}": v for (c, o), v in PAPER.items()},
+    }
+    save_json(paths[-1], summary, kind=SUMMARY_KIND, version=SUMMARY_VERSION)
+    print(text)
+    return paths

@@ -1,6 +1,6 @@
-"""One Table II cell: a contact location × an object, ``n_reproductions`` in MuJoCo.
+"""One Table II reproduction: a contact location × an object, in MuJoCo.
 
-    python -m experiments.v_d.run contact=green object=cake solver=qp
+    python -m experiments v_d cell contact=green object=cake solver=qp rep=0
 
 The teacher demonstrates one arm at a time (:mod:`wbc.demonstrations`: a smooth path from a
 start near home, scattered like the reproductions' start, through a via-point, turned into
@@ -17,13 +17,14 @@ table.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import time
 from pathlib import Path
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from experiments._common import cached_record, hydra_cli
 from experiments.v_d import scene
 from experiments.v_d.tasks import (
     LEFT_CONTACT_FRAME,
@@ -45,38 +46,49 @@ from wbc.robots import Robot, get_robot
 from wbc.solvers import available_solvers, weight_shares
 from wbc.tasks import DefaultPrior, FrameProMPTask, JointPrior
 
-REP_KIND = "wbc.experiments.v_d.reproduction"
-REP_VERSION = 3
 PATH_STRIDE = 10  # keep every 10th tick of the hand paths in the result file
 SAMPLE_RATE = 100.0  # [Hz] of the demonstrations
 PRIOR_DEMOS = ("all", "own")  # what the joint prior is learned from (own_prior)
+PRIORS = ("joint", "default")  # the prior of the whole body (build)
 HAND_GEOMS = ("l_hand_palm",)  # the left hand's geometry that must touch the table
 
 
-def check_config(cfg: DictConfig) -> None:
-    """Typed errors for a malformed configuration, naming the key."""
-    if cfg.contact not in scene.CONTACTS:
-        raise UnknownNameError("contact", str(cfg.contact), list(scene.CONTACTS))
-    if cfg.object not in scene.OBJECTS:
-        raise UnknownNameError("object", str(cfg.object), list(scene.OBJECTS))
-    if cfg.solver.name not in available_solvers():
-        raise UnknownNameError("solver.name", str(cfg.solver.name), available_solvers())
-    if cfg.prior not in ("joint", "default"):
-        raise UnknownNameError("prior", str(cfg.prior), ["joint", "default"])
-    if cfg.priorities not in PRIORITY_ABLATIONS:
-        raise UnknownNameError("priorities", str(cfg.priorities), list(PRIORITY_ABLATIONS))
-    if cfg.prior_demos not in PRIOR_DEMOS:
-        raise UnknownNameError("prior_demos", str(cfg.prior_demos), list(PRIOR_DEMOS))
-    if not isinstance(cfg.robust, bool):
-        raise InvalidInputError("robust", f"expected true or false, got {cfg.robust!r}")
-    if not float(cfg.prior_scale) > 0:
-        raise InvalidInputError("prior_scale", f"expected a positive factor, got {cfg.prior_scale}")
-    if not isinstance(cfg.stochastic, bool):
-        raise InvalidInputError("stochastic", f"expected true or false, got {cfg.stochastic!r}")
-    if int(cfg.n_reproductions) < 1:
-        raise InvalidInputError("n_reproductions", f"expected >= 1, got {cfg.n_reproductions}")
-    if not float(cfg.dt) > 0:
-        raise InvalidInputError("dt", f"expected a positive step [s], got {cfg.dt}")
+def check_values(cfg: DictConfig) -> None:
+    """The checks a typed schema cannot express (a name in a list, a value in a range):
+    typed errors naming the key. The types themselves are the schema's
+    (:class:`experiments.v_d.VDConfig`)."""
+    names = {
+        "contact": (cfg.contact, list(scene.CONTACTS)),
+        "object": (cfg.object, list(scene.OBJECTS)),
+        "solver.name": (cfg.solver.name, available_solvers()),
+        "prior": (cfg.prior, list(PRIORS)),
+        "priorities": (cfg.priorities, list(PRIORITY_ABLATIONS)),
+        "prior_demos": (cfg.prior_demos, list(PRIOR_DEMOS)),
+    }
+    for key, (value, known) in names.items():
+        if value not in known:
+            raise UnknownNameError(key, str(value), known)
+    positive = {
+        "prior_scale": (cfg.prior_scale, "a positive factor"),
+        "dt": (cfg.dt, "a positive step [s]"),
+        "demos.duration": (cfg.demos.duration, "a positive duration [s]"),
+    }
+    for key, (value, what) in positive.items():
+        if not value > 0:
+            raise InvalidInputError(key, f"expected {what}, got {value}")
+    at_least = {
+        "n_reproductions": (cfg.n_reproductions, 1),
+        "rep": (cfg.rep, 0),
+        "demos.n_demos": (cfg.demos.n_demos, 2),
+        "demos.n_basis": (cfg.demos.n_basis, 2),
+    }
+    for key, (value, low) in at_least.items():
+        if value < low:
+            raise InvalidInputError(key, f"expected an integer >= {low}, got {value}")
+    for key in ("init_noise", "settle", "demos.target_noise", "demos.via_noise"):
+        value = OmegaConf.select(cfg, key)
+        if not value >= 0:
+            raise InvalidInputError(key, f"expected a value >= 0, got {value}")
 
 
 # ---------------------------------------------------------------------------- demonstrations
@@ -86,7 +98,8 @@ def demonstrate(
     robot: Robot, frame: str, target: np.ndarray, n: int, rng: np.random.Generator, cfg
 ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """``n`` single-arm demonstrations of ``frame`` reaching ``target`` [m]:
-    ``(times, q, x)`` each, ``x`` the frame's path (T, 3), ``q`` (T, nv). The left hand
+    ``(times, q, x)`` each, ``x`` the frame's path (T, 3), ``q`` (T, nv). ``cfg``: the
+    ``demos`` group (:class:`experiments.v_d.DemosConfig`). The left hand
     (``LEFT_CONTACT_FRAME``) comes from above: a via-point ``approach_height`` over the
     contact location at ``approach_at`` of the duration, then down to the table."""
     model = HandPointModel(robot.model)
@@ -95,20 +108,20 @@ def demonstrate(
     for _ in range(n):
         # each demonstration starts near home, scattered like the reproductions' start: a
         # ProMP whose start has no variance fights any initial offset with huge gains
-        q_start = robot.q_home + rng.normal(0.0, float(cfg.start_noise), model.nv)
+        q_start = robot.q_home + rng.normal(0.0, cfg.start_noise, model.nv)
         q_start = np.clip(q_start, model.q_min, model.q_max)
         model.update(q_start, np.zeros(model.nv))
         home = model.frame_position(frame)
-        duration = float(cfg.duration) * rng.uniform(0.95, 1.05)
+        duration = cfg.duration * rng.uniform(0.95, 1.05)
         t = np.linspace(0.0, duration, round(duration * SAMPLE_RATE) + 1)
-        goal = target + rng.normal(0.0, float(cfg.target_noise), 3)
+        goal = target + rng.normal(0.0, cfg.target_noise, 3)
         if left:  # from above: a via-point over the contact location, then straight down
-            via = goal + rng.normal(0.0, 0.5 * float(cfg.via_noise), 3)
-            via[2] = goal[2] + float(cfg.approach_height)
-            t_via = float(cfg.approach_at) * duration
+            via = goal + rng.normal(0.0, 0.5 * cfg.via_noise, 3)
+            via[2] = goal[2] + cfg.approach_height
+            t_via = cfg.approach_at * duration
         else:
-            via = 0.5 * (home + goal) + rng.normal(0.0, float(cfg.via_noise), 3)
-            via[2] = max(home[2], goal[2]) + 0.04 + rng.normal(0.0, 0.5 * float(cfg.via_noise))
+            via = 0.5 * (home + goal) + rng.normal(0.0, cfg.via_noise, 3)
+            via[2] = max(home[2], goal[2]) + 0.04 + rng.normal(0.0, 0.5 * cfg.via_noise)
             t_via = 0.5 * duration
         x, _, _ = smooth_path([0.0, t_via, duration], np.array([home, via, goal]), t)
         q = inverse_kinematics_path(model, frame, x, q_start)
@@ -116,14 +129,30 @@ def demonstrate(
     return out
 
 
+def library_key(cfg: DictConfig) -> str:
+    """What the library is learned from, as a short hash: the robot and every ``demos``
+    value (resolved: ``demos.start_noise`` follows ``init_noise``)."""
+    what = {
+        "robot": OmegaConf.to_container(cfg.robot, resolve=True),
+        "demos": OmegaConf.to_container(cfg.demos, resolve=True),
+    }
+    text = json.dumps(what, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
 def library_folder(cfg: DictConfig) -> Path:
+    """``<out>/library/seed<s>_demos<n>_basis<N>-<hash>``: one folder per :func:`library_key`
+    (another noise, duration or robot is another library, not the cached one)."""
     d = cfg.demos
-    return Path(cfg.out) / "library" / f"seed{d.seed}_demos{d.n_demos}_basis{d.n_basis}"
+    name = f"seed{d.seed}_demos{d.n_demos}_basis{d.n_basis}-{library_key(cfg)}"
+    return Path(cfg.out) / "library" / name
 
 
 def load_library(cfg: DictConfig, robot: Robot) -> dict[str, ProMP]:
-    """The primitives ``left_<contact>``, ``right_<object>`` and ``joint`` (the prior),
-    learned on first use and read from ``<out>/library`` afterwards."""
+    """The primitives ``left_<contact>``, ``right_<object>``, their joint-space ProMPs
+    ``joint_left_<contact>``, ``joint_right_<object>`` and ``joint`` (the prior, of all the
+    demonstrations), learned on first use and read from :func:`library_folder` afterwards
+    (each file written atomically: two processes learning it at once write the same)."""
     folder = library_folder(cfg)
     names = [f"left_{c}" for c in scene.CONTACTS] + [f"right_{o}" for o in scene.OBJECTS]
     names += [f"joint_{n}" for n in names]  # each primitive's demonstrations in joint space
@@ -135,13 +164,13 @@ def load_library(cfg: DictConfig, robot: Robot) -> dict[str, ProMP]:
         tasks = [(f"left_{c}", LEFT_CONTACT_FRAME, scene.contact_target(c)) for c in scene.CONTACTS]
         tasks += [(f"right_{o}", scene.RIGHT, scene.object_target(o)) for o in scene.OBJECTS]
         for i, (name, frame, target) in enumerate(tasks):
-            rng = np.random.default_rng([int(d.seed), i])
-            demos = demonstrate(robot, frame, target, int(d.n_demos), rng, d)
-            ProMP.fit([(t, x) for t, _, x in demos], n_basis=int(d.n_basis)).save(paths[name])
+            rng = np.random.default_rng([d.seed, i])
+            demos = demonstrate(robot, frame, target, d.n_demos, rng, d)
+            ProMP.fit([(t, x) for t, _, x in demos], n_basis=d.n_basis).save(paths[name])
             q_demos = [(t, q) for t, q, _ in demos]
-            ProMP.fit(q_demos, n_basis=int(d.n_basis)).save(paths[f"joint_{name}"])
+            ProMP.fit(q_demos, n_basis=d.n_basis).save(paths[f"joint_{name}"])
             joint_demos += q_demos
-        ProMP.fit(joint_demos, n_basis=int(d.n_basis)).save(paths["joint"])
+        ProMP.fit(joint_demos, n_basis=d.n_basis).save(paths["joint"])
     return {name: ProMP.load(p) for name, p in paths.items()}
 
 
@@ -191,69 +220,69 @@ def build(cfg: DictConfig, prims: dict[str, ProMP], i: int):
     prior's never), every controller given a generator seeded by ``(seed, 1, i)`` when
     ``cfg.stochastic`` (commands sampled), none otherwise (the mean command). The joint
     prior's priority is ``prior_scale`` times the learned one (``K_ref`` × √c)."""
-    dt = float(cfg.dt)
-    rng = np.random.default_rng([int(cfg.seed), 1, i]) if bool(cfg.stochastic) else None
+    dt = cfg.dt
+    rng = np.random.default_rng([cfg.seed, 1, i]) if cfg.stochastic else None
     left, right = prims[f"left_{cfg.contact}"], prims[f"right_{cfg.object}"]
-    robust = bool(cfg.robust)
     ctrls = ablate_priorities(
         [
-            ProMPController(left, dt, robust=robust, rng=rng),
-            ProMPController(right, dt, robust=robust, rng=rng),
+            ProMPController(left, dt, robust=cfg.robust, rng=rng),
+            ProMPController(right, dt, robust=cfg.robust, rng=rng),
         ],
-        str(cfg.priorities),
+        cfg.priorities,
     )
     tasks = [
         PointProMPTask("left", "l_hand", LEFT_CONTACT_POINT, ctrls[0]),
         FrameProMPTask("right", scene.RIGHT, ctrls[1]),
     ]
     if cfg.prior == "joint":
-        gains = tuple(np.sqrt(float(cfg.prior_scale)) * np.asarray(DEFAULT_PRIORITY_GAINS))
+        gains = tuple(np.sqrt(cfg.prior_scale) * np.asarray(DEFAULT_PRIORITY_GAINS))
         if cfg.prior_demos == "own":
             pm = own_prior(prims[f"joint_left_{cfg.contact}"], prims[f"joint_right_{cfg.object}"])
         else:
             pm = prims["joint"]
         prior = JointPrior(ProMPController(pm, dt, priority_gains=gains, rng=rng))
     else:
-        prior = DefaultPrior(kd=float(cfg.default_prior.kd), sigma=float(cfg.default_prior.sigma))
+        prior = DefaultPrior(kd=cfg.default_prior.kd, sigma=cfg.default_prior.sigma)
     return prior, tasks
 
 
 def _controller(cfg: DictConfig, robot: Robot, prior, tasks) -> Controller:
     options = OmegaConf.to_container(cfg.solver.options, resolve=True) or {}
-    return Controller(
-        robot.model, prior, tasks, str(cfg.solver.name), dt=float(cfg.dt), solver_options=options
-    )
+    return Controller(robot.model, prior, tasks, cfg.solver.name, dt=cfg.dt, solver_options=options)
 
 
 def _start(cfg: DictConfig, robot: Robot, prims: dict[str, ProMP], i: int):
     """``(plant, q0, duration)`` of reproduction ``i``: the scene's plant, ``q_home``
     perturbed by N(0, init_noise²) per joint (seeded by ``(seed, i)``), and the primitives'
     duration plus ``settle`` [s]."""
-    plant = robot.plant(dt=float(cfg.dt), spec=scene.build_spec(robot))
-    rng = np.random.default_rng([int(cfg.seed), i])
-    q0 = robot.q_home + rng.normal(0.0, float(cfg.init_noise), robot.model.nv)
+    plant = robot.plant(dt=cfg.dt, spec=scene.build_spec(robot))
+    rng = np.random.default_rng([cfg.seed, i])
+    q0 = robot.q_home + rng.normal(0.0, cfg.init_noise, robot.model.nv)
     q0 = np.clip(q0, robot.model.q_min, robot.model.q_max)
     left, right = prims[f"left_{cfg.contact}"], prims[f"right_{cfg.object}"]
-    return plant, q0, max(left.duration, right.duration) + float(cfg.settle)
+    return plant, q0, max(left.duration, right.duration) + cfg.settle
 
 
 def reproduce(cfg: DictConfig, robot: Robot, prims: dict[str, ProMP], i: int) -> dict:
-    """Reproduction ``i`` of the cell; returns its result record."""
+    """Reproduction ``i`` of the cell; returns its result record (JSON-able: a failed
+    reproduction has ``failure`` set and ``None`` errors).
+
+    Keys: ``left_error_cm``, ``right_error_cm`` (task point to nominal target at the end
+    [cm]), ``hand_table_contact`` / ``contact_at_end`` (the left palm touched the table at
+    some tick / at the last one), ``first_contact_s`` / ``last_contact_s`` [s] and
+    ``first_contact_point`` (3,) [m] (the left task point then), ``n_contact_ticks``,
+    ``max_penetration_mm``, ``other_contacts``, the limits summary, and the hand paths
+    ``times`` (T,) [s], ``left_path`` / ``right_path`` (T, 3) [m] every ``PATH_STRIDE`` ticks.
+    """
     ctrl = _controller(cfg, robot, *build(cfg, prims, i))
-    options = OmegaConf.to_container(cfg.solver.options, resolve=True) or {}
     plant, q0, duration = _start(cfg, robot, prims, i)
     goal_l, goal_r = scene.contact_target(cfg.contact), scene.object_target(cfg.object)
     record = {
         "contact_location": cfg.contact,
         "object": cfg.object,
         "solver": cfg.solver.name,
-        "options": options,
-        "prior": cfg.prior,
-        "prior_demos": str(cfg.prior_demos),
-        "prior_scale": float(cfg.prior_scale),
-        "robust": bool(cfg.robust),
-        "priorities": str(cfg.priorities),
-        "stochastic": bool(cfg.stochastic),
+        "priorities": cfg.priorities,
+        "stochastic": cfg.stochastic,
         "index": i,
         "left_target": goal_l,
         "right_target": goal_r,
@@ -265,10 +294,12 @@ def reproduce(cfg: DictConfig, robot: Robot, prims: dict[str, ProMP], i: int) ->
         return {
             **record,
             "failure": f"{type(exc).__name__}: {exc}",
-            "left_error_cm": float("nan"),
-            "right_error_cm": float("nan"),
+            "left_error_cm": None,
+            "right_error_cm": None,
             "hand_table_contact": False,
             "contact_at_end": False,
+            "first_contact_s": None,
+            "other_contacts": [],
         }
     xl, xr = roll.task_positions["left"], roll.task_positions["right"]
     hits = [
@@ -289,6 +320,7 @@ def reproduce(cfg: DictConfig, robot: Robot, prims: dict[str, ProMP], i: int) ->
         "contact_at_end": any(k == last for k, _ in hits),
         "last_contact_s": float(roll.times[hits[-1][0]]) if hits else None,
         "first_contact_s": float(roll.times[hits[0][0]]) if hits else None,
+        "first_contact_point": xl[hits[0][0]] if hits else None,
         "n_contact_ticks": len({k for k, _ in hits}),
         "max_penetration_mm": -1e3 * min((d for _, d in hits), default=0.0),
         "other_contacts": sorted(
@@ -302,43 +334,6 @@ def reproduce(cfg: DictConfig, robot: Robot, prims: dict[str, ProMP], i: int) ->
     }
 
 
-def rep_path(cfg: DictConfig, i: int) -> Path:
-    opts = OmegaConf.to_container(cfg.solver.options, resolve=True) or {}
-    key = "__".join(
-        [str(cfg.solver.name), f"prior={cfg.prior}", f"priorities={cfg.priorities}"]
-        + ([f"prior_scale={float(cfg.prior_scale):g}"] if float(cfg.prior_scale) != 1.0 else [])
-        + ([f"prior_demos={cfg.prior_demos}"] if cfg.prior_demos != "all" else [])
-        + (["robust"] if cfg.robust else [])
-        + (["sampled"] if cfg.stochastic else [])
-        + [f"{k}={opts[k]}" for k in sorted(opts)]
-    )
-    return Path(cfg.out) / "runs" / key / f"{cfg.contact}-{cfg.object}" / f"rep_{i:03d}.json"
-
-
-def run(cfg: DictConfig, *, quiet: bool = False) -> list[dict]:
-    """All reproductions of the cell, skipping those already saved; returns their records."""
-    check_config(cfg)
-    robot = get_robot(cfg.robot.name)
-    prims = load_library(cfg, robot)
-    records = []
-    for i in range(int(cfg.n_reproductions)):
-        rec, computed = cached_record(
-            rep_path(cfg, i),
-            lambda i=i: reproduce(cfg, robot, prims, i),
-            cfg,
-            kind=REP_KIND,
-            version=REP_VERSION,
-        )
-        records.append(rec)
-        if computed and not quiet:
-            status = rec["failure"] or (
-                f"left {rec['left_error_cm']:5.2f} cm, right {rec['right_error_cm']:5.2f} cm, "
-                f"touched={rec['hand_table_contact']}, at end={rec['contact_at_end']}"
-            )
-            print(f"[{cfg.contact}-{cfg.object}] {i + 1}: {status}", flush=True)
-    return records
-
-
 def trace(cfg: DictConfig, i: int = 0) -> dict:
     """The priorities along reproduction ``i`` of the cell: the share of each task and of
     the prior (:func:`wbc.solvers.weight_shares`) at every control tick, the square root of
@@ -347,7 +342,7 @@ def trace(cfg: DictConfig, i: int = 0) -> dict:
 
     Returns ``{"times": (T,), "shares": {name: (T,)}, "priority_sd": {task: (G, 3)},
     "priority_times": {task: (G,)}, "sd": {task: (T, 3)}}``."""
-    check_config(cfg)
+    check_values(cfg)
     robot = get_robot(cfg.robot.name)
     prims = load_library(cfg, robot)
     prior, tasks = build(cfg, prims, i)
@@ -365,9 +360,9 @@ def trace(cfg: DictConfig, i: int = 0) -> dict:
     }  # (n_grid, 3) [m/s²] on each controller's grid
     names = {"left": f"left_{cfg.contact}", "right": f"right_{cfg.object}"}
     return {
-        "contact": str(cfg.contact),
-        "object": str(cfg.object),
-        "priorities": str(cfg.priorities),
+        "contact": cfg.contact,
+        "object": cfg.object,
+        "priorities": cfg.priorities,
         "times": times,
         "n_joints": int(robot.model.nv),
         "shares": {k: np.asarray(v) for k, v in shares.items()},
@@ -380,10 +375,3 @@ def trace(cfg: DictConfig, i: int = 0) -> dict:
             for k, p in names.items()
         },
     }
-
-
-main = hydra_cli("v_d", run)
-
-
-if __name__ == "__main__":
-    main()
