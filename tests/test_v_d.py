@@ -17,8 +17,7 @@ from hydra.errors import HydraException
 from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-import experiments
-from experiments._app import Run
+from experiments._app import CONF_DIR, Run
 from experiments.v_d import EXPERIMENT, report, run, scene
 from wbc._io import _plain
 from wbc.errors import InvalidInputError, UnknownNameError
@@ -26,7 +25,6 @@ from wbc.promp import PRIORITY_ABLATIONS
 from wbc.robots import get_robot
 
 BOUND_CM = 5.0  # both task errors at the end of the primitives
-CONF_DIR = Path(experiments.__file__).resolve().parent / "conf"
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +36,7 @@ def out(tmp_path_factory):
 def _compose(*overrides):
     """The v_d schema composed with the shared groups and ``overrides``, as the runner does."""
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        return compose("v_d", overrides=["experiment=v_d", *overrides])
+        return compose("v_d", overrides=list(overrides))
 
 
 def _cfg(tmp_path, *overrides):
@@ -215,21 +213,24 @@ def test_report_keeps_every_run_grouped_by_the_values_that_differ(tmp_path):
     base = _cfg(tmp_path)
     groups = report.group_runs(runs, base)
     labels = [g["label"] for g in groups]
-    assert labels[0] == "seed=0, solver=bayesian"  # the base config's setup first
-    assert sorted(labels) == sorted(
-        f"seed={s}, solver={v}" for s in (0, 1) for v in ("bayesian", "qp")
-    )
+    setups = [(s, v) for s in (0, 1) for v in ("bayesian", "qp")]
+    assert len(set(labels)) == len(setups)
+    label_of = {}
+    for s, v in setups:  # each setup's label names its seed and solver
+        (label,) = [x for x in labels if f"seed={s} " in x and f"solver.name={v}" in x]
+        label_of[(s, v)] = label
+    assert labels[0] == label_of[(0, "bayesian")]  # the base config's setup first
     assert sum(g["n_runs"] for g in groups) == len(runs)
     EXPERIMENT.report(base, runs, tmp_path)
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["n_runs"] == len(runs)
     by_label = {s["label"]: s for s in summary["setups"]}
     for (seed, solver, prio), values in lefts.items():
-        a = by_label[f"seed={seed}, solver={solver}"]["variants"][prio]["all"]
+        a = by_label[label_of[(seed, solver)]]["variants"][prio]["all"]
         np.testing.assert_allclose(a["left_error_cm_mean"], np.mean(values))
         failed = int((seed, solver, prio) == (1, "qp", "learned"))
         assert a["n_reproductions"] == len(values) + failed
-    assert by_label["seed=1, solver=qp"]["variants"]["learned"]["all"]["n_failed"] == 1
+    assert by_label[label_of[(1, "qp")]]["variants"]["learned"]["all"]["n_failed"] == 1
     text = (tmp_path / "table2.md").read_text()
     for label in labels:
         assert f"## {label}: Table II" in text

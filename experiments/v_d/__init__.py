@@ -32,7 +32,7 @@ from typing import Any
 
 from omegaconf import II, DictConfig
 
-from experiments._app import Experiment, ExperimentConfig, Run
+from experiments._app import Experiment, ExperimentConfig, RobotConfig, Run, SolverConfig
 from experiments.v_d import report as _report
 from experiments.v_d import run as _run
 from experiments.v_d import scene
@@ -43,11 +43,6 @@ KINDS = ("reproduction", "trace")
 #: The reproduction whose priorities ``priorities.png`` traces, and the two modes traced.
 TRACE_CELL = ("blue", "marker")
 TRACE_MODES = ("learned", "time_average")
-
-
-@dataclass
-class RobotConfig:
-    name: str = "icub"  # wbc.robots.get_robot(name): the iCub upper body, base fixed at the hip
 
 
 @dataclass
@@ -79,7 +74,8 @@ class VDConfig(ExperimentConfig):
     defaults: list[Any] = field(
         default_factory=lambda: ["_self_", {"robot": "icub"}, {"solver": "bayesian"}]
     )
-    robot: RobotConfig = field(default_factory=RobotConfig)
+    robot: RobotConfig = field(default_factory=RobotConfig)  # the iCub upper body, hip fixed
+    solver: SolverConfig = field(default_factory=SolverConfig)
     kind: str = "reproduction"  # cell key: reproduction | trace (the priorities along rep)
     contact: str = "blue"  # cell key: blue | green | red   (left hand, on the table)
     object: str = "marker"  # cell key: marker | ball | cake  (right hand)
@@ -129,7 +125,8 @@ def variants(cfg: DictConfig) -> list[tuple[str, bool]]:
 
 
 def cells(cfg: DictConfig, done: list[Run]) -> list[list[str]]:
-    """Every variant × contact × object × reproduction, then the trace cells."""
+    """Every variant × contact × object × reproduction, then the trace cells. (The run
+    folder's name reads the overrides from the last: the variant first.)"""
     out = []
     for p, stochastic in variants(cfg):
         for c in scene.CONTACTS:
@@ -138,11 +135,11 @@ def cells(cfg: DictConfig, done: list[Run]) -> list[list[str]]:
                     out.append(
                         [
                             "kind=reproduction",
-                            f"priorities={p}",
-                            f"stochastic={str(stochastic).lower()}",
-                            f"contact={c}",
-                            f"object={o}",
                             f"rep={i}",
+                            f"object={o}",
+                            f"contact={c}",
+                            f"stochastic={str(stochastic).lower()}",
+                            f"priorities={p}",
                         ]
                     )
     if cfg.trace:
@@ -150,12 +147,12 @@ def cells(cfg: DictConfig, done: list[Run]) -> list[list[str]]:
         for mode in TRACE_MODES:
             out.append(
                 [
-                    "kind=trace",
-                    f"priorities={mode}",
-                    "stochastic=false",
-                    f"contact={c}",
-                    f"object={o}",
                     "rep=0",
+                    f"object={o}",
+                    f"contact={c}",
+                    "stochastic=false",
+                    f"priorities={mode}",
+                    "kind=trace",
                 ]
             )
     return out

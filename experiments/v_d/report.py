@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -141,14 +140,26 @@ def _setup_title(label: str) -> str:
     return label or "base config"
 
 
+def _window(points: list, margin: float) -> tuple[tuple[float, float], tuple[float, float]]:
+    """``(x range, y range reversed)`` [m] around top-view points (n, 2), for a top view
+    with the robot's left (+y) on the left."""
+    p = np.asarray(points)
+    return (p[:, 0].min() - margin, p[:, 0].max() + margin), (
+        p[:, 1].max() + margin,
+        p[:, 1].min() - margin,
+    )
+
+
 def plot(setups: list[dict], path: Path, common: str = "") -> None:
     """Hand paths of every reproduction, one column per variant (priorities, sampled or
-    not) and two rows per setup: the top view (left contact point coloured by its contact
-    location, right palm grey; open circles: the contact targets, crosses: the objects;
-    filled triangles: where the left hand first touched the table, red crosses: the end of
-    a left hand that never touched it) and the left contact point's height over time
-    (triangles: the first contact). ``setups``: ``[{"label": str, "variants": {name:
-    {(contact, object): records}}}]``; ``common``: the setup shared by all (the title)."""
+    not) and three rows per setup: the top view of the left hand around the contact
+    locations (its contact point coloured by the location it goes to; open circles: the
+    contact targets; filled triangles: where the left hand first touched the table; red
+    crosses: the end of a left hand that never touched it), the top view of the right palm
+    around the objects (crosses; its end points as dots coloured like the left hand's
+    location), and the left contact point's height over time (triangles: the first
+    contact). ``setups``: ``[{"label": str, "variants": {name: {(contact, object):
+    records}}}]``; ``common``: what every setup shares (in the title)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -160,33 +171,31 @@ def plot(setups: list[dict], path: Path, common: str = "") -> None:
     for s in setups:
         names += [n for n in s["variants"] if n not in names]
     names = sorted(names, key=_variant_order) or ["—"]
-    rows, cols = 2 * max(len(setups), 1), len(names)
+    n_setups = max(len(setups), 1)
+    rows, cols = 3 * n_setups, len(names)
     fig, axes = plt.subplots(
         rows,
         cols,
-        figsize=(3.8 * cols + 0.6, 2.6 * rows),
+        figsize=(3.6 * cols + 0.6, 2.7 * rows + 0.6),
         squeeze=False,
-        gridspec_kw={"height_ratios": [0.6, 1.0] * (rows // 2)},
+        gridspec_kw={"height_ratios": [1.0, 1.0, 0.9] * n_setups},
     )
     (cx, cy), (hx, hy) = _icub.TABLE_CENTER, _icub.TABLE_HALF_SIZE
-    # the top view's window: the targets and every path, 4 cm around (y decreasing: the
-    # robot's left is on the left of the figure)
-    pts = [scene.contact_target(c)[:2] for c in scene.CONTACTS]
-    pts += [scene.object_target(o)[:2] for o in scene.OBJECTS]
+    left_pts = [scene.contact_target(c)[:2] for c in scene.CONTACTS]
+    right_pts = [scene.object_target(o)[:2] for o in scene.OBJECTS]
     for s in setups:
         for runs in s["variants"].values():
             for recs in runs.values():
                 for r in recs:
-                    for key in ("left_path", "right_path"):
-                        if r.get(key) is not None:
-                            pts += list(np.asarray(r[key])[:, :2])
-    pts = np.asarray(pts)
-    xlim = (pts[:, 0].min() - 0.04, pts[:, 0].max() + 0.04)
-    ylim = (pts[:, 1].max() + 0.04, pts[:, 1].min() - 0.07)
+                    if r.get("left_path") is not None:
+                        left_pts += list(np.asarray(r["left_path"])[-len(r["times"]) // 3 :, :2])
+                        right_pts += list(np.asarray(r["right_path"])[:, :2])
+    windows = (_window(left_pts, 0.03), _window(right_pts, 0.03))
     for si, s in enumerate(setups):
         for vi, name in enumerate(names):
-            top, height = axes[2 * si, vi], axes[2 * si + 1, vi]
-            top.add_patch(Rectangle((cy - hy, cx - hx), 2 * hy, 2 * hx, color="0.9", zorder=0))
+            lview, rview, height = (axes[3 * si + k, vi] for k in range(3))
+            for ax in (lview, rview):
+                ax.add_patch(Rectangle((cy - hy, cx - hx), 2 * hy, 2 * hx, color="0.92", zorder=0))
             runs = s["variants"].get(name, {})
             recs_all = [r for recs in runs.values() for r in recs]
             for (contact, _obj), recs in runs.items():
@@ -195,29 +204,32 @@ def plot(setups: list[dict], path: Path, common: str = "") -> None:
                     if r["failure"] or "left_path" not in r:
                         continue
                     xl, xr = np.asarray(r["left_path"]), np.asarray(r["right_path"])
-                    top.plot(xl[:, 1], xl[:, 0], color=color, lw=0.7, alpha=0.6)
-                    top.plot(xr[:, 1], xr[:, 0], color="0.35", lw=0.6, alpha=0.4)
+                    lview.plot(xl[:, 1], xl[:, 0], color=color, lw=0.7, alpha=0.6)
+                    rview.plot(xr[:, 1], xr[:, 0], color="0.45", lw=0.6, alpha=0.5)
+                    rview.plot(xr[-1, 1], xr[-1, 0], "o", ms=3, color=color)
                     z = 100 * (xl[:, 2] - _icub.TABLE_HEIGHT)
                     height.plot(r["times"], z, color=color, lw=0.7, alpha=0.7)
                     if r.get("first_contact_point") is not None:
                         p = np.asarray(r["first_contact_point"])
                         kw = {"marker": "v", "ms": 6, "color": color, "mec": "k", "mew": 0.5}
-                        top.plot(p[1], p[0], ls="none", **kw)
+                        lview.plot(p[1], p[0], ls="none", **kw)
                         t0 = r["first_contact_s"]
                         height.plot(t0, 100 * (p[2] - _icub.TABLE_HEIGHT), ls="none", **kw)
                     else:
-                        top.plot(xl[-1, 1], xl[-1, 0], "x", color="crimson", ms=7, mew=1.5)
+                        lview.plot(xl[-1, 1], xl[-1, 0], "x", color="crimson", ms=7, mew=1.5)
             for c in scene.CONTACTS:
                 g = scene.contact_target(c)
-                top.plot(g[1], g[0], "o", ms=10, mfc="none", mew=1.5, color=scene.COLORS[c])
+                lview.plot(g[1], g[0], "o", ms=12, mfc="none", mew=1.5, color=scene.COLORS[c])
             for o in scene.OBJECTS:
                 g = scene.object_target(o)
-                top.plot(g[1], g[0], "kx", ms=8)
+                rview.plot(g[1], g[0], "kx", ms=9, mew=1.5)
                 if vi == 0:
-                    top.annotate(o, (g[1], g[0]), textcoords="offset points", xytext=(4, 4))
-            top.set_xlim(*ylim)
-            top.set_ylim(*xlim)
-            top.set_aspect("equal", adjustable="box")
+                    rview.annotate(o, (g[1], g[0]), textcoords="offset points", xytext=(5, 4))
+            for ax, (xlim, ylim) in zip((lview, rview), windows):
+                ax.set_xlim(*ylim)
+                ax.set_ylim(*xlim)
+                ax.set_aspect("equal", adjustable="box")
+                ax.set_xlabel("y [m] (left is +y)", fontsize=8)
             a = aggregate(recs_all) if recs_all else None
             head = f"{_setup_title(s['label'])}\n" if len(setups) > 1 else ""
             if a:
@@ -231,15 +243,15 @@ def plot(setups: list[dict], path: Path, common: str = "") -> None:
             else:
                 head += f"{name}: no runs"
                 height.axis("off")
-            top.set_title(head, fontsize=8)
+            lview.set_title(head, fontsize=8)
             height.axhline(0.0, color="k", lw=1)
             height.axhline(-100 * scene.CONTACT_DEPTH, color="k", ls="--", lw=0.8)
             height.set_xlabel("t [s]", fontsize=8)
             if vi == 0:
-                top.set_ylabel("x [m] (forward)", fontsize=8)
+                lview.set_ylabel("left hand: x [m]", fontsize=8)
+                rview.set_ylabel("right palm: x [m]", fontsize=8)
                 height.set_ylabel("left contact point\nabove the table [cm]", fontsize=8)
-            top.set_xlabel("y [m] (left is +y)", fontsize=8)
-            for ax in (top, height):
+            for ax in (lview, rview, height):
                 ax.tick_params(labelsize=7)
                 ax.grid(True, alpha=0.25)
     handles = [
@@ -247,7 +259,7 @@ def plot(setups: list[dict], path: Path, common: str = "") -> None:
         for c in scene.CONTACTS
     ]
     handles += [
-        Line2D([], [], color="0.35", lw=1, label="right palm"),
+        Line2D([], [], color="0.45", lw=1, label="right palm (dot: its end)"),
         Line2D([], [], marker="o", mfc="none", color="k", ls="none", label="contact target"),
         Line2D([], [], marker="x", color="k", ls="none", label="object"),
         Line2D(
@@ -259,7 +271,7 @@ def plot(setups: list[dict], path: Path, common: str = "") -> None:
     fig.legend(handles=handles, loc="lower center", ncol=5, fontsize=8)
     title = "Table II: nine contact × object combinations, never demonstrated together"
     fig.suptitle(title + (f"  ({common})" if common else ""), fontsize=10)
-    fig.tight_layout(rect=(0, 0.1 / rows, 1, 1 - 0.06 / rows))
+    fig.tight_layout(rect=(0, 0.5 / fig.get_figheight(), 1, 1 - 0.3 / fig.get_figheight()))
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_open(path, "wb") as f:
         fig.savefig(f, format="png", dpi=90)
@@ -327,73 +339,38 @@ NOT_SETUP = (*CELL_KEYS, "out", "experiment", "defaults")
 NOT_SETUP += ("n_reproductions", "ablations", "sampled", "trace")
 
 
-def _flat(d: dict, prefix: str = "") -> dict[str, str]:
-    """Dotted keys of a nested config and their values as canonical JSON text."""
-    out = {}
-    for k, v in d.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, dict) and v:
-            out.update(_flat(v, key + "."))
-        else:
-            out[key] = json.dumps(v, sort_keys=True)
-    return out
-
-
-def _setup_values(config: dict) -> dict[str, str]:
-    flat = _flat(config)
-    return {k: v for k, v in flat.items() if k.split(".")[0] not in NOT_SETUP}
-
-
 def _variant_order(name: str) -> tuple:
     base, _, sampled = name.partition("+")
     order = list(PRIORITY_ABLATIONS)
     return (bool(sampled), order.index(base) if base in order else len(order), name)
 
 
-def _label(values: dict[str, str]) -> str:
-    parts = []
-    for k, v in values.items():
-        text = json.loads(v)
-        text = "—" if text is None else text
-        parts.append(f"{'solver' if k == 'solver.name' else k}={text}")
-    return ", ".join(parts)
-
-
 def group_runs(runs: list, cfg=None) -> list[dict]:
-    """The runs grouped by setup: the config values (other than the cell keys
-    :data:`CELL_KEYS` and the counts) that differ between runs. The setup of ``cfg`` (the
-    base config, when it has runs) comes first, the others sorted by label; a solver option
-    that only follows the solver (``form`` for bayesian, ``backend`` for qp) is not in the
-    label.
+    """The runs grouped by setup: the config values that set a run apart from the others
+    (:func:`experiments._app.variant_labels`, less the cell keys :data:`CELL_KEYS` and the
+    counts). The setup of ``cfg`` (the base config, when it has runs) comes first, the
+    others sorted by label.
 
-    Returns ``[{"label": str, "values": {key: value}, "config": dict (the first run's),
+    Returns ``[{"label": str, "config": dict (the first run's, less the cell keys),
     "variants": {name: {(contact, object): [records by rep]}}, "traces": {priorities:
     record}, "n_runs": int}]``."""
-    flats = [_setup_values(r.config) for r in runs]
-    keys = sorted({k for f in flats for k in f})
-    missing = json.dumps(None)
-    varying = [k for k in keys if len({f.get(k, missing) for f in flats}) > 1]
-    solver_of = [f.get("solver.name", missing) for f in flats]
+    from experiments._app import Run, variant_labels
 
-    def follows_solver(k: str) -> bool:
-        if not k.startswith("solver.options.") or "solver.name" not in varying:
-            return False
-        seen: dict[str, str] = {}
-        for s, f in zip(solver_of, flats):
-            if seen.setdefault(s, f.get(k, missing)) != f.get(k, missing):
-                return False
-        return True
+    labels = variant_labels(runs, NOT_SETUP)
+    base = None
+    if cfg is not None and runs:
+        from omegaconf import OmegaConf
 
-    varying = [k for k in varying if not follows_solver(k)]
-    groups: dict[tuple, dict] = {}
-    for run, f in zip(runs, flats):
-        values = {k: f.get(k, missing) for k in varying}
-        key = tuple(values.values())
+        plain = OmegaConf.to_container(cfg, resolve=True)
+        plain.pop("hydra", None)
+        both = variant_labels([*runs, Run(plain, {}, (), Path("."), 0.0)], NOT_SETUP)
+        base = next((labels[i] for i, b in enumerate(both[:-1]) if b == both[-1]), None)
+    groups: dict[str, dict] = {}
+    for run, label in zip(runs, labels):
         g = groups.setdefault(
-            key,
+            label,
             {
-                "label": _label(values),
-                "values": {k: json.loads(v) for k, v in values.items()},
+                "label": label,
                 "config": {k: v for k, v in run.config.items() if k not in CELL_KEYS},
                 "variants": {},
                 "traces": {},
@@ -409,18 +386,10 @@ def group_runs(runs: list, cfg=None) -> list[dict]:
         name = variant_name(c["priorities"], c["stochastic"])
         cell = (c["contact"], c["object"])
         g["_reps"].setdefault(name, {}).setdefault(cell, []).append((c["rep"], run.record))
-    base = None
-    if cfg is not None:
-        from omegaconf import OmegaConf
-
-        plain = OmegaConf.to_container(cfg, resolve=True)
-        plain = {k: v for k, v in plain.items() if k != "hydra"}
-        f = _setup_values(plain)
-        base = tuple(f.get(k, missing) for k in varying)
     order = list(scene.CONTACTS), list(scene.OBJECTS)
-    out = sorted(groups.items(), key=lambda kv: (kv[0] != base, kv[1]["label"]))
     result = []
-    for _, g in out:
+    for label in sorted(groups, key=lambda k: (k != base, k)):
+        g = groups[label]
         reps = g.pop("_reps")
         for name in sorted(reps, key=_variant_order):
             cells = sorted(reps[name], key=lambda k: (order[0].index(k[0]), order[1].index(k[1])))
@@ -475,7 +444,7 @@ def _common(setups: list[dict]) -> str:
     """What every setup shares that a reader asks first: the solver and its options."""
     conf = setups[0]["config"] if setups else {}
     solver = conf.get("solver", {})
-    if not solver or any("solver.name" in s["values"] for s in setups):
+    if not solver or any("solver." in s["label"] for s in setups):
         return ""
     opts = ", ".join(f"{k}={v}" for k, v in sorted((solver.get("options") or {}).items()))
     return f"solver {solver.get('name')}" + (f" ({opts})" if opts else "")
@@ -503,7 +472,6 @@ def report(cfg, runs: list, out: Path) -> list[Path]:
         summary_setups.append(
             {
                 "label": s["label"],
-                "values": s["values"],
                 "config": s["config"],
                 "n_runs": s["n_runs"],
                 "variants": {
