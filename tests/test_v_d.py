@@ -50,6 +50,9 @@ def _run(cfg, record) -> Run:
 
 
 def test_left_hand_touches_table_and_both_reach(out):
+    """Two reproductions, and the first filmed (a media cell, small and at a low rate
+    here): the same simulation, so the same errors; the report puts the cells in the
+    table, the frames in ``frames.png`` and copies the video unchanged."""
     cells = [_cfg(out, "contact=blue", "object=marker", "solver=qp", f"rep={i}") for i in (0, 1)]
     EXPERIMENT.prepare(cells[0])
     records = [EXPERIMENT.run_cell(c, out) for c in cells]
@@ -61,18 +64,37 @@ def test_left_hand_touches_table_and_both_reach(out):
         # the first touch is on the table top, at the contact location (within 3 cm)
         p = np.asarray(r["first_contact_point"])
         assert np.linalg.norm(p[:2] - scene.contact_target("blue")[:2]) < 0.03
-    # two reproductions start apart; one cell is deterministic given its config
-    assert records[0]["left_error_cm"] != records[1]["left_error_cm"]
-    again = EXPERIMENT.run_cell(cells[0], out)
-    assert again["left_error_cm"] == records[0]["left_error_cm"]
-    np.testing.assert_array_equal(again["left_path"], records[0]["left_path"])
-    # the report of these runs: the table has the cell, the figure and summary are written
+    assert records[0]["left_error_cm"] != records[1]["left_error_cm"]  # two starts
+    # the film of reproduction 0: deterministic, the same run as the reproduction cell
+    film = _cfg(out, "contact=blue", "object=marker", "solver=qp", "kind=media")
+    folder = out / "media_run"
+    rec = run.media(film, folder, 0, fps=4.0, size=(160, 120))
+    assert rec["left_error_cm"] == records[0]["left_error_cm"]
+    assert rec["right_error_cm"] == records[0]["right_error_cm"]
+    data = np.load(folder / "frames.npz")
+    assert data["frames"].shape == (len(run.MEDIA_TIMES), 120, 160, 3)
+    assert data["frames"].dtype == np.uint8
+    np.testing.assert_allclose(data["times"][:-1], run.MEDIA_TIMES[:-1])
+    assert data["times"][-1] <= run.MEDIA_TIMES[-1]
+    # the robot moved between the first and the last frame
+    assert np.abs(data["frames"][0].astype(int) - data["frames"][-1]).mean() > 1.0
+    # one video frame every 1/4 s of the run, from t = 0 to its last tick (about 2 s)
+    assert 1.9 < rec["end_s"] < 2.1
+    assert rec["n_video_frames"] == int(np.floor(rec["end_s"] * 4.0 + 1e-9)) + 1
+    video = (folder / "reproduction.mp4").read_bytes()
+    assert video[4:8] == b"ftyp"  # an MP4 container
+    # the report of these runs
     runs = [_run(c, r) for c, r in zip(cells, records)]
+    media_run = _run(film, {"kind": "media", **rec})
+    runs.append(Run(media_run.config, media_run.record, (), folder, 0.0))
     paths = EXPERIMENT.report(cells[0], runs, out / "report")
-    assert {p.name for p in paths} == {"table2.md", "paths.png", "summary.json"}
+    names = {p.relative_to(out / "report").as_posix() for p in paths}
+    assert names == {"table2.md", "paths.png", "frames.png", "videos/learned.mp4", "summary.json"}
+    assert (out / "report" / "videos" / "learned.mp4").read_bytes() == video
     text = (out / "report" / "table2.md").read_text()
     mean = np.mean([r["left_error_cm"] for r in records])
     assert f"| Blue — Marker | {mean:.2f} ± " in text
+    assert "3 runs in 1 setup(s)" in text
 
 
 def test_library_is_keyed_by_what_it_is_learned_from(out):
@@ -86,7 +108,8 @@ def test_library_is_keyed_by_what_it_is_learned_from(out):
 def test_cells_cover_every_variant_combination_and_reproduction(out):
     n_variants = len(PRIORITY_ABLATIONS) + 1  # + the learned priorities sampled
     cells = EXPERIMENT.cells(_cfg(out, "n_reproductions=3"), [])
-    assert len(cells) == n_variants * 9 * 3 + 2  # + the two priority traces
+    # + the two priority traces + one film per variant
+    assert len(cells) == n_variants * 9 * 3 + 2 + n_variants
     assert len({tuple(ov) for ov in cells}) == len(cells)
     cells = EXPERIMENT.cells(_cfg(out, "n_reproductions=1"), [])
     keys = set()
@@ -99,14 +122,16 @@ def test_cells_cover_every_variant_combination_and_reproduction(out):
         ("learned", True),
     }
     assert {k[1] for k in keys if k[0] == "trace"} == {"learned", "time_average"}
-    few = EXPERIMENT.cells(
-        _cfg(out, "n_reproductions=1", "ablations=[equal]", "sampled=false", "trace=false"), []
-    )
+    films = {k[1:] for k in keys if k[0] == "media"}
+    assert {k[:2] for k in films} == {k[1:3] for k in keys if k[0] == "reproduction"}
+    assert {k[2:] for k in films} == {("green", "ball", 0)}
+    only = ["n_reproductions=1", "ablations=[equal]", "sampled=false", "trace=false", "media=false"]
+    few = EXPERIMENT.cells(_cfg(out, *only), [])
     assert len(few) == 9 and all("priorities=equal" in ov for ov in few)
     with pytest.raises(UnknownNameError) as e:
         EXPERIMENT.cells(_cfg(out, "ablations=[learned,greedy]"), [])
     assert e.value.param == "ablations"
-    for key in ("n_reproductions", "ablations", "sampled", "trace"):
+    for key in ("n_reproductions", "ablations", "sampled", "trace", "media"):
         assert key in EXPERIMENT.not_in_key
 
 

@@ -3,7 +3,7 @@ its left hand while its right hand reaches an object; all nine combinations repr
 prioritising two single-arm primitives that were never demonstrated together.
 
     python -m experiments v_d                        # every cell below, then the report
-    python -m experiments v_d ablations=[learned] sampled=false     # Table II alone
+    python -m experiments v_d ablations=[learned] sampled=false trace=false media=false
     python -m experiments v_d cell contact=red object=cake priorities=equal stochastic=true
     python -m experiments v_d report                 # rebuild from every run in results/v_d
 
@@ -14,11 +14,12 @@ prioritising two single-arm primitives that were never demonstrated together.
    priorities, :data:`wbc.promp.PRIORITY_ABLATIONS`) with the mean command, and the learned
    priorities with sampled commands (``stochastic=true``; ``sampled=false`` leaves it out);
    two ``kind=trace`` cells trace the priorities along one reproduction (blue — marker,
-   learned and time-average),
+   learned and time-average), and one ``kind=media`` cell per variant films reproduction 0
+   of green — ball (``media=false`` leaves them out),
 3. the report: ``<out>/table2.md`` (Table II per setup and the ablation), ``paths.png``,
-   ``priorities.png`` and ``summary.json``, from every run in ``<out>``: runs made with other
-   values (``-m seed=0,1``, ``solver=qp``) are their own setup, labelled by the values that
-   differ.
+   ``priorities.png``, ``frames.png``, ``videos/<variant>.mp4`` and ``summary.json``, from
+   every run in ``<out>``: runs made with other values (``-m seed=0,1``, ``solver=qp``) are
+   their own setup, labelled by the values that differ.
 
 :mod:`.run` one reproduction, :mod:`.report` the tables and figures, :mod:`.tasks` the left
 hand's contact point, :mod:`.scene` the scene. See ``docs/results.md`` (Sec. V-D).
@@ -39,10 +40,12 @@ from experiments.v_d import scene
 from wbc.errors import InvalidInputError, UnknownNameError
 from wbc.promp import PRIORITY_ABLATIONS
 
-KINDS = ("reproduction", "trace")
+KINDS = ("reproduction", "trace", "media")
 #: The reproduction whose priorities ``priorities.png`` traces, and the two modes traced.
 TRACE_CELL = ("blue", "marker")
 TRACE_MODES = ("learned", "time_average")
+#: The combination filmed (reproduction 0, every variant): where the variants differ most.
+MEDIA_CELL = ("green", "ball")
 
 
 @dataclass
@@ -77,6 +80,7 @@ class VDConfig(ExperimentConfig):
     robot: RobotConfig = field(default_factory=RobotConfig)  # the iCub upper body, hip fixed
     solver: SolverConfig = field(default_factory=SolverConfig)
     kind: str = "reproduction"  # cell key: reproduction | trace (the priorities along rep)
+    # | media (rep filmed: frames and an MP4)
     contact: str = "blue"  # cell key: blue | green | red   (left hand, on the table)
     object: str = "marker"  # cell key: marker | ball | cake  (right hand)
     rep: int = 0  # cell key: which reproduction (its start and its sampled commands)
@@ -105,6 +109,7 @@ class VDConfig(ExperimentConfig):
     # priority variants run with the mean command
     sampled: bool = True  # also the learned priorities with sampled commands
     trace: bool = True  # also the two trace cells (priorities.png)
+    media: bool = True  # also one media cell per variant (frames.png, videos/<variant>.mp4)
 
 
 def _check_lists(cfg: DictConfig) -> None:
@@ -142,6 +147,19 @@ def cells(cfg: DictConfig, done: list[Run]) -> list[list[str]]:
                             f"priorities={p}",
                         ]
                     )
+    if cfg.media:
+        c, o = MEDIA_CELL
+        for p, stochastic in variants(cfg):
+            out.append(
+                [
+                    "rep=0",
+                    f"object={o}",
+                    f"contact={c}",
+                    f"stochastic={str(stochastic).lower()}",
+                    f"priorities={p}",
+                    "kind=media",
+                ]
+            )
     if cfg.trace:
         c, o = TRACE_CELL
         for mode in TRACE_MODES:
@@ -175,6 +193,8 @@ def run_cell(cfg: DictConfig, folder: Path) -> dict:
     _run.check_values(cfg)
     if cfg.kind == "trace":
         return {"kind": "trace", **_run.trace(cfg, cfg.rep)}
+    if cfg.kind == "media":
+        return {"kind": "media", **_run.media(cfg, folder, cfg.rep)}
     robot = get_robot(cfg.robot.name)
     prims = _run.load_library(cfg, robot)
     return {"kind": "reproduction", **_run.reproduce(cfg, robot, prims, cfg.rep)}
@@ -187,6 +207,8 @@ def describe(run: Run) -> str:
     where = f"{name:16s} {c['contact']:5s} {c['object']:6s} rep {c['rep']}"
     if r.get("kind") == "trace":
         return f"trace {where}: {len(r['times'])} ticks"
+    if r.get("kind") == "media" and not r["failure"]:
+        return f"media {where}: {len(r['frame_times'])} frames, {r['n_video_frames']}-frame video"
     if r["failure"]:
         return f"{where}: FAILED {r['failure']}"
     return (
@@ -203,7 +225,7 @@ EXPERIMENT = Experiment(
     report=_report.report,
     describe=describe,
     version=1,
-    not_in_key=("n_reproductions", "ablations", "sampled", "trace"),
+    not_in_key=("n_reproductions", "ablations", "sampled", "trace", "media"),
     prepare=prepare,
     doc=__doc__,
 )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -336,7 +337,7 @@ def plot_trace(tr: dict, path: Path) -> None:
 #: combination, the reproduction; and keys that never change a record.
 CELL_KEYS = ("kind", "contact", "object", "rep", "priorities", "stochastic")
 NOT_SETUP = (*CELL_KEYS, "out", "experiment", "defaults")
-NOT_SETUP += ("n_reproductions", "ablations", "sampled", "trace")
+NOT_SETUP += ("n_reproductions", "ablations", "sampled", "trace", "media")
 
 
 def _variant_order(name: str) -> tuple:
@@ -353,7 +354,7 @@ def group_runs(runs: list, cfg=None) -> list[dict]:
 
     Returns ``[{"label": str, "config": dict (the first run's, less the cell keys),
     "variants": {name: {(contact, object): [records by rep]}}, "traces": {priorities:
-    record}, "n_runs": int}]``."""
+    record}, "media": {name: Run}, "n_runs": int}]``."""
     from experiments._app import Run, variant_labels
 
     labels = variant_labels(runs, NOT_SETUP)
@@ -374,16 +375,20 @@ def group_runs(runs: list, cfg=None) -> list[dict]:
                 "config": {k: v for k, v in run.config.items() if k not in CELL_KEYS},
                 "variants": {},
                 "traces": {},
+                "media": {},
                 "n_runs": 0,
                 "_reps": {},
             },
         )
         g["n_runs"] += 1
         c = run.config
+        name = variant_name(c["priorities"], c["stochastic"])
         if c["kind"] == "trace":
             g["traces"][c["priorities"]] = run.record
             continue
-        name = variant_name(c["priorities"], c["stochastic"])
+        if c["kind"] == "media":
+            g["media"][name] = run
+            continue
         cell = (c["contact"], c["object"])
         g["_reps"].setdefault(name, {}).setdefault(cell, []).append((c["rep"], run.record))
     order = list(scene.CONTACTS), list(scene.OBJECTS)
@@ -450,6 +455,52 @@ def _common(setups: list[dict]) -> str:
     return f"solver {solver.get('name')}" + (f" ({opts})" if opts else "")
 
 
+def write_media(setup: dict, out: Path, slug: str = "", labelled: bool = False) -> list[Path]:
+    """``frames<slug>.png`` (one row per variant of the setup's media runs, one column per
+    frame time) and ``videos<slug>/<variant>.mp4`` (each media run's video, copied) under
+    ``out``; returns the paths written. A media run whose files are missing or unreadable is
+    named in the figure's title, not dropped silently."""
+    from wbc._io import load_npz
+    from wbc.errors import FileFormatError
+    from wbc.viz import frames_grid
+
+    rows, times, missing, paths = {}, None, [], []
+    for name in sorted(setup["media"], key=_variant_order):
+        run = setup["media"][name]
+        r = run.record
+        if r["failure"] or not r.get("frames"):
+            missing.append(f"{name} (failed)")
+            continue
+        try:
+            data = load_npz(Path(run.folder) / r["frames"], "V-D media frames")
+            video = (Path(run.folder) / r["video"]).read_bytes()
+        except (FileFormatError, OSError):
+            missing.append(f"{name} (files missing)")
+            continue
+        label = (
+            f"{name}\nleft {r['left_error_cm']:.1f} cm, right {r['right_error_cm']:.1f} cm"
+            f"\n{'touched' if r['hand_table_contact'] else 'no touch'}"
+        )
+        rows[label] = data["frames"]
+        times = data["times"]
+        target = out / f"videos{slug}" / f"{name}.mp4"
+        with atomic_open(target, "wb") as f:
+            f.write(video)
+        paths.append(target)
+    if rows:
+        run = next(iter(setup["media"].values()))
+        c = run.config
+        title = f"V-D, {c['contact']} — {c['object']}, reproduction {c['rep']}"
+        if labelled:
+            title += f" ({_setup_title(setup['label'])})"
+        if missing:
+            title += "; not shown: " + ", ".join(missing)
+        path = out / f"frames{slug}.png"
+        frames_grid(rows, path, titles=[f"t = {t:.2f} s" for t in times], suptitle=title)
+        paths.insert(0, path)
+    return paths
+
+
 def report(cfg, runs: list, out: Path) -> list[Path]:
     """Table II, the ablation, the figures and ``summary.json`` from every run in ``out``
     (:func:`group_runs`: one section per setup); prints the tables; returns the paths
@@ -484,6 +535,7 @@ def report(cfg, runs: list, out: Path) -> list[Path]:
                     for name, rows in rows_of.items()
                 },
                 "trace": s["traces"] or None,
+                "media": {name: str(run.folder) for name, run in s["media"].items()} or None,
             }
         )
     ablation = ablation_markdown(setups)
@@ -493,7 +545,7 @@ def report(cfg, runs: list, out: Path) -> list[Path]:
         f"{n_runs} runs in {len(setups)} setup(s)" + (f"; {common}" if common else "") + ".\n\n"
     )
     text = head + "\n".join(sections) + "\n## Priority ablation (all cells)\n\n" + ablation
-    paths = [out / "table2.md", out / "paths.png", out / "summary.json"]
+    paths = [out / "table2.md", out / "paths.png"]
     with atomic_open(paths[0], "w") as f:
         f.write(text)
     plot(setups, paths[1], common)
@@ -503,12 +555,19 @@ def report(cfg, runs: list, out: Path) -> list[Path]:
         if len(setups) > 1:
             tr["learned"] = {**tr["learned"], "setup": _setup_title(traced["label"])}
         plot_trace(tr, out / "priorities.png")
-        paths.insert(2, out / "priorities.png")
+        paths.append(out / "priorities.png")
+    media = [s for s in setups if s["media"]]
+    for k, s in enumerate(media):
+        slug = "" if k == 0 else "_" + (re.sub(r"[^\w.=-]+", "_", s["label"]) or str(k))
+        paths += write_media(s, out, slug, len(setups) > 1)
     summary = {
         "n_runs": n_runs,
         "setups": summary_setups,
         "paper": {f"{c}-{o}": v for (c, o), v in PAPER.items()},
     }
-    save_json(paths[-1], summary, kind=SUMMARY_KIND, version=SUMMARY_VERSION)
+    summary_path = save_json(
+        out / "summary.json", summary, kind=SUMMARY_KIND, version=SUMMARY_VERSION
+    )
+    paths.append(summary_path)
     print(text)
     return paths

@@ -32,6 +32,7 @@ from experiments.v_d.tasks import (
     HandPointModel,
     PointProMPTask,
 )
+from wbc._io import atomic_open
 from wbc.control import Controller, simulate
 from wbc.demonstrations import inverse_kinematics_path, smooth_path
 from wbc.errors import InvalidInputError, UnknownNameError, WbcError
@@ -265,7 +266,13 @@ def _start(cfg: DictConfig, robot: Robot, prims: dict[str, ProMP], i: int):
 
 def reproduce(cfg: DictConfig, robot: Robot, prims: dict[str, ProMP], i: int) -> dict:
     """Reproduction ``i`` of the cell; returns its result record (JSON-able: a failed
-    reproduction has ``failure`` set and ``None`` errors).
+    reproduction has ``failure`` set and ``None`` errors). See :func:`reproduce_rollout`."""
+    return reproduce_rollout(cfg, robot, prims, i)[0]
+
+
+def reproduce_rollout(cfg: DictConfig, robot: Robot, prims: dict[str, ProMP], i: int):
+    """Reproduction ``i`` of the cell: ``(record, plant, rollout)`` (``rollout`` None when
+    the simulation failed).
 
     Keys: ``left_error_cm``, ``right_error_cm`` (task point to nominal target at the end
     [cm]), ``hand_table_contact`` / ``contact_at_end`` (the left palm touched the table at
@@ -291,7 +298,7 @@ def reproduce(cfg: DictConfig, robot: Robot, prims: dict[str, ProMP], i: int) ->
     try:
         roll = simulate(plant, ctrl, duration, q0=q0)
     except WbcError as exc:  # a solver failure, a blow-up: recorded
-        return {
+        failed = {
             **record,
             "failure": f"{type(exc).__name__}: {exc}",
             "left_error_cm": None,
@@ -301,6 +308,7 @@ def reproduce(cfg: DictConfig, robot: Robot, prims: dict[str, ProMP], i: int) ->
             "first_contact_s": None,
             "other_contacts": [],
         }
+        return failed, plant, None
     xl, xr = roll.task_positions["left"], roll.task_positions["right"]
     hits = [
         (int(k), float(dist))
@@ -308,7 +316,7 @@ def reproduce(cfg: DictConfig, robot: Robot, prims: dict[str, ProMP], i: int) ->
         if "table" in g and any(h in g for h in HAND_GEOMS)
     ]
     last = len(roll.times) - 1
-    return {
+    rec = {
         **record,
         "failure": "",
         "wall_time_s": time.perf_counter() - t0,
@@ -331,6 +339,61 @@ def reproduce(cfg: DictConfig, robot: Robot, prims: dict[str, ProMP], i: int) ->
         "times": roll.times[::PATH_STRIDE],
         "left_path": xl[::PATH_STRIDE],
         "right_path": xr[::PATH_STRIDE],
+    }
+    return rec, plant, roll
+
+
+#: The film of one reproduction (``kind=media``): a camera in front of the robot, to its
+#: left, looking down at both hands and the table; frames of ``frames.png`` at these times
+#: [s] (the last one clipped to the end of the run); the video's rate [1/s] and size [px].
+MEDIA_CAMERA = {"lookat": (0.3, 0.02, 0.62), "distance": 1.0, "azimuth": 205.0, "elevation": -35.0}
+MEDIA_TIMES = (0.0, 1.0, 1.6, 2.0)
+MEDIA_FPS = 25.0
+MEDIA_SIZE = (480, 360)  # (width, height)
+
+
+def media(
+    cfg: DictConfig,
+    folder: Path,
+    i: int = 0,
+    *,
+    fps: float = MEDIA_FPS,
+    size: tuple[int, int] = MEDIA_SIZE,
+) -> dict:
+    """Reproduction ``i`` of the cell filmed: ``folder/frames.npz`` (``frames`` (4, H, W, 3)
+    uint8 at ``times`` (4,) [s]: :data:`MEDIA_TIMES`) and ``folder/reproduction.mp4`` (the
+    whole run at ``fps`` [1/s]), ``size`` (width, height) [px], from :data:`MEDIA_CAMERA`
+    (:mod:`wbc.viz`; the scene
+    with its markers, :func:`scene.build_spec` ``visual=True``). Returns the record: the
+    file names, the frame times, the reproduction's errors and contact."""
+    from wbc.viz import Camera, render_rollout, save_video
+
+    robot = get_robot(cfg.robot.name)
+    prims = load_library(cfg, robot)
+    rec, _, roll = reproduce_rollout(cfg, robot, prims, i)
+    out = {
+        key: rec[key]
+        for key in ("failure", "left_error_cm", "right_error_cm", "hand_table_contact")
+    }
+    if roll is None:
+        return {**out, "frames": None, "video": None, "frame_times": []}
+    view = robot.plant(dt=cfg.dt, spec=scene.build_spec(robot, visual=True))
+    cam = Camera(**MEDIA_CAMERA)
+    w, h = size
+    end = float(roll.times[-1])
+    times = np.array([min(t, end) for t in MEDIA_TIMES])
+    frames = render_rollout(view, roll, times, camera=cam, width=w, height=h)
+    with atomic_open(Path(folder) / "frames.npz", "wb") as f:
+        np.savez_compressed(f, frames=frames, times=times)
+    video = render_rollout(view, roll, fps=fps, camera=cam, width=w, height=h)
+    save_video(video, Path(folder) / "reproduction.mp4", fps=fps)
+    return {
+        **out,
+        "frames": "frames.npz",
+        "video": "reproduction.mp4",
+        "frame_times": times,
+        "end_s": end,  # the last recorded tick [s]
+        "n_video_frames": int(video.shape[0]),
     }
 
 

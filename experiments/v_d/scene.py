@@ -37,10 +37,14 @@ def object_target(name: str) -> np.ndarray:
     return np.array(OBJECTS[name], dtype=float)
 
 
-def build_spec(robot: Robot) -> mujoco.MjSpec:
+def build_spec(robot: Robot, *, visual: bool = False) -> mujoco.MjSpec:
     """The iCub scene with the three contact patches and the three objects drawn (visual
-    only: they do not collide; the table does)."""
+    only: they do not collide; the table does). The robot's recipe discards visual geoms
+    when it compiles (``compiler.discardvisual``), so the markers are only in the compiled
+    model with ``visual=True`` (for rendering: the same masses and collisions)."""
     spec = robot.mj_spec()
+    if visual:
+        spec.compiler.discardvisual = False
     world = spec.worldbody
     for name, (x, y) in CONTACTS.items():
         world.add_geom(
