@@ -496,7 +496,7 @@ def write_media(setup: dict, out: Path, slug: str = "", labelled: bool = False) 
         if missing:
             title += "; not shown: " + ", ".join(missing)
         path = out / f"frames{slug}.png"
-        frames_grid(rows, path, titles=[f"t = {t:.2f} s" for t in times], suptitle=title)
+        frames_grid(rows, path, titles=[f"t = {t:.2f} s" for t in times], suptitle=title, dpi=80)
         paths.insert(0, path)
     return paths
 
