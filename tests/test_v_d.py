@@ -274,23 +274,18 @@ def test_bad_config_is_a_named_error(tmp_path):
     assert _compose("out=x").experiment == "v_d"
     for solver in ("qp", "damped", "nullspace", "hqp"):
         assert _compose("out=x", f"solver={solver}").solver.name == solver
-    for bad, param in (
-        ("contact=purple", "contact"),
-        ("priorities=greedy", "priorities"),
-        ("prior_demos=some", "prior_demos"),
-        ("prior=flat", "prior"),
-        ("kind=movie", "kind"),
+    for bad, param, error in (
+        ("contact=purple", "contact", UnknownNameError),
+        ("priorities=greedy", "priorities", UnknownNameError),
+        ("prior_demos=some", "prior_demos", UnknownNameError),
+        ("prior=flat", "prior", UnknownNameError),
+        ("kind=movie", "kind", UnknownNameError),
+        ("prior_scale=-1", "prior_scale", InvalidInputError),
+        ("rep=-1", "rep", InvalidInputError),
+        ("dt=0", "dt", InvalidInputError),
+        ("init_noise=-0.1", "init_noise", InvalidInputError),
     ):
-        with pytest.raises(UnknownNameError) as e:
-            EXPERIMENT.run_cell(_cfg(tmp_path, bad), tmp_path)
-        assert e.value.param == param
-    for bad, param in (
-        ("prior_scale=-1", "prior_scale"),
-        ("rep=-1", "rep"),
-        ("dt=0", "dt"),
-        ("init_noise=-0.1", "init_noise"),
-    ):
-        with pytest.raises(InvalidInputError) as e:
+        with pytest.raises(error) as e:
             EXPERIMENT.run_cell(_cfg(tmp_path, bad), tmp_path)
         assert e.value.param == param
     # the types are the schema's: refused before anything runs

@@ -37,7 +37,7 @@ from experiments._app import Experiment, ExperimentConfig, RobotConfig, Run, Sol
 from experiments.v_d import report as _report
 from experiments.v_d import run as _run
 from experiments.v_d import scene
-from wbc.errors import InvalidInputError, UnknownNameError
+from wbc.errors import UnknownNameError
 from wbc.promp import PRIORITY_ABLATIONS
 
 KINDS = ("reproduction", "trace", "media")
@@ -118,8 +118,7 @@ def _check_lists(cfg: DictConfig) -> None:
             raise UnknownNameError("ablations", str(p), list(PRIORITY_ABLATIONS))
     if cfg.kind not in KINDS:
         raise UnknownNameError("kind", str(cfg.kind), list(KINDS))
-    if cfg.n_reproductions < 1:
-        raise InvalidInputError("n_reproductions", f"expected >= 1, got {cfg.n_reproductions}")
+    _run.check_values(cfg)
 
 
 def variants(cfg: DictConfig) -> list[tuple[str, bool]]:
@@ -130,8 +129,9 @@ def variants(cfg: DictConfig) -> list[tuple[str, bool]]:
 
 
 def cells(cfg: DictConfig, done: list[Run]) -> list[list[str]]:
-    """Every variant × contact × object × reproduction, then the trace cells. (The run
-    folder's name reads the overrides from the last: the variant first.)"""
+    """Every variant × contact × object × reproduction, then the films (one per variant)
+    and the trace cells. (The run folder's name reads the overrides from the last: the
+    variant first.)"""
     out = []
     for p, stochastic in variants(cfg):
         for c in scene.CONTACTS:
@@ -190,7 +190,6 @@ def run_cell(cfg: DictConfig, folder: Path) -> dict:
     from wbc.robots import get_robot
 
     _check_lists(cfg)
-    _run.check_values(cfg)
     if cfg.kind == "trace":
         return {"kind": "trace", **_run.trace(cfg, cfg.rep)}
     if cfg.kind == "media":
