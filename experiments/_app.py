@@ -371,8 +371,22 @@ def _digest(doc: Mapping) -> str:
 
 
 def _non_finite(x: Any, where: str = "") -> str | None:
+    """The first key holding a NaN or infinite number (floats, numpy scalars and arrays),
+    else None."""
+    import numpy as np
+
+    if isinstance(x, np.ndarray):
+        if x.dtype.kind in "fc" and not np.all(np.isfinite(x)):
+            return where or "value"
+        return None
+    if isinstance(x, np.floating | np.complexfloating):
+        x = complex(x) if isinstance(x, np.complexfloating) else float(x)
+    if isinstance(x, complex) and not (math.isfinite(x.real) and math.isfinite(x.imag)):
+        return where or "value"
     if isinstance(x, float) and not math.isfinite(x):
         return where or "value"
+    if isinstance(x, tuple):
+        x = list(x)
     items = x.items() if isinstance(x, dict) else enumerate(x) if isinstance(x, list) else ()
     for k, v in items:
         if (bad := _non_finite(v, f"{where}.{k}" if where else str(k))) is not None:
@@ -459,6 +473,8 @@ def run_cell_in(exp: Experiment, cfg: DictConfig, folder: Path, overrides: Seque
         secs = time.perf_counter() - t0
         if not isinstance(rec, Mapping):
             raise InvalidInputError("run_cell", f"{exp.name}: returned {type(rec).__name__}")
+        if (bad := _non_finite(dict(rec), "record")) is not None:  # before _plain's None
+            raise InvalidInputError(bad, f"{exp.name}: not finite (a record holds numbers)")
         body = _plain(
             {
                 "format": RECORD_KIND,

@@ -2,7 +2,7 @@
 
 The driver (a subprocess) runs joblib/loky jobs that import ``experiments._common``, as
 every experiment's jobs do, and then sleep far longer than the test; it is killed once both
-workers are inside a job. Without ``experiments._common.end_with_parent`` the orphaned
+workers are inside a job. Without ``experiments._app.end_with_parent`` the orphaned
 workers would sleep on (they ran for over 90 s in the issue).
 """
 
@@ -31,7 +31,7 @@ DRIVER = textwrap.dedent(
     from joblib import Parallel, delayed
 
     def job(i, folder):
-        import experiments._common  # what every experiment's job imports
+        import experiments._app  # what every experiment's job imports
         Path(folder, f"started_{i}").touch()
         time.sleep(120)  # a long reproduction
         return i
