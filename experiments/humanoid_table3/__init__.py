@@ -1,0 +1,181 @@
+"""Paper Table III on the standing humanoid: adapting a primitive library to an obstacle by
+prioritisation, with the floating base, the feet in contact and balance.
+
+The iCub stands on the floor (``icub_standing``) before the V-D table. Three library
+primitives of the right palm (``bottle``, ``peg``, ``button``: reach from the lowered arm
+at the side to a target above an object in a 4 cm × 4 cm area in front of the chest), each
+generalised over the area by conditioning on its target, were demonstrated without the
+obstacle; a thin wall on the table stands in their way. One avoidance primitive,
+demonstrated without the targets (precise over the wall, loose at its end), is combined
+with each by prioritisation, without retraining (``scene.py``, ``library.py``, ``run.py``).
+
+One cell = one primitive × method × reproduction (``rep``: the object is drawn from
+``[seed, rep]``). Methods: ``before`` (the library primitive alone, ``bayesian``) and each
+registered solver with both primitives (``bayesian``, ``qp``, ``hqp``, ``nullspace``; the
+order of the tasks for the strict ones: centre of mass, avoidance, library, posture);
+``damped`` is refused by the whole-body controller on a floating base and its row says so.
+Writes ``<out>/summary.json``, ``humanoid_table3.md`` and ``humanoid_table3.png`` (the palm
+paths seen from the side and from above, the wall drawn).
+
+    python -m experiments humanoid_table3                       # every cell, the report
+    python -m experiments humanoid_table3 n_reproductions=3     # fewer per cell
+    python -m experiments humanoid_table3 primitives=[peg] methods=[before,bayesian]
+    python -m experiments humanoid_table3 cell primitive=peg method=qp solver=qp rep=0
+    python -m experiments humanoid_table3 report
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf
+
+from experiments._app import Experiment, ExperimentConfig, Run, SolverConfig, variant_labels
+
+
+@dataclass
+class LibraryConfig:
+    """The demonstrations and ProMPs of the four primitives (``library.py``)."""
+
+    seed: int = 0  # primitive i is demonstrated from the generator [seed, i]
+    n_demos: int = 10  # demonstrations per primitive
+    n_basis: int = 12  # Gaussian basis functions per dimension
+
+
+@dataclass
+class ContactsConfig:
+    """The eight sole corners as point contacts (``ContactSet.from_robot``)."""
+
+    mu: float = 0.8  # friction coefficient of the linearised cones
+    kp: float = 100.0  # [1/s^2] stabilisation of the contact rows
+    kd: float = 20.0  # [1/s]
+
+
+@dataclass
+class BalanceConfig:
+    """The standing tasks (as examples/standing_humanoid.py)."""
+
+    com_kp: float = 100.0  # [1/s^2] centre of mass held where it starts
+    com_cov: float = 1.0e-2  # [(m/s^2)^2]
+    posture_kp: float = 100.0  # [1/s^2] legs, torso and left arm held at the start posture
+    posture_cov: float = 1.0  # [(rad/s^2)^2] weak
+
+
+@dataclass
+class PriorConfig:
+    """DefaultPrior N(-kd qd, sigma^2 I) over all nv accelerations."""
+
+    kd: float = 0.0  # [1/s]
+    sigma: float = 10.0  # [rad/s^2]
+
+
+@dataclass
+class HumanoidTable3Config(ExperimentConfig):
+    defaults: list = field(default_factory=lambda: ["_self_", {"solver": "bayesian"}])
+    solver: SolverConfig = field(default_factory=SolverConfig)  # set per cell by `method`
+    primitives: list[str] = field(default_factory=lambda: ["bottle", "peg", "button"])
+    methods: list[str] = field(default_factory=list)  # empty: before + every solver
+    n_reproductions: int = 10  # per primitive and method
+    dt: float = 0.004  # [s] control step
+    settle: float = 0.2  # [s] simulated after the primitives end, before the final error
+    condition_cov: float = 1.0e-6  # [m^2] noise of the conditioning on the target (1 mm sd)
+    robust: bool = True  # the ProMP controllers' robust tracking (paper Sec. III-D)
+    fall_drop: float = 0.10  # [m] a fall: the base this far below its start height (or any
+    #                          body but the soles touching the floor or the table)
+    library: LibraryConfig = field(default_factory=LibraryConfig)
+    contacts: ContactsConfig = field(default_factory=ContactsConfig)
+    balance: BalanceConfig = field(default_factory=BalanceConfig)
+    prior: PriorConfig = field(default_factory=PriorConfig)
+    nullspace_rcond: float = 1.0e-5  # the nullspace solver's rank threshold here (its default
+    #   1e-12 keeps the rounding-level remainder of the library task in the null space of the
+    #   avoidance task, same frame and rows, and amplifies it: MuJoCo unstable at 0.64 s;
+    #   1e-8: torques 23x their limits, the hand on the table; 1e-5: stable)
+    # one cell (set by `cells`)
+    primitive: str = "bottle"
+    method: str = "bayesian"  # before | a solver name (its solver group is chosen with it)
+    rep: int = 0  # which reproduction: the object is drawn from [seed, rep]
+
+
+#: The keys a cell is named by (its row in the table: primitive, method; rep within it).
+CELL_KEYS = ("primitive", "method", "rep")
+#: A method the whole-body controller refuses is one cell per primitive, not one per rep.
+REFUSED_ONCE = ("damped",)
+
+
+def methods_of(cfg: DictConfig) -> list[str]:
+    from experiments.humanoid_table3 import run
+
+    return list(cfg.methods) or list(run.methods_available())
+
+
+def cells(cfg: DictConfig, done: list[Run]) -> list[list[str]]:
+    from experiments.humanoid_table3 import run
+
+    run.check_config(cfg)
+    out = []
+    for prim in cfg.primitives:
+        for method in methods_of(cfg):
+            solver = "bayesian" if method == run.BEFORE else method
+            reps = 1 if method in REFUSED_ONCE else cfg.n_reproductions
+            for rep in range(reps):
+                out.append(
+                    [f"primitive={prim}", f"method={method}", f"solver={solver}", f"rep={rep}"]
+                )
+    return out
+
+
+def prepare(cfg: DictConfig) -> None:
+    """Learn the library once (atomically, in ``<out>/library``) before the cells load it."""
+    from experiments.humanoid_table3 import library
+
+    lib = cfg.library
+    folder = library.folder_of(cfg.out, lib.seed, lib.n_demos, lib.n_basis)
+    library.build_library(folder, n_demos=lib.n_demos, n_basis=lib.n_basis, seed=lib.seed)
+
+
+def run_cell(cfg: DictConfig, folder: Path) -> dict:
+    from experiments.humanoid_table3 import run
+
+    return run.reproduce(cfg)
+
+
+def make_report(cfg: DictConfig, runs: list[Run], out: Path) -> list[Path]:
+    from experiments.humanoid_table3 import report as rep
+
+    by_method: dict[str, list[Run]] = {}
+    for r in runs:
+        by_method.setdefault(r.config["method"], []).append(r)
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for method, rs in by_method.items():
+        # what sets a run apart from the others of its method (seed, backend, λ, ...)
+        for r, label in zip(rs, variant_labels(rs, CELL_KEYS)):
+            name = f"{method} ({label})" if label else method
+            groups.setdefault((r.config["primitive"], name), []).append(r.record)
+    base = OmegaConf.to_container(cfg, resolve=True)
+    summary = rep.write(out, groups, {"base": base})
+    print("\n" + summary["markdown"])
+    return [out / "summary.json", out / "humanoid_table3.md", out / "humanoid_table3.png"]
+
+
+def describe(r: Run) -> str:
+    c, rec = r.config, r.record
+    status = (rec["refused"] or rec["failure"])[:100] or (
+        f"contact={rec['contact']!s:5s} error={rec['final_error_cm']:6.2f} cm "
+        f"fell={rec['fell']!s:5s} cone={100 * rec['cone_violation_fraction']:4.1f}%"
+    )
+    return f"{c['primitive']:6s} {c['method']:9s} rep {c['rep']:2d}  {status}"
+
+
+EXPERIMENT = Experiment(
+    name="humanoid_table3",
+    schema=HumanoidTable3Config,
+    cells=cells,
+    run_cell=run_cell,
+    report=make_report,
+    describe=describe,
+    prepare=prepare,
+    version=1,
+    not_in_key=("n_reproductions", "primitives", "methods"),
+    doc=__doc__,
+)

@@ -1,0 +1,173 @@
+"""The humanoid Table III report: rows per primitive × method, a markdown table, the paths.
+
+A row aggregates the reproductions (cells) of one primitive and method (and variant label):
+
+- ``avoidance_rate``: the fraction of the completed reproductions in which no robot body
+  touched the wall;
+- ``final_error_cm_mean`` / ``_std``: the palm's distance to the target at the end [cm]
+  (``std`` with ddof = 0; 0 for one reproduction);
+- ``fall_rate``: the fraction that fell (the base more than ``fall_drop`` below its start
+  height, or a body other than the soles on the floor or the table);
+- ``cone_violation_pct``: the commanded contact forces outside the exact friction cones, %
+  of all ticks of the row; ``saturated_ticks_mean``: ticks per reproduction where MuJoCo
+  clipped a torque;
+- ``n_reproductions`` (completed), ``n_failed`` (a solver failure or an unstable simulation
+  ended the reproduction: recorded, not scored) and ``status`` (``ok``, ``refused: …`` for a
+  method the controller refuses, ``failed: …`` where every reproduction failed).
+
+Rates and errors are ``null`` where no reproduction completed.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from experiments.humanoid_table3 import library, scene
+from wbc._io import atomic_open, save_json
+
+SUMMARY_KIND = "wbc.experiments.humanoid_table3.summary"
+SUMMARY_VERSION = 1
+METHOD_ORDER = ("before", "bayesian", "qp", "hqp", "nullspace", "damped", "placo")
+
+
+def _order(key: tuple[str, str]) -> tuple:
+    prim, name = key
+    base = name.split(" (")[0]
+    m = METHOD_ORDER.index(base) if base in METHOD_ORDER else len(METHOD_ORDER)
+    return (scene.PRIMITIVES.index(prim) if prim in scene.PRIMITIVES else 99, m, name)
+
+
+def row_of(primitive: str, method: str, records: list[dict]) -> dict:
+    """One row of the table from the records of its reproductions (module docstring)."""
+    refused = [r["refused"] for r in records if r.get("refused")]
+    failed = [r for r in records if not r.get("refused") and r.get("failure")]
+    done = [r for r in records if not r.get("refused") and not r.get("failure")]
+    row = {
+        "primitive": primitive,
+        "method": method,
+        "n_reproductions": len(done),
+        "n_failed": len(failed),
+        "avoidance_rate": None,
+        "final_error_cm_mean": None,
+        "final_error_cm_std": None,
+        "fall_rate": None,
+        "cone_violation_pct": None,
+        "saturated_ticks_mean": None,
+        "base_drop_cm_max": None,
+        "status": "ok",
+    }
+    if refused:
+        row["status"] = "refused: " + refused[0]
+    elif not done:
+        row["status"] = "failed: " + (failed[0]["failure"] if failed else "no reproduction")
+    if not done:
+        return row
+    err = np.array([r["final_error_cm"] for r in done])
+    ticks = sum(r["ticks"] for r in done)
+    row.update(
+        avoidance_rate=float(np.mean([not r["contact"] for r in done])),
+        final_error_cm_mean=float(err.mean()),
+        final_error_cm_std=float(err.std()),
+        fall_rate=float(np.mean([r["fell"] for r in done])),
+        cone_violation_pct=100.0 * sum(r["cone_violation_ticks"] for r in done) / ticks,
+        saturated_ticks_mean=float(np.mean([r["saturated_ticks"] for r in done])),
+        base_drop_cm_max=100.0 * max(r["base_drop_m"] for r in done),
+    )
+    if failed:
+        row["status"] = f"{len(failed)} failed: " + failed[0]["failure"][:120]
+    return row
+
+
+def _fmt(x, spec: str) -> str:
+    return "–" if x is None else format(x, spec)
+
+
+def markdown(rows: list[dict]) -> str:
+    head = (
+        "| primitive | method | avoidance rate | final error [cm] | fall rate | "
+        "cone viol. [% ticks] | saturated ticks | n | failed | status |\n"
+        "|---|---|---|---|---|---|---|---|---|---|\n"
+    )
+    lines = []
+    for r in rows:
+        err = (
+            "–"
+            if r["final_error_cm_mean"] is None
+            else f"{r['final_error_cm_mean']:.2f} ± {r['final_error_cm_std']:.2f}"
+        )
+        status = r["status"] if len(r["status"]) < 90 else r["status"][:87] + "..."
+        lines.append(
+            f"| {r['primitive']} | {r['method']} | {_fmt(r['avoidance_rate'], '.1f')} | {err} "
+            f"| {_fmt(r['fall_rate'], '.1f')} | {_fmt(r['cone_violation_pct'], '.2f')} "
+            f"| {_fmt(r['saturated_ticks_mean'], '.1f')} | {r['n_reproductions']} "
+            f"| {r['n_failed']} | {status} |"
+        )
+    return head + "\n".join(lines) + "\n"
+
+
+def figure(path: Path, groups: dict[tuple[str, str], list[dict]]) -> None:
+    """The palm paths: per primitive, a side view across the wall (y, z) and a top view
+    (x, y); one colour per method, the wall and the table drawn."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
+
+    prims = [p for p in scene.PRIMITIVES if any(k[0] == p for k in groups)]
+    methods = sorted({k[1] for k in groups}, key=lambda n: _order(("bottle", n)))
+    colors = {m: plt.cm.tab10(i % 10) for i, m in enumerate(methods)}
+    fig, axes = plt.subplots(2, len(prims), figsize=(4.2 * len(prims), 7.5), squeeze=False)
+    (wx, wy, wz), (hx, hy, hz) = scene.WALL_POS, scene.WALL_HALF
+    for j, prim in enumerate(prims):
+        side, top = axes[0, j], axes[1, j]
+        side.add_patch(Rectangle((wy - hy, wz - hz), 2 * hy, 2 * hz, color="firebrick"))
+        side.axhline(scene.TABLE_TOP, color="0.5", lw=2)
+        top.add_patch(Rectangle((wy - hy, wx - hx), 2 * hy, 2 * hx, color="firebrick"))
+        cx, cy = scene.AREA_CENTER
+        a = scene.AREA_HALF
+        top.add_patch(Rectangle((cy - a, cx - a), 2 * a, 2 * a, fill=False, ls="--", ec="0.3"))
+        top.axhline(0.22, color="0.5", lw=1)  # the table's near edge
+        for m in methods:
+            recs = [r for r in groups.get((prim, m), []) if "path" in r]
+            for i, r in enumerate(recs):
+                p = np.asarray(r["path"])
+                kw = dict(color=colors[m], lw=1.0, alpha=0.8, label=m if i == 0 else None)
+                side.plot(p[:, 1], p[:, 2], **kw)
+                top.plot(p[:, 1], p[:, 0], **kw)
+                g = np.asarray(r["target"])
+                side.plot(g[1], g[2], "x", color="k", ms=4)
+                top.plot(g[1], g[0], "x", color="k", ms=4)
+        side.plot(*scene.START[1:], "o", color="k", ms=5)
+        top.plot(scene.START[1], scene.START[0], "o", color="k", ms=5)
+        side.set_title(f"{prim}: side view across the wall")
+        side.set_xlabel("y [m]")
+        side.set_ylabel("z [m]")
+        side.set_ylim(scene.TABLE_TOP - 0.01, library.OVER_Z + 0.04)
+        top.set_title(f"{prim}: top view")
+        top.set_xlabel("y [m]")
+        top.set_ylabel("x [m]")
+        for ax in (side, top):
+            ax.set_xlim(-0.30, -0.03)
+            ax.invert_xaxis()  # the robot's right on the right, looking forward
+            ax.set_aspect("equal")
+    axes[0, 0].legend(loc="upper left", fontsize=7)
+    fig.tight_layout()
+    with atomic_open(path) as f:
+        fig.savefig(f, format="png", dpi=110)
+    plt.close(fig)
+
+
+def write(out: Path, groups: dict[tuple[str, str], list[dict]], meta: dict) -> dict:
+    """``summary.json``, ``humanoid_table3.md`` and ``humanoid_table3.png`` under ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    rows = [row_of(p, m, groups[(p, m)]) for p, m in sorted(groups, key=_order)]
+    md = markdown(rows)
+    summary = {"rows": rows, "markdown": md, **meta}
+    save_json(out / "summary.json", summary, kind=SUMMARY_KIND, version=SUMMARY_VERSION)
+    with atomic_open(out / "humanoid_table3.md", "w") as f:
+        f.write(md)
+    figure(out / "humanoid_table3.png", groups)
+    return summary
