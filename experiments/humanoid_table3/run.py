@@ -159,8 +159,7 @@ def _scores(roll, q0: np.ndarray, fall_drop: float) -> dict:
     return {
         "contact": bool(hit_ticks),
         "contact_bodies": sorted(
-            {str(b) for b, h in zip(bodies[:, 1], hit) if h}
-            | {str(b) for b, h in zip(bodies[:, 0], hit) if h} - {"world"}
+            {str(b) for pair, h in zip(bodies, hit) if h for b in pair} - {"world"}
         ),
         "n_contact_ticks": len(hit_ticks),
         "first_contact_s": float(roll.times[hit_ticks[0]]) if hit_ticks else None,
