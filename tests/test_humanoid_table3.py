@@ -60,6 +60,8 @@ def test_cells_cover_primitives_methods_reps(out):
     assert len(cells) == 2 * (2 * (len(methods) - 1) + 1)
     assert ["primitive=peg", "method=before", "solver=bayesian", "rep=1"] in cells
     assert ["primitive=button", "method=qp", "solver=qp", "rep=0"] in cells
+    if "placo" in methods:  # the peer uses no wbc solver
+        assert ["primitive=peg", "method=placo", "rep=1"] in cells
 
 
 def test_domain_checks(out):

@@ -71,6 +71,21 @@ class PriorConfig:
 
 
 @dataclass
+class PlacoConfig:
+    """The peer (method ``placo``): PlaCo's DynamicsSolver, soft tasks with weights set by
+    hand. The centre of mass and the posture get the precisions (1 / cov) of the other
+    methods' tasks; the two palm targets (the primitives' mean paths) one weight each, equal
+    by default: PlaCo has no time-varying priority, so one constant ratio is all a user can
+    set (a ratio is one override, e.g. placo.avoidance=1000; each its own row)."""
+
+    com: float = 100.0  # = 1 / balance.com_cov
+    posture: float = 1.0  # = 1 / balance.posture_cov (every actuated joint: PlaCo's posture)
+    avoidance: float = 100.0  # the avoidance primitive's mean path
+    library: float = 100.0  # the conditioned library primitive's mean path
+    kp: float = 100.0  # [1/s^2] of the two palm tasks (kd critical)
+
+
+@dataclass
 class HumanoidTable3Config(ExperimentConfig):
     defaults: list = field(default_factory=lambda: ["_self_", {"solver": "bayesian"}])
     solver: SolverConfig = field(default_factory=SolverConfig)  # set per cell by `method`
@@ -87,6 +102,7 @@ class HumanoidTable3Config(ExperimentConfig):
     contacts: ContactsConfig = field(default_factory=ContactsConfig)
     balance: BalanceConfig = field(default_factory=BalanceConfig)
     prior: PriorConfig = field(default_factory=PriorConfig)
+    placo: PlacoConfig = field(default_factory=PlacoConfig)
     nullspace_rcond: float = 1.0e-5  # the nullspace solver's rank threshold here (its default
     #   1e-12 keeps the rounding-level remainder of the library task in the null space of the
     #   avoidance task, same frame and rows, and amplifies it: MuJoCo unstable at 0.64 s;
@@ -116,12 +132,14 @@ def cells(cfg: DictConfig, done: list[Run]) -> list[list[str]]:
     out = []
     for prim in cfg.primitives:
         for method in methods_of(cfg):
-            solver = "bayesian" if method == run.BEFORE else method
+            # before: the library alone under bayesian; placo uses no wbc solver (the base
+            # config's stays in its key, unused)
+            solver = {run.BEFORE: ["solver=bayesian"], run.PLACO: []}.get(
+                method, [f"solver={method}"]
+            )
             reps = 1 if method in REFUSED_ONCE else cfg.n_reproductions
             for rep in range(reps):
-                out.append(
-                    [f"primitive={prim}", f"method={method}", f"solver={solver}", f"rep={rep}"]
-                )
+                out.append([f"primitive={prim}", f"method={method}", *solver, f"rep={rep}"])
     return out
 
 

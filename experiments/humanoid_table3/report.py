@@ -119,6 +119,10 @@ def figure(path: Path, groups: dict[tuple[str, str], list[dict]]) -> None:
     prims = [p for p in scene.PRIMITIVES if any(k[0] == p for k in groups)]
     methods = sorted({k[1] for k in groups}, key=lambda n: _order(("bottle", n)))
     colors = {m: plt.cm.tab10(i % 10) for i, m in enumerate(methods)}
+    # qp equals bayesian where no inequality is active: dashes over a wider solid line
+    styles = ["-", "-", "--", ":", "-.", (0, (5, 1, 1, 1))]
+    style = {m: styles[i % len(styles)] for i, m in enumerate(methods)}
+    width = {m: 2.2 if m.split(" (")[0] == "bayesian" else 1.0 for m in methods}
     fig, axes = plt.subplots(2, len(prims), figsize=(4.2 * len(prims), 7.5), squeeze=False)
     (wx, wy, wz), (hx, hy, hz) = scene.WALL_POS, scene.WALL_HALF
     for j, prim in enumerate(prims):
@@ -134,7 +138,13 @@ def figure(path: Path, groups: dict[tuple[str, str], list[dict]]) -> None:
             recs = [r for r in groups.get((prim, m), []) if "path" in r]
             for i, r in enumerate(recs):
                 p = np.asarray(r["path"])
-                kw = dict(color=colors[m], lw=1.0, alpha=0.8, label=m if i == 0 else None)
+                kw = dict(
+                    color=colors[m],
+                    ls=style[m],
+                    lw=width[m],
+                    alpha=0.8,
+                    label=m if i == 0 else None,
+                )
                 side.plot(p[:, 1], p[:, 2], **kw)
                 top.plot(p[:, 1], p[:, 0], **kw)
                 g = np.asarray(r["target"])

@@ -39,13 +39,22 @@ from wbc.tasks import ComAttractor, DefaultPrior, FrameProMPTask, Posture
 ROBOT = "icub_standing"
 SOLES = ("l_sole", "r_sole")
 BEFORE = "before"
+PLACO = "placo"
 PATH_STRIDE = 10  # keep every 10th tick of the palm path in the record
 
 
+def _placo_installed() -> bool:
+    try:
+        import placo  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
 def methods_available() -> tuple[str, ...]:
-    """``before`` and every registered solver (``damped`` included: its row says why it is
-    refused)."""
-    return (BEFORE, *available_solvers())
+    """``before``, every registered solver (``damped`` included: its row says why it is
+    refused) and ``placo`` where PlaCo is installed."""
+    return (BEFORE, *available_solvers(), *((PLACO,) if _placo_installed() else ()))
 
 
 def check_config(cfg: DictConfig) -> None:
@@ -59,7 +68,7 @@ def check_config(cfg: DictConfig) -> None:
     for m in (*cfg.methods, cfg.method):
         if m not in allowed:
             raise UnknownNameError("methods" if m != cfg.method else "method", str(m), allowed)
-    if cfg.method != BEFORE and cfg.solver.name != cfg.method:
+    if cfg.method not in (BEFORE, PLACO) and cfg.solver.name != cfg.method:
         raise InvalidInputError(
             "solver", f"method {cfg.method!r} runs solver={cfg.method}, got {cfg.solver.name!r}"
         )
@@ -144,6 +153,33 @@ def build_controller(cfg: DictConfig, robot, q0: np.ndarray, lib: ProMP, avoid: 
     )
 
 
+def build_placo(cfg: DictConfig, robot, q0: np.ndarray, lib: ProMP, avoid: ProMP):
+    """The peer: PlaCo's DynamicsSolver on the same robot, contacts and targets, the two
+    primitives' *mean paths* as position targets of the palm with hand-set weights
+    (``placo.*``), the centre of mass and the start posture as in the other methods."""
+    from wbc.control import (
+        PlacoComTask,
+        PlacoController,
+        PlacoPositionTask,
+        PlacoPostureTask,
+        promp_target,
+    )
+
+    model = robot.model
+    model.update(q0, np.zeros(model.nv))
+    c, w = cfg.contacts, cfg.placo
+    contacts = ContactSet.from_robot(robot, SOLES, mu=c.mu, kp=c.kp, kd=c.kd)
+    tasks = [
+        PlacoComTask("com", model.com(), weight=w.com, kp=cfg.balance.com_kp),
+        PlacoPositionTask(
+            "avoidance", scene.EE_FRAME, promp_target(avoid), weight=w.avoidance, kp=w.kp
+        ),
+        PlacoPositionTask("library", scene.EE_FRAME, promp_target(lib), weight=w.library, kp=w.kp),
+        PlacoPostureTask("posture", q0[7:], weight=w.posture, kp=cfg.balance.posture_kp),
+    ]
+    return PlacoController(robot, tasks, contacts=contacts, dt=float(cfg.dt))
+
+
 def _scores(roll, q0: np.ndarray, fall_drop: float) -> dict:
     """Obstacle contact and falls from a rollout's contacts and base heights."""
     geoms, bodies = roll.contact_geoms, roll.contact_bodies
@@ -181,7 +217,7 @@ def reproduce(cfg: DictConfig) -> dict:
     record = {
         "primitive": str(cfg.primitive),
         "method": str(cfg.method),
-        "solver": str(cfg.solver.name),
+        "solver": PLACO if cfg.method == PLACO else str(cfg.solver.name),
         "seed": int(cfg.seed),
         "rep": int(cfg.rep),
         "object": obj,
@@ -190,7 +226,10 @@ def reproduce(cfg: DictConfig) -> dict:
         "failure": "",
     }
     try:
-        ctrl = build_controller(cfg, robot, q0, lib, avoid)
+        if cfg.method == PLACO:
+            ctrl = build_placo(cfg, robot, q0, lib, avoid)
+        else:
+            ctrl = build_controller(cfg, robot, q0, lib, avoid)
     except InvalidInputError as exc:
         if exc.param != "solver":
             raise
