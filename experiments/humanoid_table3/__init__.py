@@ -13,7 +13,10 @@ One cell = one primitive × method × reproduction (``rep``: the object is drawn
 ``[seed, rep]``). Methods: ``before`` (the library primitive alone, ``bayesian``) and each
 registered solver with both primitives (``bayesian``, ``qp``, ``hqp``, ``nullspace``; the
 order of the tasks for the strict ones: centre of mass, avoidance, library, posture);
-``damped`` is refused by the whole-body controller on a floating base and its row says so.
+``damped`` is refused by the whole-body controller on a floating base and its row says so;
+``placo`` (where PlaCo is installed) is the peer: PlaCo's DynamicsSolver
+(``wbc.control.PlacoController``) on the same robot, contacts and plant, the two primitives'
+mean paths as palm targets with hand-set weights (``placo.*``). docs/results.md has the table.
 Writes ``<out>/summary.json``, ``humanoid_table3.md`` and ``humanoid_table3.png`` (the palm
 paths seen from the side and from above, the wall drawn).
 

@@ -17,7 +17,10 @@ rows as equalities). The tasks, by priority (the order matters to ``hqp`` and
 The prior is ``DefaultPrior`` ``N(−kd q̇, σ² I)``. ``before`` is the library primitive alone
 (no avoidance task) under ``bayesian``; the adapted methods add the avoidance primitive and
 differ only in the solver. ``damped`` cannot control a floating base: the controller refuses
-it with a typed error, recorded as the cell's ``refused`` (its message says why).
+it with a typed error, recorded as the cell's ``refused`` (its message says why). ``placo``
+replaces the controller by :func:`build_placo` (PlaCo's soft tasks, the same order and
+targets, the primitives' mean paths). A solver failure or an unstable simulation ends the
+reproduction and is recorded as its ``failure`` (not scored).
 """
 
 from __future__ import annotations
