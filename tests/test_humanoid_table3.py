@@ -123,7 +123,7 @@ def test_damped_is_refused_with_the_reason(records):
 def test_summary_rows_fit_the_schema(out, records, tmp_path):
     runs = []
     for i, (method, rec) in enumerate(records.items()):
-        cfg = {"primitive": "bottle", "method": method, "rep": 0, "seed": 0}
+        cfg = {"primitive": "bottle", "method": method, "rep": 0, "seed": 0, "methods": []}
         runs.append(
             Run(config=cfg, record=rec, overrides=(), folder=tmp_path / str(i), seconds=1.0)
         )
@@ -131,7 +131,14 @@ def test_summary_rows_fit_the_schema(out, records, tmp_path):
     second = {**records["bayesian"], "rep": 1, "final_error_cm": 3.0, "contact": True}
     runs.append(
         Run(
-            config={"primitive": "bottle", "method": "bayesian", "rep": 1, "seed": 0},
+            # asked for by another command (methods=[bayesian]): not a variant of its own
+            config={
+                "primitive": "bottle",
+                "method": "bayesian",
+                "rep": 1,
+                "seed": 0,
+                "methods": ["bayesian"],
+            },
             record=second,
             overrides=(),
             folder=tmp_path / "x",

@@ -118,6 +118,9 @@ class HumanoidTable3Config(ExperimentConfig):
 
 #: The keys a cell is named by (its row in the table: primitive, method; rep within it).
 CELL_KEYS = ("primitive", "method", "rep")
+#: Keys that say which cells were asked for, not how one was made (not in a cell's key):
+#: never a variant label.
+NOT_IN_KEY = ("n_reproductions", "primitives", "methods")
 #: A method the whole-body controller refuses is one cell per primitive, not one per rep.
 REFUSED_ONCE = ("damped",)
 
@@ -170,7 +173,7 @@ def make_report(cfg: DictConfig, runs: list[Run], out: Path) -> list[Path]:
     groups: dict[tuple[str, str], list[dict]] = {}
     for method, rs in by_method.items():
         # what sets a run apart from the others of its method (seed, backend, λ, ...)
-        for r, label in zip(rs, variant_labels(rs, CELL_KEYS)):
+        for r, label in zip(rs, variant_labels(rs, CELL_KEYS + NOT_IN_KEY)):
             name = f"{method} ({label})" if label else method
             groups.setdefault((r.config["primitive"], name), []).append(r.record)
     base = OmegaConf.to_container(cfg, resolve=True)
@@ -197,6 +200,6 @@ EXPERIMENT = Experiment(
     describe=describe,
     prepare=prepare,
     version=1,
-    not_in_key=("n_reproductions", "primitives", "methods"),
+    not_in_key=NOT_IN_KEY,
     doc=__doc__,
 )
