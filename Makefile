@@ -32,6 +32,7 @@ reproduce: $(STAMP)
 	$(PY) -m experiments icub_v_b
 	$(PY) -m experiments v_c
 	$(PY) -m experiments v_d
+	$(PY) -m experiments humanoid_table3
 	$(PY) -m experiments singularity
 	$(PY) -m experiments priority_models
 	$(PY) -m experiments lasa_demo

@@ -366,7 +366,8 @@ def test_cell_sweep_status_and_refusals(tmp_path):
         f"out={tmp_path}",
         check=False,
     )
-    assert proc.returncode == 1 and "FAILED" in proc.stderr and "diagonal" in proc.stderr
+    # status 2: every failed cell was refused for its input (1 for any other failure)
+    assert proc.returncode == 2 and "FAILED" in proc.stderr and "diagonal" in proc.stderr
     assert len(records(tmp_path)) == 1
     proc = app("singularity", *small, "hydra/sweeper=basic", f"out={tmp_path}", check=False)
     assert proc.returncode == 2 and "wbc_cells" in proc.stderr

@@ -11,7 +11,7 @@ there is no report.
 A failing cell is reported with its overrides and the others go on (a worker that dies takes
 its chunk with it: those cells are reported failed); a combination whose stage had failures
 is not staged further (a later stage would be built on partial results); the exit status is
-then 1.
+then 1 (2 for the cell verb when every failed cell was refused for its input).
 """
 
 import logging
@@ -155,10 +155,12 @@ class CellSweeper(Sweeper):
         t0 = time.perf_counter()
         failures = 0
         job_idx = 0
+        bad_input = 0  # cells of the cell verb refused for their config (status 2)
         if not self.expand:  # the cell verb: each combination is a cell
             jobs = [(c, c.overrides) for c in combos]
             for _, _, res in self._launch(exp, jobs, 0, "cell"):
                 failures += isinstance(res, BaseException)
+                bad_input += isinstance(res, _app.InvalidInputError)
             job_idx = len(jobs)
         stage = 0
         while self.expand:
@@ -208,5 +210,5 @@ class CellSweeper(Sweeper):
                     print(f"report of {out} FAILED: {type(exc).__name__}: {exc}", file=sys.stderr)
         if failures:
             print(f"{exp.name}: {failures} failed (see above)", file=sys.stderr)
-            _app._SWEEP_STATUS["code"] = 1
+            _app._SWEEP_STATUS["code"] = 2 if bad_input == failures else 1
         return None
