@@ -32,6 +32,14 @@ cannot hold the dynamics rows. Every answer's equality residual is checked.
 
 The torques are ``τ = tau_A x + tau_b = [M_a, −J_{c,a}ᵀ] x + h_a`` (na,), the actuated joints
 only: what a :class:`~wbc.robots.FloatingPlant` takes.
+
+Contact switching (:meth:`WholeBodyController.set_active`): every contact of the set keeps
+its 3 variables in ``x`` (the size of the problem and of the recorded forces never change),
+but only the active ones have contact rows, friction rows, a share of the weight in the force
+prior (its mean, and its default σ_f) and a say in the cone counts; an inactive contact's force is held at zero by the
+equality rows ``f_c = 0``. A contact that becomes active is anchored where its point is at the
+next tick (where the set has ``kp > 0``). With every contact active (the default) the problem
+is exactly the one without switching.
 """
 
 from __future__ import annotations
@@ -44,7 +52,13 @@ import numpy as np
 
 from wbc._validation import as_positive
 from wbc.control._controller import Command, Controller, _time, _with_context
-from wbc.errors import InvalidInputError, NotPSDError, ShapeError, SolverError
+from wbc.errors import (
+    InvalidInputError,
+    NotPSDError,
+    ShapeError,
+    SolverError,
+    UnknownNameError,
+)
 from wbc.robots import ContactSet
 from wbc.solvers import Gaussian, Limits, Problem, Solver, TaskTerm, joint_limits
 from wbc.tasks import Prior, Task
@@ -138,9 +152,12 @@ class WholeBodyController(Controller):
         Torque limits [N m] instead of the model's.
     force_sigma : float, optional, keyword-only
         σ_f [N] of the force prior; default ``m |g| / nc`` (one contact's share of the
-        weight; also on a fixed base, where the prior's mean is zero).
+        weight, nc the active contacts; also on a fixed base, where the prior's mean is
+        zero).
     solver_options : dict, optional, keyword-only
         For a solver given by name.
+    active : sequence of str, optional, keyword-only
+        The contact frames active at the start (:meth:`set_active`); None: all of them.
     """
 
     def __init__(
@@ -158,6 +175,7 @@ class WholeBodyController(Controller):
         tau_max=None,
         force_sigma: float | None = None,
         solver_options: dict | None = None,
+        active: Sequence[str] | None = None,
     ):
         if isinstance(solver, str) and solver in _REFUSED:
             raise InvalidInputError(
@@ -200,9 +218,9 @@ class WholeBodyController(Controller):
         nc, nf = contacts.nc, contacts.nf
         self._nx = nv + nf
         weight = float(model.total_mass) * float(np.linalg.norm(model.gravity))
-        up = -np.asarray(model.gravity, dtype=float) / np.linalg.norm(model.gravity)
-        share = weight / nc if self._nu else 0.0  # a fixed base carries the weight itself
-        self._f_static = np.tile(share * up, nc)  # (nf,)
+        self._weight = weight
+        self._up = -np.asarray(model.gravity, dtype=float) / np.linalg.norm(model.gravity)
+        self._sigma_given = force_sigma is not None
         if force_sigma is None:
             force_sigma = weight / nc
         self.force_sigma = as_positive("force_sigma", force_sigma)
@@ -226,12 +244,16 @@ class WholeBodyController(Controller):
             raise InvalidInputError("tau_max", "expected torque limits >= 0 [N m]")
         self._tau_max = tmax
         self._tau_rows = np.flatnonzero(np.isfinite(tmax))
-        self._groups_cache = self._groups(model)
-        self._prepare_reduction()
+        # the friction/normal-force rows of ContactSet.friction_rows, by contact
+        counts = [contacts.n_facets + 1 + math.isfinite(c.f_max) for c in contacts.contacts]
+        self._g_owner = np.repeat(np.arange(nc), counts)
         self._normals = np.array([c.normal for c in contacts.contacts])  # (nc, 3)
         self._mu = np.array([c.mu for c in contacts.contacts])  # (nc,)
         self._auto_anchor = contacts.anchors is None
         self._anchored = False
+        self._to_anchor = np.zeros(nc, dtype=bool)
+        self._active = np.ones(nc, dtype=bool)
+        self._apply_active(contacts.frames if active is None else active, param="active")
         self.last_rows = None
         self.last_forces = np.zeros((nc, 3))
         self.n_ticks = 0
@@ -255,8 +277,52 @@ class WholeBodyController(Controller):
 
     @property
     def f_static(self) -> np.ndarray:
-        """The force prior's mean (nf,) [N]."""
+        """The force prior's mean (nf,) [N]: the weight shared equally between the active
+        contacts (zero on a fixed base and for inactive contacts)."""
         return self._f_static.copy()
+
+    @property
+    def active(self) -> tuple[str, ...]:
+        """The active contact frames, in the order of ``contacts.frames``."""
+        return tuple(f for f, a in zip(self._contacts.frames, self._active) if a)
+
+    def set_active(self, frames: Sequence[str]) -> None:
+        """Make exactly ``frames`` (a subset of ``contacts.frames``, at least one) the active
+        contacts from the next tick on (module docstring). A contact that becomes active is
+        anchored where its point is at that tick (where ``contacts.kp > 0``); one that stays
+        active keeps its anchor.
+
+        Raises
+        ------
+        UnknownNameError
+            A frame that is not one of the contacts.
+        InvalidInputError
+            No frame, or not a sequence of names.
+        """
+        self._apply_active(frames, param="frames")
+
+    def _apply_active(self, frames, *, param: str) -> None:
+        known = self._contacts.frames
+        if isinstance(frames, str) or not all(isinstance(f, str) for f in frames):
+            raise InvalidInputError(param, f"expected a sequence of contact frames, got {frames!r}")
+        for f in frames:
+            if f not in known:
+                raise UnknownNameError(param, f, list(known))
+        mask = np.array([f in set(frames) for f in known])
+        if not mask.any():
+            raise InvalidInputError(param, "expected at least one active contact")
+        self._to_anchor |= mask & ~self._active
+        self._active = mask
+        n_on = int(mask.sum())
+        share = self._weight / n_on if self._nu else 0.0  # a fixed base carries the weight
+        self._f_static = (mask[:, None] * (share * self._up)).reshape(-1)  # (nf,)
+        if not self._sigma_given:  # one active contact's share of the weight
+            self.force_sigma = self._weight / n_on
+            self._f_cov = self.force_sigma**2 * np.eye(self._contacts.nf)
+        self._off = np.flatnonzero(~mask)
+        self._g_rows = np.flatnonzero(mask[self._g_owner])
+        self._groups_cache = self._groups(self._model)
+        self._prepare_reduction()
 
     def reset(self) -> None:
         """Re-anchor the contacts at the next tick (where no anchors were given) and
@@ -274,16 +340,18 @@ class WholeBodyController(Controller):
 
     # ------------------------------------------------------------------ the problem
     def _groups(self, model) -> list[tuple[str, np.ndarray]]:
-        """The contact points grouped by the rigid body that carries them (their Pinocchio
+        """The active contact points grouped by the rigid body that carries them (their Pinocchio
         parent joint): ``("body", indices)`` for three or more non-collinear points, whose
         3 k rows have rank 6; ``("svd", indices)`` for the others (one point: its 3 rows;
         two: rank 5), reduced by an SVD every tick."""
         pm = getattr(model, "pin_model", None)
         frames = self._contacts.frames
+        on = np.flatnonzero(self._active)
         if pm is None:  # a stand-in model: one SVD of all the rows
-            return [("svd", np.arange(len(frames)))]
+            return [("svd", on)]
         by_joint: dict[int, list[int]] = {}
-        for i, frame in enumerate(frames):
+        for i in on:
+            frame = frames[i]
             fr = pm.frames[model.frame_id(frame)]
             by_joint.setdefault(int(fr.parentJoint), []).append(i)
         groups = []
@@ -338,8 +406,9 @@ class WholeBodyController(Controller):
         ``r_i = p_i − c``: the rows ``C_gᵀ J_g q̈ = C_gᵀ b_g`` (the summed rows ``Σ J_i`` and
         the moment rows ``Σ r_i × J_i``, 6 of them) are the normal equations of the least-
         squares solution of ``J_g q̈ = b_g``, exact where the rows are consistent. Other
-        points are reduced by an SVD of their rows (rank ``RANK_RTOL``). Every row is then
-        scaled to unit norm.
+        points are reduced by an SVD of their rows (rank ``RANK_RTOL``). Inactive contacts
+        have no contact rows but three rows ``f_c = 0`` each, last. Every row is then scaled to
+        unit norm.
         """
         nv, nu = self._nv, self._nu
         parts_A, parts_b = [rows.A_dyn[:, :nv]], [rows.b_dyn]
@@ -364,10 +433,15 @@ class WholeBodyController(Controller):
             k = int(np.count_nonzero(sv > RANK_RTOL * sv[0])) if sv.size and sv[0] > 0 else 0
             parts_A.append(sv[:k, None] * Vt[:k])
             parts_b.append(U[:, :k].T @ bg)
-        b = np.concatenate(parts_b)
+        n_off = 3 * self._off.size
+        b = np.concatenate(parts_b + [np.zeros(n_off)])
         A = np.zeros((b.shape[0], self._nx))
-        A[:, :nv] = np.concatenate(parts_A)
+        m = b.shape[0] - n_off
+        A[:m, :nv] = np.concatenate(parts_A)
         A[:nu, nv:] = rows.A_dyn[:, nv:]
+        if n_off:  # the inactive contacts' forces: f_c = 0
+            cols = nv + (3 * self._off[:, None] + np.arange(3)).ravel()
+            A[m + np.arange(n_off), cols] = 1.0
         # unit rows: the dynamics rows are in [N], the contact rows in [m/s²] and the moment
         # rows in [m²/s²]; scaled alike, a near-exact term is as well conditioned as the
         # geometry allows (the solution set is the same)
@@ -398,6 +472,14 @@ class WholeBodyController(Controller):
             if self._auto_anchor and contacts.kp > 0.0:
                 contacts.hold(model)
             self._anchored = True
+            self._to_anchor[:] = False
+        elif self._to_anchor.any():  # newly active contacts: anchored where they are
+            if contacts.kp > 0.0 and contacts.anchors is not None:
+                anchors = contacts.anchors
+                for i in np.flatnonzero(self._to_anchor):
+                    anchors[i] = model.frame_position(contacts.frames[i])
+                contacts.hold(model, anchors)
+            self._to_anchor[:] = False
         rows = contacts.rows(model)
         A, b = self._equalities(rows)
         self.last_rows = rows
@@ -415,7 +497,8 @@ class WholeBodyController(Controller):
         elif self._mode == "equalities":
             problem = Problem(prior, terms, Limits(A=A, b=b))
         else:
-            Gs, hs = [rows.G], [rows.h]
+            g = self._g_rows
+            Gs, hs = [rows.G[g]], [rows.h[g]]
             if self._torque_limits and self._tau_rows.size:
                 i = self._tau_rows
                 Gs += [rows.tau_A[i], -rows.tau_A[i]]
@@ -514,7 +597,7 @@ class WholeBodyController(Controller):
         fn = np.einsum("ij,ij->i", f, self._normals)  # (nc,) normal forces [N]
         ft = f - fn[:, None] * self._normals
         margin = self._mu * fn - np.sqrt(np.einsum("ij,ij->i", ft, ft))  # cone_margin(f)
-        violated = bool((margin < -CONE_TOL).any())
+        violated = bool((margin[self._active] < -CONE_TOL).any())
         self.n_ticks += 1
         self.n_cone_violations += violated
         self.last_forces = f

@@ -1,0 +1,76 @@
+"""The domain parameters of the standing V-D (the fields of the experiment's schema)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass
+class PostureParams:
+    kp: float = 100.0  # [1/s^2] stiffness of the posture task on the legs (home posture)
+    upper_kp: float = 30.0  # [1/s^2] ... on the torso and the arms
+    free_hips: bool = True  # true: the hips' pitch gets the weak covariance (the robot may
+    # bend at the hips as well as at the torso)
+    leg_cov: float = 1e-2  # [rad^2/s^4] its covariance on the legs, and on the torso's yaw
+    # and roll (they keep their home angles: the lean is the torso's pitch; a free torso yaw
+    # turns the right shoulder forward to its joint limit, which the controller's model
+    # lacks, and the robot collapses, measured)
+    upper_cov: float = 10.0  # ... on the torso and the arms (weak: the hands' ProMPs lead;
+    # at 1 or 100 the right hand's reach stops 19-26 cm short, measured)
+
+
+@dataclass
+class HoldParams:
+    kp: float = 100.0  # [1/s^2] once the hand is down: an attractor of its orientation at
+    # the touch (a point contact leaves the hand free to turn about it: it rolls off)
+    cov: float = 1e-2  # [rad^2/s^4]
+
+
+@dataclass
+class PriorParams:
+    kd: float = 0.0  # [1/s] DefaultPrior: q̈ ~ N(-kd q̇, sigma^2 I)
+    sigma: float = 10.0  # [rad/s^2] (at 10 the ProMP tasks barely move the arms)
+
+
+@dataclass
+class DemoParams:
+    n_demos: int = 10  # single-arm demonstrations per task (support location, object)
+    n_basis: int = 15  # Gaussian basis functions of each ProMP
+    target_noise: float = 0.01  # [m] std of a demonstration's end point
+    via_noise: float = 0.005  # [m] std of its via-point
+    start_noise: float = 0.01  # [m] std of its start around the hand's home position
+    approach_height: float = 0.10  # [m] left hand: via-point this high above the location
+    approach_at: float = 0.5  # ... at this fraction of the duration, then down
+    press: float = 0.015  # [m] left hand: the demonstrated end point is this far below the
+    # table top (a press: the hand reaches the table even when it ends a little short)
+    seed: int = 0
+
+
+@dataclass
+class StandingParams:
+    contact: str = "blue"  # blue | green | red: the left hand's support location
+    object: str = "marker"  # marker | ball | cake: the right hand's target
+    support: bool = True  # false: the reach without support (the left arm rests)
+    rep: int = 0  # cell key: which reproduction (its start state is seeded by (seed, rep))
+    n_reproductions: int = 5  # reproductions per row (cells rep = 0 .. n - 1)
+    dt: float = 0.004  # [s] control step, a multiple of the scene's 1 ms MuJoCo step
+    duration_left: float = 1.6  # [s] demonstrated duration of the left hand's primitive
+    duration_right: float = 3.0  # [s] ... of the right hand's reach
+    settle: float = 1.0  # [s] simulated after the longer primitive ends
+    init_noise: float = 0.02  # [rad] std of the upper body's start around home
+    robust: bool = True  # robust tracking (paper Sec. III-D) of the hand ProMPs
+    priority_scale: float = 0.1  # the hand ProMPs' priority gains x this (K_ref: their
+    # priority covariances / this^2)
+    mu: float = 0.8  # friction coefficient of every contact (soles, hand)
+    force_sigma: float = 0.0  # [N] std of the force prior per contact; 0: the controller's
+    # default, one contact's share of the weight (m |g| / 8 = 35 N)
+    joint_limits: bool = True  # the joints' position and velocity limits as inequalities
+    # (solvers with inequalities only: qp, hqp; bayesian cannot express them)
+    contact_kp: float = 100.0  # [1/s^2] contact stabilisation (kd = 2 sqrt(kp))
+    fall_drop: float = 0.10  # [m] a fall: the base this far below its standing height
+    after_fall: float = 0.3  # [s] simulated after a fall before the run stops
+    force_window: float = 0.5  # [s] the support force is averaged over the last this long
+    posture: PostureParams = field(default_factory=PostureParams)
+    prior: PriorParams = field(default_factory=PriorParams)
+    hold: HoldParams = field(default_factory=HoldParams)
+    demos: DemoParams = field(default_factory=DemoParams)

@@ -1,0 +1,201 @@
+"""The standing V-D (experiments/v_d_standing) and the contact switching it needs
+(WholeBodyController.set_active): a controller with inactive contacts against one built
+without them, the CoM margin against the closed form of a rectangle, one short reproduction
+with and without support at the same target, and the summary rows."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+import pytest
+
+from experiments.v_d_standing import report, reproduce, scene
+from wbc.control import WholeBodyController
+from wbc.errors import InvalidInputError, UnknownNameError
+from wbc.robots import ContactSet, PointContact, get_robot
+from wbc.solvers import available_solvers
+from wbc.tasks import Attractor, DefaultPrior, Posture
+
+DT = 0.004
+FEET = reproduce.FEET
+SOLVERS = [s for s in ("bayesian", "qp") if s in available_solvers()]
+
+
+@pytest.fixture(scope="module")
+def icub():
+    return get_robot("icub_standing")
+
+
+def _moving(robot, seed=0):
+    rng = np.random.default_rng(seed)
+    q = robot.q_home.copy()
+    q[7:] += rng.uniform(-0.03, 0.03, q.size - 7)
+    return q, 0.05 * rng.standard_normal(robot.model.nv)
+
+
+def _controller(robot, solver, frames, active=None, anchors=None):
+    model = robot.model
+    q0 = robot.q_home
+    model.update(q0, np.zeros(model.nv))
+    contacts = ContactSet([PointContact(f, 0.8) for f in frames], kp=100.0, kd=20.0)
+    contacts.hold(model, anchors)
+    left = model.frame_position("l_gripper") + [0.05, 0.0, -0.05]
+    tasks = [
+        Attractor("left", "l_gripper", left, kp=50.0, cov=1e-2),
+        Posture("posture", q0[7:], kp=100.0, cov=1.0),
+    ]
+    prior = DefaultPrior(kd=0.0, sigma=10.0)
+    return WholeBodyController(model, prior, tasks, solver, contacts=contacts, dt=DT, active=active)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_inactive_contact_is_the_controller_without_it(icub, solver):
+    """Feet + a hand point with the hand inactive gives the q̈, τ and foot forces of a
+    controller built with the feet only (the hand's force exactly 0, its friction rows gone);
+    switched on, the q̈, τ and forces of a controller built with all nine active."""
+    q, qd = _moving(icub)
+    model = icub.model
+    model.update(icub.q_home, np.zeros(model.nv))
+    frames = (*FEET, "l_gripper")
+    anchors = np.array([model.frame_position(f) for f in frames])
+    feet_only = _controller(icub, solver, FEET, anchors=anchors[:8])
+    switching = _controller(icub, solver, frames, active=FEET, anchors=anchors)
+    assert switching.active == FEET
+    np.testing.assert_allclose(switching.f_static[:24], feet_only.f_static)
+    np.testing.assert_array_equal(switching.f_static[24:], 0.0)
+    a = feet_only.step(0.1, q, qd)
+    b = switching.step(0.1, q, qd)
+    scale = np.abs(a.tau).max()
+    np.testing.assert_allclose(b.qdd, a.qdd, atol=1e-7 * max(1.0, np.abs(a.qdd).max()))
+    np.testing.assert_allclose(b.tau, a.tau, atol=1e-7 * scale)
+    np.testing.assert_allclose(b.solution.info["forces"][:8], a.solution.info["forces"], atol=1e-6)
+    np.testing.assert_allclose(b.solution.info["forces"][8], 0.0, atol=1e-9)
+    if switching.mode == "limits":  # the hand's pyramid and normal-force rows are left out
+        p_feet = feet_only.problem(0.1, q, qd)
+        p_sw = switching.problem(0.1, q, qd)
+        n_tau = p_feet.limits.G.shape[0] - 8 * 5
+        assert p_sw.limits.G.shape[0] == 8 * 5 + n_tau
+    # switched on: the hand's anchor is where it is at the next tick
+    switching.set_active(frames)
+    all_on = _controller(icub, solver, frames, anchors=anchors)
+    model.update(q, qd)
+    anchors_now = anchors.copy()
+    anchors_now[8] = model.frame_position("l_gripper")
+    all_on.contacts.hold(model, anchors_now)
+    c = all_on.step(0.2, q, qd)
+    d = switching.step(0.2, q, qd)
+    np.testing.assert_allclose(switching.contacts.anchors, anchors_now, atol=1e-12)
+    np.testing.assert_allclose(d.qdd, c.qdd, atol=1e-7 * max(1.0, np.abs(c.qdd).max()))
+    np.testing.assert_allclose(d.solution.info["forces"], c.solution.info["forces"], atol=1e-6)
+    assert abs(d.solution.info["forces"][8, 2]) > 1e-3  # the hand now carries a force
+
+
+def test_set_active_bad_input(icub):
+    ctrl = _controller(icub, "qp", (*FEET, "l_gripper"), active=FEET)
+    with pytest.raises(UnknownNameError) as exc:
+        ctrl.set_active(("nowhere",))
+    assert exc.value.param == "frames"
+    with pytest.raises(InvalidInputError):
+        ctrl.set_active(())
+    with pytest.raises(InvalidInputError):
+        ctrl.set_active("l_gripper")
+    with pytest.raises(UnknownNameError) as exc:
+        _controller(icub, "qp", FEET, active=("l_gripper",))
+    assert exc.value.param == "active"
+
+
+def test_polygon_margin_of_a_rectangle():
+    """The signed margin against the closed form for the rectangle [0, 2] x [0, 1]: inside
+    the distance to the nearest side, outside minus the distance to the rectangle."""
+    rect = np.array([[0, 0], [2, 0], [2, 1], [0, 1], [1, 0], [1, 1]], dtype=float)  # + edge pts
+    rng = np.random.default_rng(0)
+    for p in rng.uniform(-1.0, 3.0, (200, 2)):
+        dx = max(-p[0], 0.0, p[0] - 2.0)
+        dy = max(-p[1], 0.0, p[1] - 1.0)
+        outside = np.hypot(dx, dy)
+        expect = -outside if outside > 0 else min(p[0], 2 - p[0], p[1], 1 - p[1])
+        assert reproduce.polygon_margin(p, rect) == pytest.approx(expect, abs=1e-12)
+    assert len(reproduce.convex_hull(rect)) == 4
+
+
+@pytest.fixture(scope="module")
+def pair():
+    """One reproduction with support and one without, at the same target (short settle)."""
+    out = {}
+    for support in (True, False):
+        cfg = reproduce.default_config(support=support, settle=0.2, contact="green")
+        out[support] = reproduce.reproduce(cfg)
+    return out
+
+
+def test_support_holds_and_no_support_falls(pair):
+    """With the left hand's support the robot does not fall, the hand is on the table at the
+    end carrying a real load (MuJoCo's force close to the commanded one); the same reach
+    without support falls, or at least takes the centre of mass out of the feet's polygon."""
+    sup, free = pair[True], pair[False]
+    assert not sup["fall"] and not sup["failure"], sup["fall_reason"]
+    assert sup["contact_at_end"] and sup["switched_at_s"] is not None
+    assert sup["support_force_n"] > 10.0
+    assert sup["support_force_cmd_n"] == pytest.approx(sup["support_force_n"], rel=0.3)
+    assert sup["left_error_cm"] < 6.0
+    assert free["fall"] or free["com_margin_feet_min_cm"] < 0.0
+    assert free["com_margin_feet_min_cm"] < sup["com_margin_feet_min_cm"]
+
+
+@dataclass(frozen=True)
+class _Run:
+    config: dict
+    record: dict
+    overrides: tuple
+    folder: Path
+    seconds: float = 0.0
+    reused: bool = False
+
+
+def test_summary_rows_fit_the_schema(pair, tmp_path):
+    runs = [
+        _Run(
+            {"seed": 0},
+            json.loads(json.dumps(r, default=lambda a: np.asarray(a).tolist())),
+            (),
+            tmp_path,
+        )
+        for r in pair.values()
+    ]
+    paths = report.report(reproduce.default_config(), runs, tmp_path)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    rows = summary.get("rows") or summary["data"]["rows"]
+    assert len(rows) == 2 and {r["support"] for r in rows} == {True, False}
+    keys = {
+        "contact": str,
+        "object": str,
+        "method": str,
+        "support": bool,
+        "fall_rate": float,
+        "n_reproductions": int,
+        "right_error_cm_mean": float,
+    }
+    for r in rows:
+        for k, t in keys.items():
+            assert isinstance(r[k], t), (k, r[k])
+        assert 0.0 <= r["fall_rate"] <= 1.0 and r["n_reproductions"] == 1
+        if r["support"]:
+            assert isinstance(r["left_error_cm_mean"], float)
+            assert r["contact_at_end_rate"] == 1.0
+        else:
+            assert r["left_error_cm_mean"] is None and r["contact"] == "none"
+    assert all(Path(p).exists() for p in paths)
+
+
+def test_cells():
+    cfg = reproduce.default_config(n_reproductions=2)
+    cells = report.cells(cfg, [])
+    assert len(cells) == (len(scene.CONTACTS) + 1) * len(scene.OBJECTS) * 2
+    assert len({tuple(c) for c in cells}) == len(cells)
+    assert sum("support=false" in c for c in cells) == len(scene.OBJECTS) * 2
