@@ -10,8 +10,19 @@ from __future__ import annotations
 from typing import Any
 
 
+def _rebuild(cls: type, args: tuple, state: dict) -> WbcError:
+    exc = cls.__new__(cls)
+    Exception.__init__(exc, *args)
+    exc.__dict__.update(state)
+    return exc
+
+
 class WbcError(Exception):
-    """Base class of every error raised by wbc."""
+    """Base class of every error raised by wbc. Every one pickles (it crosses process
+    boundaries: a sweep's worker reports it to its driver) with its attributes."""
+
+    def __reduce__(self):
+        return (_rebuild, (type(self), self.args, dict(self.__dict__)))
 
 
 class InvalidInputError(WbcError, ValueError):
@@ -88,3 +99,7 @@ class SolverTimeoutError(SolverError):
 
 class SimulationError(WbcError, RuntimeError):
     """The simulated state or a command became non-finite or otherwise invalid."""
+
+
+class MediaError(WbcError, RuntimeError):
+    """Encoding or writing an image or a video failed (the encoder's message attached)."""
