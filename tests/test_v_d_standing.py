@@ -129,7 +129,7 @@ def pair():
     """One reproduction with support and one without, at the same target (short settle)."""
     out = {}
     for support in (True, False):
-        cfg = reproduce.default_config(support=support, settle=0.2, contact="green")
+        cfg = reproduce.default_config(support=support, settle=0.2, contact="blue")
         out[support] = reproduce.reproduce(cfg)
     return out
 

@@ -1,24 +1,48 @@
 """V-D on the standing iCub (issue 8 §3): the right hand reaches objects far enough that the
 centre of mass leaves the feet's support polygon; the left hand's learned contact primitive
-puts it on the table, where it becomes a support contact of the whole-body controller.
+puts it on the table, where it becomes a support contact of the whole-body controller
+(:meth:`wbc.control.WholeBodyController.set_active`).
 
-    python -m experiments v_d_standing                  # every row, bayesian (the default)
+    python -m experiments v_d_standing                   # every row, bayesian (the default)
     python -m experiments v_d_standing solver=qp
     python -m experiments v_d_standing cell contact=green object=cake support=true rep=0
+    python -m experiments v_d_standing n_reproductions=2 out=/tmp/vds
 
 Rows: the nine contact × object combinations with support (none demonstrated as a
-combination), and each object's reach without support; ``n_reproductions`` cells per row.
-Outputs under ``out``: ``summary.json`` (``rows``), ``table.md``, ``com_and_forces.png``,
-``com_paths.png``. The pieces: :mod:`.scene` (robot, pads, objects), :mod:`.reproduce` (the
-primitives and one reproduction), :mod:`.report` (cells, rows, table, figures),
-:mod:`.params` (the schema's fields); the app's ``EXPERIMENT`` is built in :mod:`.app` on
-first access (it needs the runner, ``experiments._app``).
+combination), and each object's reach without support (``contact`` "none");
+``n_reproductions`` cells per row. Outputs under ``out``: ``summary.json`` (``rows``),
+``table.md``, ``com_and_forces.png``, ``com_paths.png``. The pieces: :mod:`.scene` (robot,
+pads, objects), :mod:`.reproduce` (the primitives and one reproduction), :mod:`.report`
+(cells, rows, table, figures), :mod:`.params` (the schema's own fields).
 """
 
+from __future__ import annotations
 
-def __getattr__(name: str):
-    if name == "EXPERIMENT":
-        from experiments.v_d_standing.app import EXPERIMENT
+from dataclasses import dataclass, field
 
-        return EXPERIMENT
-    raise AttributeError(name)
+from experiments._app import Experiment, ExperimentConfig, SolverConfig
+from experiments.v_d_standing import report
+from experiments.v_d_standing.params import StandingParams
+
+
+@dataclass
+class VDStandingConfig(StandingParams, ExperimentConfig):
+    """The schema: the base config (``experiment``, ``out``, ``seed``), the solver (the
+    ``solver`` group) and the fields of
+    :class:`~experiments.v_d_standing.params.StandingParams`."""
+
+    defaults: list = field(default_factory=lambda: ["_self_", {"solver": "bayesian"}])
+    solver: SolverConfig = field(default_factory=SolverConfig)
+
+
+EXPERIMENT = Experiment(
+    name="v_d_standing",
+    schema=VDStandingConfig,
+    cells=report.cells,
+    run_cell=report.run_cell,
+    report=report.report,
+    describe=report.describe,
+    version=1,
+    not_in_key=("n_reproductions",),
+    doc=__doc__,
+)

@@ -16,6 +16,8 @@ from omegaconf import DictConfig
 from experiments.v_d_standing import reproduce, scene
 from wbc._io import atomic_open, save_json
 
+#: The config keys a row is named by (the solver: its name is the method), and ``rep``.
+CELL_KEYS = ("contact", "object", "support", "rep", "solver")
 #: The record keys averaged into a row (mean over its reproductions); None values left out.
 MEANS = {
     "left_error_cm_mean": "left_error_cm",
@@ -70,13 +72,16 @@ def _mean(values) -> float | None:
 def rows(runs) -> list[dict]:
     """One row per (solver, contact, object, support) and per other config value that
     differs between the runs (seed): every run lands in a row."""
+    from experiments._app import variant_labels
+
+    labels = variant_labels(runs, CELL_KEYS)
     groups: dict[tuple, list] = {}
-    for run in runs:
-        r, c = run.record, run.config
-        key = (r["solver"], r["contact"], r["object"], r["support"], c.get("seed", 0))
+    for run, label in zip(runs, labels, strict=True):
+        r = run.record
+        key = (r["solver"], r["contact"], r["object"], r["support"], label)
         groups.setdefault(key, []).append(r)
     out = []
-    for (solver, contact, obj, support, seed), recs in sorted(
+    for (solver, contact, obj, support, variant), recs in sorted(
         groups.items(), key=lambda kv: (kv[0][0], not kv[0][3], kv[0][2], kv[0][1], kv[0][4])
     ):
         row = {
@@ -84,7 +89,7 @@ def rows(runs) -> list[dict]:
             "object": obj,
             "method": solver,
             "support": support,
-            "seed": seed,
+            "variant": variant,
             "n_reproductions": len(recs),
         }
         for name, key in MEANS.items():
@@ -117,8 +122,10 @@ def table(rs: list[dict]) -> str:
     lines = []
     for r in rs:
         n = r["n_reproductions"]
+        method = f"{r['method']} {r['variant']}".strip()
         lines.append(
-            f"| {r['contact']} | {r['object']} | {r['method']} | {'yes' if r['support'] else 'no'} "
+            f"| {r['contact']} | {r['object']} | {method} "
+            f"| {'yes' if r['support'] else 'no'} "
             f"| {round(r['fall_rate'] * n)}/{n} | {_fmt(r['left_error_cm_mean'])} "
             f"| {_fmt(r['right_error_cm_mean'])} ± {_fmt(r['right_error_cm_std'])} "
             f"| {_fmt(r['contact_at_end_rate'], '.0%') if r['support'] else '–'} "
@@ -158,8 +165,9 @@ def _figures(runs, out: Path) -> list[Path]:
     axes[1].set(
         xlabel="t [s]",
         ylabel="normal force on the left hand [N]",
-        title="support force (solid: MuJoCo, dotted: commanded)",
+        title="support force (solid: MuJoCo, dotted: commanded; clipped)",
     )
+    axes[1].set_ylim(-50, 100)  # a run that blows up commands kN before it falls
     axes[0].legend(fontsize=6)
     fig.tight_layout()
     path = out / "com_and_forces.png"

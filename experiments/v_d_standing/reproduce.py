@@ -39,7 +39,7 @@ from wbc.tasks import DefaultPrior, FrameProMPTask, OrientationAttractor, Postur
 SAMPLE_RATE = 100.0  # [Hz] of the demonstrations
 TRACE_STRIDE = 10  # keep every 10th tick of the traces in the record
 FEET = tuple(f for s in _icub_standing.SOLES for f in _icub_standing.corner_frames(s))
-HAND = (scene.SUPPORT_FRAME,)  # the left hand's support contact (one point)
+HAND = tuple(scene.SUPPORT_POINTS)  # the left hand's candidate support points
 #: The robot's joints of the upper body (perturbed at the start of a reproduction).
 UPPER = ("torso", "shoulder", "elbow", "wrist")
 #: The joints the posture task holds stiffly (``posture.leg_cov``).
@@ -257,7 +257,6 @@ def reproduce(cfg: DictConfig) -> dict:
     robot = scene.robot((str(cfg.contact),) if cfg.support else ())
     model = robot.model
     q0 = start_state(cfg, robot)
-    scene.place_support(model)
     state = {"touched": [False]}
     ctrl, prims = controller(cfg, robot, q0, state)
     plant = robot.plant(dt=cfg.dt)
@@ -274,6 +273,7 @@ def reproduce(cfg: DictConfig) -> dict:
         allowed.add((scene.HAND_BODY, "table"))
     fall, fall_reason, failure = None, "", ""
     switched_at = None
+    support = None
     rows = []  # per tick: t, com x y, feet margin, support margin, hand force cmd, MuJoCo, ...
     cone = 0
     n_ticks = 0
@@ -291,7 +291,7 @@ def reproduce(cfg: DictConfig) -> dict:
         cone += bool(sol.info["cone_violated"])
         com = model.com()
         feet = np.array([model.frame_position(f)[:2] for f in FEET])
-        hand = model.frame_position(scene.LEFT_CONTACT_FRAME)
+        hand = model.frame_position(support or scene.LEFT_CONTACT_FRAME)
         m_feet = polygon_margin(com[:2], feet)
         m_all = polygon_margin(com[:2], np.vstack((feet, hand[:2]))) if hand_contact else m_feet
         f_cmd = float(sol.info["forces"][hand_i, 2].sum())
@@ -305,11 +305,14 @@ def reproduce(cfg: DictConfig) -> dict:
         hand_contact = bool(on_table)
         f_hand = sum(float(f[2]) for f, _ in on_table)
         if cfg.support and switched_at is None and hand_contact:
-            # the support contact where the hand touched (the mean of MuJoCo's points)
+            # the support contact: the candidate point nearest to where the hand touched
+            # (the mean of MuJoCo's contact points)
             model.update(plant.q, plant.qd)
-            scene.place_support(model, np.mean([x for _, x in on_table], axis=0))
+            where = np.mean([x for _, x in on_table], axis=0)
+            d = [np.linalg.norm(model.frame_position(f) - where) for f in HAND]
+            support = HAND[int(np.argmin(d))]
             state["grip"][0] = model.frame_rotation("l_hand")
-            ctrl.set_active((*FEET, *HAND))
+            ctrl.set_active((*FEET, support))
             state["touched"][0] = True
             switched_at = t + dt
         base_z = float(plant.q[2])
@@ -345,6 +348,7 @@ def reproduce(cfg: DictConfig) -> dict:
         "fall_time_s": fall,
         "fall_reason": fall_reason or (f"controller failed: {failure}" if failure else ""),
         "switched_at_s": switched_at,
+        "support_point": support,
         "simulated_s": float(len(R) * dt),
         "right_error_cm": 100.0 * float(np.linalg.norm(x_r - goal_r)),
         "left_error_cm": 100.0 * float(np.linalg.norm(x_l - goal_l)) if cfg.support else None,

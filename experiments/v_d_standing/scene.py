@@ -31,9 +31,14 @@ LEFT_CONTACT_POINT = (
     -_icub._HAND_HALF[2],
 )
 LEFT_CONTACT_FRAME = "l_contact"
-#: The left hand's support contact: a frame of ``l_hand`` put where the hand touches the
-#: table (:func:`place_support`: the robot senses where it touched, as the iCub's skin does).
-SUPPORT_FRAME = "l_support"
+#: The left hand's candidate support points, frames of ``l_hand`` along the edge that lands
+#: (``LEFT_CONTACT_POINT``'s edge, heel to tip, 2.25 cm apart) [m]: the one nearest to where
+#: MuJoCo reports the touch becomes the support contact (the robot senses where it touched,
+#: as the iCub's skin does).
+SUPPORT_POINTS = {
+    f"l_support_{i}": (LEFT_CONTACT_POINT[0] + dx, *LEFT_CONTACT_POINT[1:])
+    for i, dx in enumerate(np.linspace(-_icub._HAND_HALF[0], _icub._HAND_HALF[0], 5))
+}
 
 RIGHT = "r_gripper"  # the right hand's task point: the palm frame
 TABLE_TOP = _icub.TABLE_HEIGHT  # [m]
@@ -105,7 +110,8 @@ def object_target(name: str) -> np.ndarray:
 def _spec(base: Robot, pads: tuple[str, ...]) -> mujoco.MjSpec:
     spec = base.mj_spec()
     add_site(spec.body("l_hand"), LEFT_CONTACT_FRAME, LEFT_CONTACT_POINT)
-    add_site(spec.body("l_hand"), SUPPORT_FRAME, LEFT_CONTACT_POINT)
+    for name, offset in SUPPORT_POINTS.items():
+        add_site(spec.body("l_hand"), name, offset)
     world = spec.worldbody
     for name in pads:
         x, y = CONTACTS[name]
@@ -148,32 +154,16 @@ def robot(pads: tuple[str, ...] = ()) -> Robot:
     pm = _icub_standing.build_pinocchio()
     hand = pm.getFrameId("l_hand")
     f = pm.frames[hand]
-    placement = f.placement * pin.SE3(np.eye(3), np.array(LEFT_CONTACT_POINT))
-    for name in (LEFT_CONTACT_FRAME, SUPPORT_FRAME):
+    for name, offset in ((LEFT_CONTACT_FRAME, LEFT_CONTACT_POINT), *SUPPORT_POINTS.items()):
+        placement = f.placement * pin.SE3(np.eye(3), np.array(offset))
         pm.addFrame(pin.Frame(name, f.parentJoint, hand, placement, pin.FrameType.OP_FRAME))
     model = FloatingBaseModel(pm, name="icub_standing")
     frames = dict(base.contact_frames)
-    frames["l_hand"] = (SUPPORT_FRAME,)
+    frames["l_hand"] = tuple(SUPPORT_POINTS)
     return dataclasses.replace(
         base,
         model=model,
-        task_frames=(*base.task_frames, LEFT_CONTACT_FRAME, SUPPORT_FRAME),
+        task_frames=(*base.task_frames, LEFT_CONTACT_FRAME, *SUPPORT_POINTS),
         contact_frames=frames,
         _spec_factory=lambda: _spec(base, tuple(pads)),
-    )
-
-
-def place_support(model, point=None) -> None:
-    """Put :data:`SUPPORT_FRAME` at the world point ``point`` (3,) [m] (fixed in the hand
-    from then on), or back at :data:`LEFT_CONTACT_POINT` (``None``); the model's frames
-    follow at its next ``update``."""
-    pm = model.pin_model
-    hand = pm.getFrameId("l_hand")
-    if point is None:
-        local = np.array(LEFT_CONTACT_POINT)
-    else:
-        R, p = model.frame_rotation("l_hand"), model.frame_position("l_hand")
-        local = R.T @ (np.asarray(point, dtype=float) - p)
-    pm.frames[pm.getFrameId(SUPPORT_FRAME)].placement = pm.frames[hand].placement * pin.SE3(
-        np.eye(3), local
     )
