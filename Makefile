@@ -33,6 +33,7 @@ reproduce: $(STAMP)
 	$(PY) -m experiments v_c
 	$(PY) -m experiments v_d
 	$(PY) -m experiments humanoid_table3
+	$(PY) -m experiments v_d_standing
 	$(PY) -m experiments singularity
 	$(PY) -m experiments priority_models
 	$(PY) -m experiments lasa_demo

@@ -283,7 +283,7 @@ def reproduce(cfg: DictConfig) -> dict:
     for k in range(N):
         t = k * dt
         try:
-            _, tau, sol = ctrl.step(t, plant.q, plant.qd, check=False)
+            _, tau, sol = ctrl.step(t, plant.q, plant.qd)
         except WbcError as exc:
             failure = f"{type(exc).__name__}: {str(exc).splitlines()[0][:300]}"
             break
