@@ -21,8 +21,11 @@ $(STAMP): requirements.lock pyproject.toml
 	$(PY) -m pip install --quiet --no-deps -e .
 	touch $(STAMP)
 
+# The main job: Table III on the Panda, then on the standing iCub (3 reproductions per cell;
+# `python -m experiments humanoid_table3` adds the other 7 of its default 10 to the same folder).
 demo: $(STAMP)
 	$(PY) -m experiments table3
+	$(PY) -m experiments humanoid_table3 n_reproductions=3
 
 # Every experiment of the paper's Sec. V with its default trial counts (about 12 minutes).
 reproduce: $(STAMP)
