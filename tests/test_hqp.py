@@ -25,11 +25,15 @@ from wbc.solvers import (
     available_solvers,
     get_solver,
 )
+from wbc.solvers._qp import limit_violations
 
-#: hqp holds each level's task rows within a band of tol (1 + |z|) (tol = 1e-9) for the
-#: levels below, so it differs from an exact hierarchy by a few times that (measured ≤ 4e-8
-#: relative on these problems).
+#: hqp fixes each level's task rows exactly for the levels below (they move only in the null
+#: space of the rows fixed above); its answers differ from an exact hierarchy by the
+#: backend's tolerances and the limit relaxation below.
 STRICT_RTOL = 1e-6
+#: Below the first level a limit row left tight may go ``tol`` (1e-10 for daqp) of its own
+#: scale past its bound (``limit_violations``' scale); ten times that for the rounding.
+LIMIT_RTOL = 1e-9
 
 
 def rel(a, b) -> float:
@@ -213,7 +217,7 @@ def test_one_feasible_task_equals_qp_with_the_task_as_an_equality(seed):
     eq = lim & Limits(A=t.J, b=task.target.mean - t.bias)
     qp = get_solver("qp").solve(Problem(base.prior, [], eq)).qdd
     assert rel(hqp, qp) < STRICT_RTOL
-    assert lim.violation(hqp) <= 1e-9
+    assert limit_violations(lim, hqp) <= LIMIT_RTOL
 
 
 def test_hqp_with_equalities_and_redundant_rows():
@@ -276,7 +280,7 @@ def test_hqp_on_the_planar_arm_with_torque_limits():
     p = ctrl.problem(0.0, q0, np.zeros(3))
     assert p.limits is not None
     x = get_solver("hqp").solve(p).qdd
-    assert p.limits.violation(x) <= 1e-9 * (1 + np.abs(p.limits.h).max())
+    assert limit_violations(p.limits, x) <= LIMIT_RTOL
     assert rel(x, cvxpy_cascade(p)) < 1e-3
     roll = simulate(robot, ctrl, 1.0)
     assert np.all(np.abs(roll.tau) <= tau_max * (1 + 1e-6))

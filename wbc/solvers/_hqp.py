@@ -53,23 +53,29 @@ from wbc.solvers._types import Problem, Solution
 NEEDS_DEFINITE = ("quadprog", "qpswift")
 
 #: daqp settings for the semi-definite task levels (proximal-point iterations, tolerances
-#: well below the band) and for the definite prior level; the user's ``backend_options``
-#: override them. Measured on random levels (n 30, 3–25 rows, 20 rows and box limits):
-#: ``J x*`` within 1e-10 of a clarabel reference at 1e-12.
+#: well below the relaxation) and for the definite prior level; the user's
+#: ``backend_options`` override them. The prior level's primal tolerance: on the 250 states
+#: of ``benchmarks/bench_wholebody.py`` (up to 29 of 64 cone and torque rows tight in 18 free
+#: directions) daqp finds no point in 3 at 1e-10, in none at 1e-8 (the answers' largest limit
+#: violation stays 1.0e-10 of its row's scale).
 DAQP_TASK_LEVEL = {"eps_prox": 1e-2, "eta_prox": 1e-12, "primal_tol": 1e-10, "iter_limit": 10_000}
-DAQP_PRIOR_LEVEL = {"primal_tol": 1e-10}
+DAQP_PRIOR_LEVEL = {"primal_tol": 1e-8}
 
-#: Default relative width of the bands that hold a level's task rows for the levels below,
-#: per backend: each backend must solve a level to well within it. Measured on random
-#: problems with limits (n 5–30, up to five tasks; tests/test_hqp.py): daqp and piqp answer
-#: every level at 1e-9; clarabel fails a level in 5 of 8 problems at 1e-9 and 1 of 8 at
-#: 1e-8, none at 1e-7; osqp and highs fail some levels at any width down to 1e-6; proxqp
-#: finds no point in bands narrower than 1e-4. Failures are typed errors, never an answer.
-BAND_TOL: dict[str, float] = {"daqp": 1e-9, "piqp": 1e-9, "clarabel": 1e-7}
-BAND_TOL_DEFAULT = 1e-6
+#: Default relaxation of the limit rows below the first level solved, relative to each row's
+#: own scale (``limit_violations``'): a row that the level above left within it of its bound
+#: may go that far past it, no further. Without it, the rows left tight (friction pyramids
+#: at a corner without force: all tight at once) make a degenerate vertex that the backends
+#: cannot leave. Measured on the 250 states of ``benchmarks/bench_wholebody.py``, levels
+#: without a point: daqp 7 at 1e-11, 3 at 1e-10 with the prior level at primal_tol 1e-10,
+#: none at 1e-10 with 1e-8; piqp 19 at 1e-10, 2 at 1e-9; clarabel 1 at 1e-12, 12 at 1e-10,
+#: 205 at 1e-9. Failures are typed errors, never an answer.
+RELAX_TOL: dict[str, float] = {"daqp": 1e-10, "piqp": 1e-9, "clarabel": 1e-12}
+RELAX_TOL_DEFAULT = 1e-9
 
-#: Singular values of a level's whitened rows below this fraction of its largest are
-#: directions the task does not set (rank deficiency): they get no band.
+#: Singular values of a level's whitened rows on its free directions below this fraction of
+#: the rows' largest are directions the levels above (or nothing) already set: no new
+#: direction is fixed there. Limit rows that the free directions move by less than this
+#: (unit rows) are constants.
 RANK_RTOL = 1e-10
 
 
@@ -144,7 +150,7 @@ class HQPSolver(Solver):
         self.backend_options = dict(backend_options or {})
         self.time_limit = None if time_limit is None else as_positive("time_limit", time_limit)
         self.tol = (
-            BAND_TOL.get(backend, BAND_TOL_DEFAULT) if tol is None else as_fraction("tol", tol)
+            RELAX_TOL.get(backend, RELAX_TOL_DEFAULT) if tol is None else as_fraction("tol", tol)
         )
         task_opts, prior_opts = dict(self.backend_options), dict(self.backend_options)
         if backend == "daqp":
@@ -160,11 +166,10 @@ class HQPSolver(Solver):
     def solve(self, problem: Problem) -> Solution:
         p = problem
         t0 = time.perf_counter()
-        n = p.n
         Lq = _cholesky(p.Sq)
         if Lq is None:
             raise NotPSDError("problem.prior.cov", "must be positive definite for solver 'hqp'")
-        G0, h0, A0, b0 = _hard_rows(p, Lq)
+        G0, h0, (gx, hx), w, Z = _hard_rows(p, Lq)
         levels = []
         for i, (t, o0, o1) in enumerate(zip(p.tasks, p.offsets[:-1], p.offsets[1:])):
             Li = _cholesky(p.S[o0:o1, o0:o1])
@@ -175,36 +180,59 @@ class HQPSolver(Solver):
             C = _stacked._solve_tri(Li, p.J[o0:o1] @ Lq, lower=True)  # (m, n)
             d = _stacked._solve_tri(Li, p.b[o0:o1] - p.J[o0:o1] @ p.mu_q, lower=True)
             levels.append((t.name, C, d))
-        bands_G: list[np.ndarray] = []
-        bands_h: list[np.ndarray] = []
+        # w: the current point; Z (n, r): an orthonormal basis of the directions the levels
+        # above leave free (at first the null space of the equalities). A level moves w only
+        # within Z, so every row fixed above stays exactly where it was set.
         report = []
-        w = np.zeros(n)
+        solved_any = False
         for j, (name, C, d) in enumerate([*levels, ("prior", None, None)]):
-            if C is None:
-                H, f, caller = np.eye(n), np.zeros(n), self._prior_qp
-                norm_H = float(np.sqrt(n))
-            else:
-                _U, s, Vt = np.linalg.svd(C, full_matrices=False)
-                keep = s > RANK_RTOL * s[0] if s.size and s[0] > 0 else np.zeros(0, bool)
-                if not keep.any():  # a task that moves nothing: nothing to optimise
-                    report.append({"name": name, "residual": float(np.linalg.norm(d))})
+            r = Z.shape[1]
+            if C is not None:
+                M = C @ Z  # (m, r): the task's rows on what the levels above leave free
+                _U, s, Vt = np.linalg.svd(M, full_matrices=True)
+                scale = float(np.linalg.norm(C, 2)) if C.size else 0.0
+                k = int(np.count_nonzero(s > RANK_RTOL * scale)) if scale > 0.0 else 0
+                if k == 0:  # the levels above (or nothing) set every direction of this task
+                    report.append(
+                        {"name": name, "residual": float(np.linalg.norm(C @ w - d)), "rank": 0}
+                    )
                     continue
                 sc = s[0] ** 2
-                H = (C.T @ C) / sc
-                f = -(C.T @ d) / sc
-                norm_H = float(np.sqrt(np.sum(s**4)) / sc)  # ‖CᵀC‖_F / σ_max²
+                e = d - C @ w
+                H = (M.T @ M) / sc
+                f = -(M.T @ e) / sc
+                norm_H = float(np.sqrt(np.sum(s**4)) / sc)  # ‖MᵀM‖_F / σ_max²
                 caller = self._task_qp
-            G = np.concatenate([G0, *bands_G]) if bands_G else G0
-            h = np.concatenate([h0, *bands_h]) if bands_h else h0
-            w, kkt, elapsed = self._level(p, j, name, caller, H, f, G, h, A0, b0, t0, norm_H)
+            else:
+                if r == 0:
+                    report.append({"name": name, "rank": 0})
+                    continue
+                H, f, caller = np.eye(r), Z.T @ w, self._prior_qp
+                norm_H = float(np.sqrt(r))
+            # the limits over the free directions: at the first level as they are; below it,
+            # a row the level above left within delta of its bound (or past it) is relaxed to
+            # the larger of h + delta and its value at w, every other row kept as it is: w
+            # stays feasible, and no level takes a row past h + delta
+            slack = h0 - G0 @ w
+            if solved_any:  # delta: tol on each row's own scale in x (limit_violations')
+                delta = self.tol * (gx * float(np.linalg.norm(p.mu_q + Lq @ w)) + hx)
+                tight = slack < delta
+                slack[tight] = np.maximum(slack[tight] + delta[tight], 0.0)
+            G, h, moved = _free_rows(p, self.backend, G0 @ Z, slack, solved_any)
+            lift = (w, Z, G0[moved], G0[moved] @ w + slack[moved])
+            y, kkt, elapsed = self._level(
+                p, j, name, caller, H, f, G, h, t0, norm_H, solved_any, lift
+            )
+            w = w + Z @ y
+            solved_any = True
             entry = {"name": name, "kkt": kkt, "solve_time": elapsed}
             if C is not None:
                 entry["residual"] = float(np.linalg.norm(C @ w - d))
-                V = Vt[keep]  # (r, n) orthonormal rows: the directions this task sets
-                v = V @ w
-                delta = self.tol * (1.0 + float(np.linalg.norm(w)))
-                bands_G += [V, -V]
-                bands_h += [v + delta, -v + delta]
+                entry["rank"] = k
+                Z = Z @ Vt[k:].T  # (n, r - k): fix the k directions this task sets
+            else:
+                entry["rank"] = r
+                Z = Z[:, :0]
             report.append(entry)
         x = p.mu_q + Lq @ w
         info = {
@@ -216,6 +244,14 @@ class HQPSolver(Solver):
             viol = limit_violations(p.limits, x)
             info["limit_violation"] = viol
             if not viol <= FEASIBILITY_TOL:
+                if not solved_any and not _limits_feasible(p):
+                    raise InfeasibleError(
+                        f"hqp[{self.backend}]: the limits are infeasible (the equalities fix "
+                        "every variable, outside the inequalities)",
+                        problem=p,
+                        status="infeasible",
+                        backend=self.backend,
+                    )
                 raise SolverError(
                     f"hqp[{self.backend}]: the answer violates a limit row by {viol:.3g} of "
                     f"that row's scale (tolerance {FEASIBILITY_TOL:g})",
@@ -225,15 +261,15 @@ class HQPSolver(Solver):
                 )
         return Solution(x, None, "optimal", info)
 
-    def _level(self, p, j, name, caller, H, f, G, h, A, b, t0, norm_H):
-        """Solve one level; returns (w, kkt residuals, elapsed [s]), or raises."""
+    def _level(self, p, j, name, caller, H, f, G, h, t0, norm_H, below_first, lift):
+        """Solve one level over its free directions ``y``; returns (y, KKT residuals,
+        elapsed [s]), or raises (``InfeasibleError`` when the first level solved fails and a
+        linear program finds the limits infeasible)."""
         G_ = G if G.shape[0] else None
         h_ = h if G.shape[0] else None
-        A_ = A if A.shape[0] else None
-        b_ = b if A.shape[0] else None
-        if G_ is None and A_ is None and self.backend in _NEEDS_A_ROW:
+        if G_ is None and self.backend in _NEEDS_A_ROW:
             G_, h_ = np.zeros((1, H.shape[0])), np.ones(1)  # a vacuous row, as in qp
-        solved = (H, f, G_, h_, A_, b_, None, None)
+        solved = (H, f, G_, h_, None, None, None, None)
         limit = None
         if self.time_limit is not None:
             limit = self.time_limit - (time.perf_counter() - t0)
@@ -246,36 +282,26 @@ class HQPSolver(Solver):
                     elapsed=time.perf_counter() - t0,
                     time_limit=self.time_limit,
                 )
-        qp = caller._qp_problem(H, f, G_, h_, A_, b_)
+        qp = caller._qp_problem(H, f, G_, h_)
         res, status, elapsed = caller._call(qp, p, limit)
-        w = res.x
-        if not res.found or w is None or not np.all(np.isfinite(w)):
-            if j == 0 and p.limits is not None and not _limits_feasible(p):
-                raise InfeasibleError(
-                    f"hqp[{self.backend}]: the limits (level 0) are infeasible (backend: {status})",
-                    problem=p,
-                    status="infeasible",
-                    backend=self.backend,
-                )
+        y = res.x
+        if not res.found or y is None or not np.all(np.isfinite(y)):
+            _raise_if_infeasible(p, self.backend, below_first, f"backend: {status}")
             raise SolverError(
                 f"hqp[{self.backend}]: no solution at level {j + 1} ({name!r}; {status})",
                 problem=p,
                 status="not found",
                 backend=self.backend,
             )
-        w = np.asarray(w, dtype=float)
-        kkt = kkt_residuals(solved, res, w)
-        kkt["stationarity"] = _stationarity(H, f, G_, A_, res, w, norm_H)
+        y = np.asarray(y, dtype=float)
+        kkt = kkt_residuals(solved, res, y)
+        kkt["stationarity"], sc = _stationarity(H, f, G_, res, y, norm_H)
+        kkt["primal"], kkt["complementarity"] = _rows_in_z(lift, y, G, _duals(res, G), sc)
         worst = max(kkt.values())
         if not worst <= KKT_TOL:
-            if j == 0 and p.limits is not None and not _limits_feasible(p):
-                raise InfeasibleError(
-                    f"hqp[{self.backend}]: the limits (level 0) are infeasible (the backend "
-                    "returned a point outside them)",
-                    problem=p,
-                    status="infeasible",
-                    backend=self.backend,
-                )
+            _raise_if_infeasible(
+                p, self.backend, below_first, "the backend returned a point outside them"
+            )
             raise SolverError(
                 f"hqp[{self.backend}]: the answer of level {j + 1} ({name!r}) fails its "
                 f"optimality conditions ({', '.join(f'{k} {v:.2g}' for k, v in kkt.items())}; "
@@ -284,24 +310,77 @@ class HQPSolver(Solver):
                 status="inaccurate",
                 backend=self.backend,
             )
-        return w, kkt, elapsed
+        return y, kkt, elapsed
 
 
-def _stationarity(H, f, G, A, res, w, norm_H: float) -> float:
-    """Normwise backward error of the stationarity condition, ``‖H w + f + Gᵀ z + Aᵀ y‖``
-    over ``‖H‖ ‖w‖ + ‖f‖ + ‖G‖ ‖z‖ + ‖A‖ ‖y‖`` (Frobenius and 2-norms; every row of ``G`` and
-    ``A`` has unit norm here, so ``‖G‖ = √rows``; ``norm_H`` = ‖H‖). ``_qp.kkt_residuals``
-    divides by the largest of the terms instead, which is itself at rounding level when a
-    level's optimum has zero gradient (a task met exactly, as a posture task at its
-    reference), so that rounding would read as a failure."""
+def _raise_if_infeasible(p: Problem, backend: str, below_first: bool, why: str) -> None:
+    """At the first level solved (the only one that sees the limits unrelaxed), raise
+    ``InfeasibleError`` when a linear program finds the limits infeasible."""
+    if not below_first and p.limits is not None and not _limits_feasible(p):
+        raise InfeasibleError(
+            f"hqp[{backend}]: the limits (level 0) are infeasible ({why})",
+            problem=p,
+            status="infeasible",
+            backend=backend,
+        )
+
+
+def _free_rows(p: Problem, backend: str, G: np.ndarray, h: np.ndarray, below_first: bool):
+    """The limit rows ``G y <= h`` over a level's free directions (``G`` = unit rows times
+    ``Z``), rescaled to unit norm. A row that the free directions do not move (norm at most
+    ``RANK_RTOL``) is a constant: dropped when it holds; at the first level, one that fails
+    means infeasible limits when a linear program agrees (below it, ``h >= 0`` by
+    construction). The answer is checked against every limit row at the end."""
+    nrm = np.linalg.norm(G, axis=1)
+    moved = nrm > RANK_RTOL
+    if not below_first and np.any(~moved & (h < 0.0)):
+        _raise_if_infeasible(p, backend, below_first, "a row the equalities fix fails")
+    return G[moved] / nrm[moved, None], h[moved] / nrm[moved], moved
+
+
+def _stationarity(H, f, G, res, w, norm_H: float) -> float:
+    """Normwise backward error of the stationarity condition, ``‖H w + f + Gᵀ z‖`` over
+    ``‖H‖ ‖w‖ + ‖f‖ + ‖G‖ ‖z‖`` (Frobenius and 2-norms; every row of ``G`` has unit norm
+    here, so ``‖G‖ = √rows``; ``norm_H`` = ‖H‖). ``_qp.kkt_residuals`` divides by the largest
+    of the terms instead, which is itself at rounding level when a level's optimum has zero
+    gradient (a task met exactly, as a posture task at its reference), so that rounding would
+    read as a failure. The backend's duals may come as lists (clarabel)."""
     r = H @ w + f
     sc = norm_H * np.sqrt(w @ w) + np.sqrt(f @ f)
-    for M, v in ((G, res.z), (A, res.y)):
-        if M is not None and v is not None and len(v) == M.shape[0]:
-            r = r + M.T @ v
-            sc += np.sqrt(M.shape[0]) * np.sqrt(v @ v)
+    v = None if res.z is None else np.asarray(res.z, dtype=float).ravel()
+    if G is not None and v is not None and v.shape[0] == G.shape[0]:
+        r = r + G.T @ v
+        sc += np.sqrt(G.shape[0]) * np.sqrt(v @ v)
     e = float(np.sqrt(r @ r))
-    return e / sc if sc > 0.0 else e
+    return (e / sc if sc > 0.0 else e), float(sc)
+
+
+def _duals(res, G: np.ndarray) -> np.ndarray:
+    """The backend's multipliers of the level's rows ``G`` (zeros where it gave none: the
+    stationarity residual then shows what they would have had to balance)."""
+    v = None if res.z is None else np.asarray(res.z, dtype=float).ravel()
+    k = G.shape[0]
+    return v[:k] if v is not None and v.shape[0] >= k else np.zeros(k)
+
+
+def _rows_in_z(lift, y: np.ndarray, G: np.ndarray, lam: np.ndarray, sc: float):
+    """Primal feasibility and complementarity of a level's limit rows on their own scale in
+    ``z``: the level solves for ``y`` (``z = w + Z y``) rows ``G_z z <= h_z`` (unit rows),
+    whose right-hand sides over ``y`` are the slacks at ``w``, often 0; measured over ``y``,
+    a rounding-level violation of a row tight at ``w`` would read as a relative failure.
+    Returns ``(primal, complementarity)``: the largest ``(G_z z − h_z)_i / (‖z‖ + |h_z,i|)``
+    and the largest relative slack times relative multiplier (``λ_i`` over ``sc``, the
+    stationarity scale)."""
+    w, Z, Gz, hz = lift
+    if not Gz.shape[0]:
+        return 0.0, 0.0
+    z = w + Z @ y
+    scale = float(np.linalg.norm(z)) + np.abs(hz)
+    rel = (hz - Gz @ z) / np.where(scale > 0.0, scale, 1.0)
+    primal = float(max(0.0, np.max(-rel)))
+    mult = lam / sc if sc > 0.0 else lam
+    comp = float(np.max(np.abs(rel * mult)))
+    return primal, comp
 
 
 def _cholesky(A: np.ndarray) -> np.ndarray | None:
@@ -315,30 +394,42 @@ def _cholesky(A: np.ndarray) -> np.ndarray | None:
 
 
 def _hard_rows(p: Problem, Lq: np.ndarray):
-    """Level 0 in ``z`` (``x = μ_q + L_q z``): ``(G (p, n), h (p,), A (k, n), b (k,))``,
-    every row scaled to unit norm; bounds become rows; the equalities are reduced to their
-    independent part (:class:`~wbc.solvers._equalities.Equalities`, which raises
-    ``InfeasibleError`` for inconsistent ones)."""
+    """Level 0 in ``z`` (``x = μ_q + L_q z``): ``(G (p, n), h (p,), (g (p,), c (p,)), z0 (n,),
+    Z (n, n − k))``: the inequalities ``G z <= h`` (bounds become rows, every row scaled to
+    unit norm; a row's violation in ``z`` times ``g ‖x‖ + c`` is its violation on the scale
+    of ``limit_violations``: ``g = ‖G_x,i‖ / ‖G_x,i L_q‖``, ``c = |h_x,i| / ‖G_x,i L_q‖``), and
+    the equalities as their minimum-norm solution ``z0`` and an orthonormal basis ``Z`` of
+    their null space (``z = z0 + Z y`` meets them for every ``y``). The equalities are first
+    reduced to their ``k`` independent rows (:class:`~wbc.solvers._equalities.Equalities`,
+    which raises ``InfeasibleError`` for inconsistent ones), then mapped to ``z`` and
+    factored by an SVD."""
     n = p.n
     lim = p.limits
     Gs, hs = [np.zeros((0, n))], [np.zeros(0)]
-    A, b = np.zeros((0, n)), np.zeros(0)
+    gx, hx = [np.zeros(0)], [np.zeros(0)]  # each row's ‖G_i‖ and |h_i| in x
+    z0, Z = np.zeros(n), np.eye(n)
     if lim is not None:
         mu = p.mu_q
         if lim.G is not None:
             Gs.append(lim.G @ Lq)
             hs.append(lim.h - lim.G @ mu)
+            gx.append(np.linalg.norm(lim.G, axis=1))
+            hx.append(np.abs(lim.h))
         for bound, sign in ((lim.qdd_max, 1.0), (lim.qdd_min, -1.0)):
             if bound is not None:
                 fin = np.isfinite(bound)
                 Gs.append(sign * Lq[fin])
                 hs.append(sign * (bound[fin] - mu[fin]))
+                gx.append(np.ones(int(np.count_nonzero(fin))))
+                hx.append(np.abs(bound[fin]))
         if lim.A is not None:
             eq = Equalities(lim.A, lim.b, p)
-            Ar, br = eq.independent_rows()
-            A, b = Ar @ Lq, br - Ar @ mu
-            nrm = np.linalg.norm(A, axis=1)
-            A, b = A / nrm[:, None], b / nrm
+            Ar, br = eq.independent_rows()  # (k, n) orthonormal rows in x
+            k = Ar.shape[0]
+            if k:
+                U, s, Vt = np.linalg.svd(Ar @ Lq, full_matrices=True)
+                z0 = Vt[:k].T @ ((U.T @ (br - Ar @ mu)) / s)
+                Z = np.ascontiguousarray(Vt[k:].T)
     G, h = np.concatenate(Gs), np.concatenate(hs)
     nrm = np.linalg.norm(G, axis=1)
     zero = ~(nrm > 0.0)
@@ -347,4 +438,5 @@ def _hard_rows(p: Problem, Lq: np.ndarray):
             "hqp: a limit row reads 0 <= h with h < 0", problem=p, status="infeasible"
         )
     G, h, nrm = G[~zero], h[~zero], nrm[~zero]
-    return G / nrm[:, None], h / nrm, A, b
+    gx, hx = np.concatenate(gx)[~zero] / nrm, np.concatenate(hx)[~zero] / nrm
+    return G / nrm[:, None], h / nrm, (gx, hx), z0, Z
