@@ -161,6 +161,105 @@ def test_strict_priority_between_conflicting_tasks():
     np.testing.assert_allclose(J2 @ x, [-3.0, 0.0, 4.0], atol=1e-8)
 
 
+def shared_direction_problem(seed: int, bounds: bool = False) -> Problem:
+    """A standing-robot-like hierarchy (the shape that made the earlier ``hqp``, which held
+    each level by band rows next to the equalities, find no point at its posture or prior
+    level on seeds 0, 3 and 13): contact-like equalities with redundant rows; a centre-of-mass
+    task, one row almost along an equality row; two tasks on the same three rows (one frame,
+    different targets: the second is wholly set by the first); a posture on most joints.
+    ``bounds``: box limits the equality-only answer leaves inside (so it stays the answer)."""
+    rng = np.random.default_rng(seed)
+    n = 14
+    A = rng.standard_normal((4, n))
+    A = np.vstack([A, 2.0 * A[:2]])
+    b = A @ rng.standard_normal(n)
+    frame = rng.standard_normal((3, n))
+    com = np.vstack([A[:1] + 1e-3 * rng.standard_normal(n), rng.standard_normal((2, n))])
+    tasks = [
+        TaskTerm("com", com, np.zeros(3), Gaussian(rng.standard_normal(3), 1e-2 * np.eye(3))),
+        TaskTerm("avoid", frame, np.zeros(3), Gaussian(rng.standard_normal(3), 0.3 * np.eye(3))),
+        TaskTerm("lib", frame, np.zeros(3), Gaussian(rng.standard_normal(3), np.eye(3))),
+        TaskTerm(
+            "posture",
+            np.eye(n)[2:],
+            np.zeros(n - 2),
+            Gaussian(rng.standard_normal(n - 2), np.eye(n - 2)),
+        ),
+    ]
+    p = Problem(Gaussian(np.zeros(n), 100.0 * np.eye(n)), tasks, Limits(A=A, b=b))
+    if not bounds:
+        return p
+    x = lexicographic_lstsq(p)
+    lim = Limits(qdd_min=x - 1.0, qdd_max=x + 1.0, A=A, b=b)
+    return Problem(p.prior, tasks, lim)
+
+
+def lexicographic_lstsq(p: Problem, rcond: float = 1e-10) -> np.ndarray:
+    """The hierarchy of an equality-only problem by numpy least squares on null spaces, in
+    the prior's whitened variable ``x = μ_q + L_q z``: ``z`` the minimum-norm solution of
+    the equalities, then per task the least-squares step within what is left free
+    (``lstsq``), the free space shrunk by that task's row space (``scipy`` ``null_space``),
+    last the point nearest the prior mean."""
+    import scipy.linalg
+
+    Lq = np.linalg.cholesky(p.prior.cov)
+    mu = p.prior.mean
+    Az, bz = p.limits.A @ Lq, p.limits.b - p.limits.A @ mu
+    z = np.linalg.lstsq(Az, bz, rcond=rcond)[0]
+    N = scipy.linalg.null_space(Az, rcond=rcond)
+    for t in p.tasks:
+        W = np.linalg.inv(np.linalg.cholesky(t.target.cov))
+        C = W @ t.J @ Lq
+        d = W @ (t.target.mean - t.bias - t.J @ mu)
+        M = C @ N
+        if M.size and np.linalg.norm(M, 2) > rcond * np.linalg.norm(C, 2):
+            z = (
+                z
+                + N
+                @ np.linalg.lstsq(
+                    M, d - C @ z, rcond=rcond * np.linalg.norm(C, 2) / np.linalg.norm(M, 2)
+                )[0]
+            )
+            N = N @ scipy.linalg.null_space(
+                M, rcond=rcond * np.linalg.norm(C, 2) / np.linalg.norm(M, 2)
+            )
+    z = z - N @ (N.T @ z)
+    return mu + Lq @ z
+
+
+@pytest.mark.parametrize("seed", [0, 3, 13, 21])
+def test_levels_sharing_directions_with_the_equalities(seed):
+    """The shared-direction hierarchy (seeds where band rows found no point): hqp solves it,
+    equals the numpy null-space cascade, keeps the equalities, gives the task wholly set by
+    the one above it no directions of its own (``rank`` 0), and leaves every level's
+    residual where that level set it."""
+    p = shared_direction_problem(seed)
+    sol = get_solver("hqp").solve(p)
+    want = lexicographic_lstsq(p)
+    assert rel(sol.qdd, want) < STRICT_RTOL
+    lim = p.limits
+    np.testing.assert_allclose(lim.A @ sol.qdd, lim.b, atol=1e-9 * (1 + np.abs(lim.b).max()))
+    levels = {lv["name"]: lv for lv in sol.info["levels"]}
+    assert levels["lib"]["rank"] == 0 and levels["avoid"]["rank"] == 3
+    for lv, r in zip(sol.info["levels"], whitened_residuals(p, sol.qdd)):
+        assert abs(r - lv["residual"]) <= 1e-9 * (1 + r), lv["name"]
+
+
+@pytest.mark.parametrize("backend", ["clarabel", "piqp"])
+def test_shared_directions_with_bounds_on_other_backends(backend):
+    """The same hierarchy with box limits and the equalities on clarabel (whose duals come
+    as lists: once a TypeError in the stationarity check) and piqp: the answer equals the
+    numpy cascade (the bounds are not active there) and keeps every limit."""
+    if backend not in available_backends():
+        pytest.skip(f"{backend} not installed")
+    for seed in (0, 3):
+        p = shared_direction_problem(seed, bounds=True)
+        sol = get_solver("hqp", backend=backend).solve(p)
+        assert sol.info["backend"] == backend
+        assert rel(sol.qdd, lexicographic_lstsq(p)) < 1e-5
+        assert limit_violations(p.limits, sol.qdd) <= 1e-8
+
+
 # --- with limits ------------------------------------------------------------------------------
 
 

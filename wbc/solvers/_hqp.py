@@ -9,14 +9,23 @@ as its top level):
    weighting its own rows) is minimised subject to every level above;
 k+1. the prior: ``½ |L_q⁻¹ (x − μ_q)|²``, which makes the answer unique.
 
-Every level is solved over the whitened variable ``z`` (``x = μ_q + L_q z``), so the last
-level's Hessian is ``I``. A least-squares level leaves ``J_i x`` unique over the feasible set
-of the levels above (its objective is strictly convex in ``J_i x``), so fixing it is exact:
-the lower levels keep ``V_iᵀ z`` (``V_i`` an orthonormal basis of the row space of
-``L_i⁻¹ J_i L_q``) within a band of ``tol (1 + |z_i*|)`` of its value at that level's
-answer, the slack that keeps round-off from making the next level infeasible.
+Every level is solved over the whitened variable ``z`` (``x = μ_q + L_q z``), and within the
+directions the levels above leave free (Kanoun et al. 2011; the null-space form of a
+lexicographic cascade): ``z = w + Z y``, ``w`` the answer so far, ``Z`` (n, r) an orthonormal
+basis of the free directions, at first the null space of the equalities (``w`` their
+minimum-norm solution). A least-squares level leaves ``C_i z`` unique over its feasible set,
+so it fixes the directions it sets exactly: the right singular vectors of ``C_i Z`` above
+``rank_rtol`` of ``‖C_i‖`` leave ``Z``, the rest stay free. No level carries the rows above
+as constraints, so rows that several levels (and the equalities) share cannot make a level
+rank-deficient or inconsistent; a task the levels above set entirely (two tasks on the same
+rows of one frame) adds nothing and is skipped (``rank`` 0). The inequality rows are the
+limits at every level; below the first level solved, a row that the level above left within
+``tol`` of its bound (its own scale) may go that far past it, no further, which keeps the
+answer so far feasible and lets the backends leave degenerate vertices (the friction
+pyramids of a corner without force are tight all at once).
 The task levels have semi-definite Hessians: daqp solves them by its proximal-point
-iterations (``eps_prox``); backends that need a definite Hessian (quadprog) are refused.
+iterations (``eps_prox``; retries in :data:`DAQP_TASK_RETRIES`); backends that need a
+definite Hessian (quadprog) are refused.
 """
 
 from __future__ import annotations
@@ -60,6 +69,21 @@ NEEDS_DEFINITE = ("quadprog", "qpswift")
 #: violation stays 1.0e-10 of its row's scale).
 DAQP_TASK_LEVEL = {"eps_prox": 1e-2, "eta_prox": 1e-12, "primal_tol": 1e-10, "iter_limit": 10_000}
 DAQP_PRIOR_LEVEL = {"primal_tol": 1e-8}
+#: Where daqp finds no point in a task level at those settings (its proximal iterations on
+#: an ill-conditioned semi-definite level: on the standing humanoid, experiments/
+#: humanoid_table3, the posture level has 22 rows of rank 16 on 35 free directions, Hessian
+#: eigenvalues from 1 down to 2e-7, and fails at every eta_prox from 1e-12 to 1e-6 at some
+#: ticks), it tries again, in order: the definite level ``H + DAQP_TIKHONOV I`` without
+#: proximal iterations (a tie-break towards the smallest step in the directions the level
+#: leaves free, which the levels below then set), and the proximal iterations at daqp's
+#: default ``eta_prox`` and ``primal_tol`` (1e-6; at tick 197 of the humanoid reproductions
+#: only these find the posture level's point). Every answer is checked against the level's
+#: own (unregularised) optimality conditions and, at the end, every limit row.
+DAQP_TIKHONOV = 1e-10
+DAQP_TASK_RETRIES = (
+    ({"primal_tol": 1e-10}, DAQP_TIKHONOV),
+    ({"eps_prox": 1e-2, "iter_limit": 10_000}, 0.0),
+)
 
 #: Default relaxation of the limit rows below the first level solved, relative to each row's
 #: own scale (``limit_violations``'): a row that the level above left within it of its bound
@@ -100,10 +124,16 @@ class HQPSolver(Solver):
         Longest the whole cascade may take [s] (default 1.0): each level's backend call gets
         what is left (the machinery of ``qp``); None for no limit.
     tol : float in (0, 1), optional
-        Relative width of the band that holds each level's task rows for the levels below
-        (default per backend, :data:`BAND_TOL`: 1e-9 for daqp): a lower level can move a
-        higher one's task rows, in whitened units, by at most ``tol (1 + |z*|)`` along each
-        direction it sets (its whitened residual by at most that times ``‖L_i⁻¹ J_i L_q‖``).
+        Relaxation of the limit rows below the first level, relative to each row's own scale
+        (``limit_violations``': ``‖G_i‖ ‖x‖ + |h_i|``; default per backend,
+        :data:`RELAX_TOL`: 1e-10 for daqp): a row the level above left within it of its
+        bound may go that far past it, no further (rows with more slack keep their bound).
+    rank_rtol : float in (0, 1), optional
+        Singular values of a task's whitened rows on the free directions below this
+        fraction of ``‖L_i⁻¹ J_i L_q‖`` are directions the task does not set (default
+        :data:`RANK_RTOL`, 1e-10): a lower level may move the task along them. Larger values
+        keep a strict hierarchy away from near-singular directions (as ``nullspace``'s
+        ``rcond``).
 
     Raises
     ------
@@ -128,6 +158,7 @@ class HQPSolver(Solver):
         backend_options: dict | None = None,
         time_limit: float | None = 1.0,
         tol: float | None = None,
+        rank_rtol: float = RANK_RTOL,
     ):
         if not isinstance(backend, str) or backend not in qpsolvers.available_solvers:
             raise UnknownNameError(
@@ -149,6 +180,7 @@ class HQPSolver(Solver):
         self.backend = backend
         self.backend_options = dict(backend_options or {})
         self.time_limit = None if time_limit is None else as_positive("time_limit", time_limit)
+        self.rank_rtol = as_fraction("rank_rtol", rank_rtol)
         self.tol = (
             RELAX_TOL.get(backend, RELAX_TOL_DEFAULT) if tol is None else as_fraction("tol", tol)
         )
@@ -156,8 +188,12 @@ class HQPSolver(Solver):
         if backend == "daqp":
             task_opts = {**DAQP_TASK_LEVEL, **task_opts}
             prior_opts = {**DAQP_PRIOR_LEVEL, **prior_opts}
-        self._task_qp = QPSolver(backend, task_opts, self.time_limit)
-        self._prior_qp = QPSolver(backend, prior_opts, self.time_limit)
+        self._task_qp = [(QPSolver(backend, task_opts, self.time_limit), 0.0)]
+        if backend == "daqp" and not self.backend_options:
+            self._task_qp += [
+                (QPSolver(backend, opts, self.time_limit), reg) for opts, reg in DAQP_TASK_RETRIES
+            ]
+        self._prior_qp = [(QPSolver(backend, prior_opts, self.time_limit), 0.0)]
 
     @classmethod
     def is_available(cls) -> bool:
@@ -191,7 +227,7 @@ class HQPSolver(Solver):
                 M = C @ Z  # (m, r): the task's rows on what the levels above leave free
                 _U, s, Vt = np.linalg.svd(M, full_matrices=True)
                 scale = float(np.linalg.norm(C, 2)) if C.size else 0.0
-                k = int(np.count_nonzero(s > RANK_RTOL * scale)) if scale > 0.0 else 0
+                k = int(np.count_nonzero(s > self.rank_rtol * scale)) if scale > 0.0 else 0
                 if k == 0:  # the levels above (or nothing) set every direction of this task
                     report.append(
                         {"name": name, "residual": float(np.linalg.norm(C @ w - d)), "rank": 0}
@@ -282,8 +318,17 @@ class HQPSolver(Solver):
                     elapsed=time.perf_counter() - t0,
                     time_limit=self.time_limit,
                 )
-        qp = caller._qp_problem(H, f, G_, h_)
-        res, status, elapsed = caller._call(qp, p, limit)
+        elapsed = 0.0
+        for attempt, reg in caller:  # a retry only where the first finds no point
+            Hr = H + reg * np.eye(H.shape[0]) if reg else H
+            res, status, took = attempt._call(attempt._qp_problem(Hr, f, G_, h_), p, limit)
+            elapsed += took
+            if limit is not None:
+                limit -= took
+            if res.found and res.x is not None and np.all(np.isfinite(res.x)):
+                break
+            if limit is not None and not limit > 0.0:
+                break
         y = res.x
         if not res.found or y is None or not np.all(np.isfinite(y)):
             _raise_if_infeasible(p, self.backend, below_first, f"backend: {status}")
