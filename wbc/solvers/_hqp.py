@@ -69,21 +69,16 @@ NEEDS_DEFINITE = ("quadprog", "qpswift")
 #: violation stays 1.0e-10 of its row's scale).
 DAQP_TASK_LEVEL = {"eps_prox": 1e-2, "eta_prox": 1e-12, "primal_tol": 1e-10, "iter_limit": 10_000}
 DAQP_PRIOR_LEVEL = {"primal_tol": 1e-8}
-#: Where daqp finds no point in a task level at those settings (its proximal iterations on
-#: an ill-conditioned semi-definite level: on the standing humanoid, experiments/
-#: humanoid_table3, the posture level has 22 rows of rank 16 on 35 free directions, Hessian
-#: eigenvalues from 1 down to 2e-7, and fails at every eta_prox from 1e-12 to 1e-6 at some
-#: ticks), it tries again, in order: the definite level ``H + DAQP_TIKHONOV I`` without
-#: proximal iterations (a tie-break towards the smallest step in the directions the level
-#: leaves free, which the levels below then set), and the proximal iterations at daqp's
-#: default ``eta_prox`` and ``primal_tol`` (1e-6; at tick 197 of the humanoid reproductions
-#: only these find the posture level's point). Every answer is checked against the level's
+#: Where daqp's answer to a task level at those settings is not found or fails the level's
+#: checks (its proximal iterations on an ill-conditioned semi-definite level: on the standing
+#: humanoid, experiments/humanoid_table3, the posture level has 22 rows of rank 16 on 35 free
+#: directions, Hessian eigenvalues from 1 down to 2e-7, and fails at every eta_prox from
+#: 1e-12 to 1e-7 at some ticks), it tries the definite level ``H + DAQP_TIKHONOV I`` without
+#: proximal iterations: a tie-break towards the smallest step in the directions the level
+#: leaves free, which the levels below then set. Its answer is checked against the level's
 #: own (unregularised) optimality conditions and, at the end, every limit row.
 DAQP_TIKHONOV = 1e-10
-DAQP_TASK_RETRIES = (
-    ({"primal_tol": 1e-10}, DAQP_TIKHONOV),
-    ({"eps_prox": 1e-2, "iter_limit": 10_000}, 0.0),
-)
+DAQP_TASK_RETRIES = (({"primal_tol": 1e-10}, DAQP_TIKHONOV),)
 
 #: Default relaxation of the limit rows below the first level solved, relative to each row's
 #: own scale (``limit_violations``'): a row that the level above left within it of its bound
@@ -128,6 +123,7 @@ class HQPSolver(Solver):
         (``limit_violations``': ``‖G_i‖ ‖x‖ + |h_i|``; default per backend,
         :data:`RELAX_TOL`: 1e-10 for daqp): a row the level above left within it of its
         bound may go that far past it, no further (rows with more slack keep their bound).
+        The answer is checked against every limit row at ``max(FEASIBILITY_TOL, 2 tol)``.
     rank_rtol : float in (0, 1), optional
         Singular values of a task's whitened rows on the free directions below this
         fraction of ``‖L_i⁻¹ J_i L_q‖`` are directions the task does not set (default
@@ -279,7 +275,8 @@ class HQPSolver(Solver):
         if p.limits is not None:
             viol = limit_violations(p.limits, x)
             info["limit_violation"] = viol
-            if not viol <= FEASIBILITY_TOL:
+            bound = max(FEASIBILITY_TOL, 2.0 * self.tol)  # the relaxation asked for, if larger
+            if not viol <= bound:
                 if not solved_any and not _limits_feasible(p):
                     raise InfeasibleError(
                         f"hqp[{self.backend}]: the limits are infeasible (the equalities fix "
@@ -290,7 +287,7 @@ class HQPSolver(Solver):
                     )
                 raise SolverError(
                     f"hqp[{self.backend}]: the answer violates a limit row by {viol:.3g} of "
-                    f"that row's scale (tolerance {FEASIBILITY_TOL:g})",
+                    f"that row's scale (tolerance {bound:g})",
                     problem=p,
                     status="inaccurate",
                     backend=self.backend,
@@ -319,43 +316,38 @@ class HQPSolver(Solver):
                     time_limit=self.time_limit,
                 )
         elapsed = 0.0
-        for attempt, reg in caller:  # a retry only where the first finds no point
+        failure = None
+        for attempt, reg in caller:  # a retry only where the one before fails
             Hr = H + reg * np.eye(H.shape[0]) if reg else H
             res, status, took = attempt._call(attempt._qp_problem(Hr, f, G_, h_), p, limit)
             elapsed += took
             if limit is not None:
                 limit -= took
-            if res.found and res.x is not None and np.all(np.isfinite(res.x)):
-                break
+            y = res.x
+            if not res.found or y is None or not np.all(np.isfinite(y)):
+                failure = ("not found", f"no solution at level {j + 1} ({name!r}; {status})")
+            else:
+                y = np.asarray(y, dtype=float)
+                kkt = kkt_residuals(solved, res, y)
+                kkt["stationarity"], sc = _stationarity(H, f, G_, res, y, norm_H)
+                kkt["primal"], kkt["complementarity"] = _rows_in_z(lift, y, G, _duals(res, G), sc)
+                if max(kkt.values()) <= KKT_TOL:
+                    return y, kkt, elapsed
+                failure = (
+                    "inaccurate",
+                    f"the answer of level {j + 1} ({name!r}) fails its optimality conditions "
+                    f"({', '.join(f'{k} {v:.2g}' for k, v in kkt.items())}; "
+                    f"tolerance {KKT_TOL:g})",
+                )
             if limit is not None and not limit > 0.0:
                 break
-        y = res.x
-        if not res.found or y is None or not np.all(np.isfinite(y)):
-            _raise_if_infeasible(p, self.backend, below_first, f"backend: {status}")
-            raise SolverError(
-                f"hqp[{self.backend}]: no solution at level {j + 1} ({name!r}; {status})",
-                problem=p,
-                status="not found",
-                backend=self.backend,
-            )
-        y = np.asarray(y, dtype=float)
-        kkt = kkt_residuals(solved, res, y)
-        kkt["stationarity"], sc = _stationarity(H, f, G_, res, y, norm_H)
-        kkt["primal"], kkt["complementarity"] = _rows_in_z(lift, y, G, _duals(res, G), sc)
-        worst = max(kkt.values())
-        if not worst <= KKT_TOL:
-            _raise_if_infeasible(
-                p, self.backend, below_first, "the backend returned a point outside them"
-            )
-            raise SolverError(
-                f"hqp[{self.backend}]: the answer of level {j + 1} ({name!r}) fails its "
-                f"optimality conditions ({', '.join(f'{k} {v:.2g}' for k, v in kkt.items())}; "
-                f"tolerance {KKT_TOL:g})",
-                problem=p,
-                status="inaccurate",
-                backend=self.backend,
-            )
-        return y, kkt, elapsed
+        _raise_if_infeasible(p, self.backend, below_first, f"backend: {status}")
+        raise SolverError(
+            f"hqp[{self.backend}]: {failure[1]}",
+            problem=p,
+            status=failure[0],
+            backend=self.backend,
+        )
 
 
 def _raise_if_infeasible(p: Problem, backend: str, below_first: bool, why: str) -> None:
