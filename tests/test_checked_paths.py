@@ -313,10 +313,11 @@ def test_problem_keeps_limits_and_drops_empty_ones():
 def test_dtype_instances_and_byte_order():
     """float64 arrays whose dtype is an equal but distinct object (arrays made by compiled
     code) take the quick path; byte-swapped ones are converted, never read raw."""
-    from wbc.tasks import _kernels as task_kernels
+    from wbc.solvers import _kernels as solver_kernels
 
-    ones = np.ones(3)
-    made = task_kernels.pd_mean(ones, ones, 2.0 * ones, ones, ones)  # (1 (2 − 1) − 1) = 0
+    # an array returned by a compiled kernel: 0 + (I + I)⁻¹ I (0 − 0) = 0
+    status, made = solver_kernels.damped_least_squares(np.zeros(3), np.eye(3), np.zeros(3), 1.0)
+    assert status == solver_kernels.OK
     np.testing.assert_array_equal(made, np.zeros(3))
     g = Gaussian(made, np.eye(3))
     assert g.mean is made

@@ -379,7 +379,8 @@ class Controller:
                 status="non-finite",
             )
         c3 = perf_counter()
-        tau = model.mass_matrix().dot(qdd) + model.nonlinear_effects()  # (n,) M qdd + h
+        # (n,) M qdd + h, from the model's own arrays (no copies: the result is fresh)
+        tau = model._M.dot(qdd) + model._h
         c4 = perf_counter()
         self.last_timing = (c1 - c0, c2 - c1, c3 - c2, c4 - c3)
         return Command(qdd, tau, sol)

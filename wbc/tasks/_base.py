@@ -301,8 +301,10 @@ class Task:
 
     def _velocity(self, model, J: np.ndarray) -> np.ndarray:
         """``ẋ = J q̇`` (m,) for the ``J`` of this tick (a task whose ``J`` selects joints
-        reads them instead of multiplying)."""
-        return J.dot(model.qd)
+        reads them instead of multiplying). Reads the model's own velocity array (a
+        RobotModel's ``_qd``, set by its ``update``) without the copy of ``model.qd``: the
+        product is a fresh array."""
+        return J.dot(model._qd)
 
     # The control law.
     def compute_target(self, t: float, x: np.ndarray, xd: np.ndarray) -> Gaussian:

@@ -196,7 +196,7 @@ class JointTask(Task):
 
     def _velocity(self, model, J: np.ndarray) -> np.ndarray:
         if J is not self._S:  # a subclass's own Jacobian
-            return J.dot(model.qd)
+            return J.dot(model._qd)  # a fresh array: no copy of q̇ needed
         qd = model.qd
         return qd if self._all else qd[self._idx]  # = S q̇ exactly (a selection)
 

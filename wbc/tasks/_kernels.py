@@ -8,7 +8,6 @@ shapes first.
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit, types
 
 _VA = types.float64[:]  # (m,) any layout
@@ -20,14 +19,15 @@ def _entry(dispatcher):
     return dispatcher.overloads[sig].entry_point
 
 
-@njit(_V(_VA, _VA, _VA, _VA, _VA), cache=True)
-def _pd_mean(kp, kd, target, x, xd):
-    """``kp (target − x) − kd xd`` (m,), every argument (m,)."""
-    m = x.shape[0]
-    out = np.empty(m)
-    for i in range(m):
+@njit(types.int64(_VA, _VA, _VA, _VA, _VA, _V), cache=True)
+def _pd_mean(kp, kd, target, x, xd, out):
+    """``out`` (m,) = ``kp (target − x) − kd xd``, every argument (m,); returns 0.
+
+    The result is written into the caller's array: boxing a returned array costs more than
+    the arithmetic at these sizes."""
+    for i in range(out.shape[0]):
         out[i] = kp[i] * (target[i] - x[i]) - kd[i] * xd[i]
-    return out
+    return 0
 
 
 pd_mean = _entry(_pd_mean)

@@ -64,7 +64,8 @@ class _PDLaw:
             and x.shape == m
             and xd.shape == m
         ):
-            mean = _kernels.pd_mean(self._kp_v, self._kd_v, target, x, xd)  # (m,)
+            mean = np.empty(m)  # (m,)
+            _kernels.pd_mean(self._kp_v, self._kd_v, target, x, xd, mean)
         else:  # another geometry's output: numpy's rules (the Gaussian checks the result)
             mean = self.kp * (target - x) - self.kd * xd
         return Gaussian(mean, self._cov(t), name=self._name)

@@ -235,12 +235,14 @@ class DefaultPrior(Prior):
     def compute_prior(self, model, t: float) -> Gaussian:
         if self._model is not model:
             self.bind(model)
-        mean = -self.kd * model.qd  # (n,)
+        # the model's own state arrays (set by its update), read without the copies of
+        # ``model.qd`` / ``model.q``: every product below is a fresh array
+        mean = -self.kd * model._qd  # (n,)
         if self._use_kp:
             if self._floating:
                 mean += self.kp * self._posture_error(model, t)
             else:
-                mean += self.kp * (self._q_ref(t) - model.q)
+                mean += self.kp * (self._q_ref(t) - model._q)
         if self.weighting == "identity":
             cov = self._cov
         else:
