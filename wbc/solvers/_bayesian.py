@@ -88,20 +88,6 @@ class BayesianSolver(Solver):
 
     def solve(self, problem: Problem) -> Solution:
         p = problem
-        if p.limits is None and not self._recursive:
-            # the common case, :func:`_one_step` inlined (one call less per tick): the
-            # covariance form, accepted when its optimality conditions hold to ETA_TOL
-            qdd = np.empty(p.mu_q.shape[0])
-            status, eta = _bayes_one_step(p.mu_q, p.Sq, p.J, p.b, p.S, qdd)
-            if status == _OK and eta <= ETA_TOL:
-                mode = self._mode
-                return Solution(
-                    qdd,
-                    _lazy_posterior(p, mode == 2) if mode else None,
-                    "optimal",
-                    {"form": "one_step", "form_used": "covariance", "eta": eta},
-                )
-            return _one_step_fallback(p, self._mode, p, status, eta)
         eq = False
         if p.limits is not None:
             if has_inequalities(p.limits):
@@ -202,30 +188,16 @@ def _one_step(p: Problem | Arrays, mode: int, problem: Problem) -> Solution:
     qdd = np.empty(p.mu_q.shape[0])
     status, eta = _bayes_one_step(p.mu_q, p.Sq, p.J, p.b, p.S, qdd)
     if status == _OK and eta <= ETA_TOL:
+        if mode:
+            sampled = mode == 2
+
+            def cov():
+                return _kernels.posterior_cov(p.Sq, p.J, p.S, sampled)
+        else:
+            cov = None
         return Solution(
-            qdd,
-            _lazy_posterior(p, mode == 2) if mode else None,
-            "optimal",
-            {"form": "one_step", "form_used": "covariance", "eta": eta},
+            qdd, cov, "optimal", {"form": "one_step", "form_used": "covariance", "eta": eta}
         )
-    return _one_step_fallback(p, mode, problem, status, eta)
-
-
-def _lazy_posterior(p: Problem | Arrays, sampled: bool):
-    """The covariance form's posterior (``sampled``: plus the sampling spread) of ``p``, as a
-    function computing it on first access of ``Solution.cov``."""
-
-    def cov():
-        return _kernels.posterior_cov(p.Sq, p.J, p.S, sampled)
-
-    return cov
-
-
-def _one_step_fallback(
-    p: Problem | Arrays, mode: int, problem: Problem, status: int, eta: float
-) -> Solution:
-    """:func:`_one_step` after the covariance form (kernel ``status``, backward error
-    ``eta``) was refused: the square-root forms, or the typed error."""
     tried = {"covariance": eta}
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         for res in _stacked.robust(p):
