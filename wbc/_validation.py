@@ -146,3 +146,30 @@ def as_fraction(name: str, x) -> float:
     if not 0.0 < v < 1.0:
         raise InvalidInputError(name, f"expected a number in (0, 1), got {v}")
     return v
+
+
+def as_task_list(name: str, tasks, is_task, expected: str) -> list:
+    """``tasks`` (one task or a sequence of them) as a list, each accepted by ``is_task``
+    and with a name of its own.
+
+    Raises
+    ------
+    InvalidInputError
+        Not a sequence (``param`` is ``name``), an element ``is_task`` refuses (``expected``
+        says what it should be) or a duplicate name (``param`` is ``name[i]``).
+    """
+    if is_task(tasks):
+        tasks = [tasks]
+    try:
+        tasks = list(tasks)
+    except TypeError as exc:
+        raise InvalidInputError(name, f"expected a sequence of tasks, got {tasks!r}") from exc
+    names: set[str] = set()
+    for i, task in enumerate(tasks):
+        if not is_task(task):
+            got = type(task).__name__
+            raise InvalidInputError(f"{name}[{i}]", f"expected {expected}, got {got}")
+        if task.name in names:
+            raise InvalidInputError(f"{name}[{i}]", f"duplicate task name {task.name!r}")
+        names.add(task.name)
+    return tasks

@@ -11,6 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from wbc._validation import as_task_list
 from wbc.errors import InvalidInputError, NonFiniteError, NotPSDError, SolverError
 from wbc.robots._args import as_step
 from wbc.solvers import Limits, Problem, Solution, Solver, get_solver, joint_limits, torque_limits
@@ -188,23 +189,12 @@ class Controller:
             raise InvalidInputError(
                 "prior", f"expected a wbc.tasks.Prior, got {type(prior).__name__}"
             )
-        if isinstance(tasks, Task):
-            tasks = [tasks]
-        try:
-            tasks = list(tasks)
-        except TypeError as exc:
-            raise InvalidInputError(
-                "tasks", f"expected a sequence of tasks, got {tasks!r}"
-            ) from exc
-        names: set[str] = set()
-        for i, task in enumerate(tasks):
-            if not callable(getattr(task, "compute_term", None)):
-                raise InvalidInputError(
-                    f"tasks[{i}]", f"expected a wbc.tasks.Task, got {type(task).__name__}"
-                )
-            if task.name in names:
-                raise InvalidInputError(f"tasks[{i}]", f"duplicate task name {task.name!r}")
-            names.add(task.name)
+        tasks = as_task_list(
+            "tasks",
+            tasks,
+            lambda t: isinstance(t, Task) or callable(getattr(t, "compute_term", None)),
+            "a wbc.tasks.Task",
+        )
         if hasattr(prior, "bind"):
             prior.bind(model)
         for task in tasks:

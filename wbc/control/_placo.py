@@ -57,7 +57,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from wbc._validation import as_positive, as_vector
+from wbc._validation import as_positive, as_task_list, as_vector
 from wbc.control._controller import Command, Controller, _time
 from wbc.errors import InvalidInputError, NonFiniteError, ShapeError, SolverError
 from wbc.robots import ContactSet
@@ -397,25 +397,12 @@ class PlacoController(Controller):
         for flag_name, flag in (("torque_limits", torque_limits), ("mirror_model", mirror_model)):
             if not isinstance(flag, bool | np.bool_):
                 raise InvalidInputError(flag_name, f"expected True or False, got {flag!r}")
-        if isinstance(tasks, _PlacoTask):
-            tasks = [tasks]
-        try:
-            tasks = list(tasks)
-        except TypeError as exc:
-            raise InvalidInputError(
-                "tasks", f"expected a sequence of tasks, got {tasks!r}"
-            ) from exc
-        names: set[str] = set()
-        for i, task in enumerate(tasks):
-            if not isinstance(task, _PlacoTask):
-                raise InvalidInputError(
-                    f"tasks[{i}]",
-                    "expected a PlacoPositionTask, PlacoComTask or PlacoPostureTask, got "
-                    f"{type(task).__name__}",
-                )
-            if task.name in names:
-                raise InvalidInputError(f"tasks[{i}]", f"duplicate task name {task.name!r}")
-            names.add(task.name)
+        tasks = as_task_list(
+            "tasks",
+            tasks,
+            lambda t: isinstance(t, _PlacoTask),
+            "a PlacoPositionTask, PlacoComTask or PlacoPostureTask",
+        )
         self._model = model
         self._robot = robot
         self._prior = None
