@@ -12,7 +12,7 @@ import pytest
 from problems import random_problem, whitened_reference, with_covariances
 
 from wbc.errors import InfeasibleError, InvalidInputError, SolverError
-from wbc.solvers import Gaussian, Limits, Problem, TaskTerm, _bayesian, get_solver
+from wbc.solvers import Gaussian, Limits, Problem, TaskTerm, _bayesian, _kernels, get_solver
 
 
 def cvxpy_equality(problem: Problem) -> np.ndarray:
@@ -291,3 +291,100 @@ def test_equality_fuzz_right_or_refused():
             answered += 1
             assert rel(x, ref) < 1e-6, (seed, form)
     assert answered >= 100
+
+
+def null_space_reference(p: Problem) -> np.ndarray:
+    """An independent reduction of ``p`` (its equalities of full row rank): an SVD null space
+    ``Z`` and the minimum-norm ``x_p`` (numpy's lstsq), the prior on ``z`` in information
+    form (``Zᵀ Σ_q⁻¹ Z``), the reduced problem solved in long double (tests/problems.py)."""
+    A, b = p.limits.A, p.limits.b
+    k = np.linalg.matrix_rank(A)
+    Z = np.linalg.svd(A)[2][k:].T
+    x_p = np.linalg.lstsq(A, b, rcond=None)[0]
+    P = np.linalg.inv(p.prior.cov)
+    Hz = Z.T @ P @ Z
+    z0 = np.linalg.solve(Hz, Z.T @ P @ (p.prior.mean - x_p))
+    tasks = [TaskTerm(t.name, t.J @ Z, t.bias + t.J @ x_p, t.target) for t in p.tasks]
+    return x_p + Z @ whitened_reference(Problem(Gaussian(z0, np.linalg.inv(Hz)), tasks))
+
+
+@pytest.mark.parametrize("diagonal", [False, True])
+def test_whitened_null_space_form_answers_independent_rows(diagonal):
+    """Independent equality rows go through the whitened null-space form (a Householder LQ of
+    ``A L``, ``Σ_q = L Lᵀ``: the Cholesky factor, or the square root of a diagonal prior), and
+    its answer, its equality residual and its posterior equal an independent reduction."""
+    rng = np.random.default_rng(21 + diagonal)
+    for _ in range(6):
+        p = with_equalities(rng)
+        if diagonal:
+            p = Problem(
+                Gaussian(p.prior.mean, np.diag(rng.uniform(0.1, 10.0, p.n))), p.tasks, p.limits
+            )
+        sol = get_solver("bayesian").solve(p)
+        assert sol.info["form_used"] == "nullspace_covariance", sol.info
+        assert sol.info["eta"] <= _bayesian.ETA_TOL
+        assert rel(sol.qdd, null_space_reference(p)) < 1e-10
+        A, b = p.limits.A, p.limits.b
+        scale = np.linalg.norm(A, axis=1) * np.linalg.norm(sol.qdd) + np.abs(b)
+        # held to rounding (Householder is backward stable), as numpy measures it too
+        assert sol.info["equality_residual"] < 1e-13
+        assert np.max(np.abs(A @ sol.qdd - b) / scale) < 1e-13
+        k = A.shape[0]
+        Z = np.linalg.svd(A)[2][k:].T
+        Lam = np.linalg.inv(p.prior.cov) + p.J.T @ np.linalg.solve(p.S, p.J)
+        want = Z @ np.linalg.solve(Z.T @ Lam @ Z, Z.T)
+        np.testing.assert_allclose(sol.cov, want, atol=1e-10 * np.abs(want).max())
+
+
+def test_whitened_null_space_form_hands_dependent_rows_on():
+    """Dependent rows (a pivot of the unpivoted LQ at rounding level) are not answered by the
+    whitened form: the rank-revealing paths take them, and the answer holds every row."""
+    p = with_equalities(np.random.default_rng(11), n=20, r=8, redundant=True)
+    x = np.empty(p.n)
+    A = np.ascontiguousarray(p.limits.A)
+    status, _, _ = _kernels.eq_nullspace(p.mu_q, p.Sq, A, p.limits.b, p.J, p.b, p.S, x)
+    assert status == _kernels.RANK_DEFICIENT
+    sol = get_solver("bayesian").solve(p)
+    assert sol.info["form_used"] != "nullspace_covariance"
+    assert sol.info["equality_residual"] <= 1e-9
+
+
+def test_standing_icub_with_a_hand_task_takes_the_whitened_form():
+    """The standing iCub (x = (q̈, f), nx 59; 18 equality rows of the dynamics and the two
+    soles) with the benchmark's tasks: the centre of mass, the right hand (cov 1e-3), a
+    posture. The covariance form with the rows appended as exact ones misses its backward
+    error tolerance there (its matrix has condition number ≈ 1e5); the whitened null-space
+    form answers, to the independent reduction's answer, at moving states."""
+    from wbc.control import WholeBodyController
+    from wbc.robots import ContactSet, get_robot
+    from wbc.tasks import Attractor, ComAttractor, DefaultPrior, Posture
+
+    robot = get_robot("icub_standing")
+    model, q0 = robot.model, robot.q_home
+    model.update(q0, np.zeros(model.nv))
+    tasks = [
+        ComAttractor("com", model.com(), kp=100.0, cov=1e-2),
+        Attractor(
+            "reach", "r_gripper", model.frame_position("r_gripper") + 0.05, kp=100.0, cov=1e-3
+        ),
+        Posture("posture", q0[7:], kp=100.0, cov=1.0),
+    ]
+    contacts = ContactSet.from_robot(robot, ("l_sole", "r_sole"), mu=0.8, kp=100.0, kd=20.0)
+    ctrl = WholeBodyController(
+        model, DefaultPrior(kd=0.0, sigma=10.0), tasks, "bayesian", contacts=contacts, dt=0.004
+    )
+    rng = np.random.default_rng(0)
+    covariance_form_refused = 0
+    for _ in range(4):
+        q = q0.copy()
+        q[7:] += rng.uniform(-0.05, 0.05, q.size - 7)
+        qd = 0.1 * rng.standard_normal(model.nv)
+        _, _, sol = ctrl.step(0.0, q, qd)
+        p = ctrl.problem(0.0, q, qd)
+        assert sol.info["form_used"] == "nullspace_covariance", sol.info
+        assert rel(sol.qdd, null_space_reference(p)) < 1e-9
+        # the former fast path: the rows as exact tasks in the covariance form
+        aug = _bayesian._exact_rows(p, p.limits.A, p.limits.b, None)
+        _, eta = _kernels.bayes_one_step(aug.mu_q, aug.Sq, aug.J, aug.b, aug.S, np.empty(p.n))
+        covariance_form_refused += eta > _bayesian.ETA_TOL
+    assert covariance_form_refused >= 2

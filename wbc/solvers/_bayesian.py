@@ -245,6 +245,51 @@ def _one_step(p: Problem | Arrays, mode: int, problem: Problem) -> Solution:
     )
 
 
+def _eq_whitened(p: Problem | Arrays, A: np.ndarray, bA: np.ndarray, mode: int):
+    """The first answer of :func:`_eq_one_step`: the equality rows eliminated exactly on the
+    whitened null space (:func:`wbc.solvers._kernels._eq_nullspace`), or None where that
+    form does not answer to tolerance (dependent rows, a prior without a square root, a
+    backward error above :data:`ETA_TOL`, a row missed by more than
+    :data:`CONSISTENCY_TOL`).
+
+    With ``Σ_q = L Lᵀ`` (a diagonal prior: its square root) and ``x = μ_q + L y`` the prior is
+    ``y ~ N(0, I)``; a Householder LQ ``(A L) Q = [T, 0]`` fixes the first k coordinates of
+    ``Qᵀ y`` and leaves the rest, ``z``, distributed ``N(0, I)``: the covariance form runs on
+    ``S + J_z J_zᵀ`` (M, M), ``J_z = (J L Q)[:, k:]``. Unlike the covariance form with the
+    rows appended as exact ones, whose matrix ``[S 0; 0 0] + [J; A] Σ_q [J; A]ᵀ`` couples
+    the exact rows with the near-exact tasks (condition number 1e5 on the standing iCub
+    with a hand task of covariance 1e-3: backward errors of 1e-12 to 5e-11, refused), the
+    rows are held by an orthogonal factorisation (backward stable whatever their scale) and
+    the solve only sees the tasks restricted to the null space. Checked: the backward error
+    of the reduced optimality conditions (``J_z z + S λ = b_z``, each row against its own
+    scale) and every row of ``A x = b`` at the answer.
+    """
+    A = np.ascontiguousarray(A, dtype=np.float64)
+    bA = np.ascontiguousarray(bA, dtype=np.float64)
+    x = np.empty(p.mu_q.shape[0])
+    status, eta, res = _kernels.eq_nullspace(p.mu_q, p.Sq, A, bA, p.J, p.b, p.S, x)
+    if not (status == _kernels.OK and eta <= ETA_TOL and res <= CONSISTENCY_TOL):
+        return None
+    cov = None
+    if mode:
+        sampled = mode == 2
+
+        def cov():
+            _, W, Jz = _kernels.eq_nullspace_basis(p.mu_q, p.Sq, A, bA, p.J, p.b)
+            nz = W.shape[1]
+            C = _kernels.posterior_cov(np.eye(nz), Jz, p.S, sampled) if nz else np.zeros((0, 0))
+            out = W @ C @ W.T
+            return 0.5 * (out + out.T)
+
+    info = {
+        "form": "one_step",
+        "form_used": "nullspace_covariance",
+        "eta": eta,
+        "equality_residual": res,
+    }
+    return Solution(x, cov, "optimal", info)
+
+
 #: Pivots of the pivoted Cholesky factorisation of ``A Σ_q Aᵀ`` below this fraction of its
 #: largest diagonal entry mark rows that are combinations of the others (for the fast path
 #: only: the answer is then checked against every row, dropped ones included).
@@ -295,6 +340,9 @@ def _eq_one_step(
     the tasks become ``J_i Z z + (J_i x_p + bias_i)``, and that system goes through the
     checked one-step path (:func:`_one_step`, its square-root fallbacks and refusals).
     """
+    sol = _eq_whitened(p, A, bA, mode)
+    if sol is not None:
+        return sol
     rows = _independent_rows(A, p.Sq)
     aug = _exact_rows(p, A, bA, rows)
     qdd = np.empty(aug.mu_q.shape[0])

@@ -688,3 +688,341 @@ information_form = _entry(_information_form)
 posterior_cov = _entry(_posterior_cov)
 bayes_recursive = _entry(_bayes_recursive)
 damped_least_squares = _entry(_damped_least_squares)
+
+
+# ---------------------------------------------------------------------------------------------
+# Equality rows eliminated exactly: the whitened null-space form of ``bayesian`` (``A x = b``)
+
+#: Status of :func:`_eq_nullspace`: the rows ``A`` are (numerically) dependent, or more than n.
+RANK_DEFICIENT = 3
+
+#: A row whose Householder pivot ``|T_jj|`` is below this fraction of the largest is taken as
+#: a combination of the others (the caller then uses the pivoted, rank-revealing path).
+EQ_PIVOT_RTOL = 1e-10
+
+
+@njit(cache=True, fastmath=_FM)
+def _sqrt_factor(Sq, L):
+    """A square root ``L`` (n, n) of ``Sq`` (``L Lᵀ = Sq``) into ``L``: the entrywise square
+    root for a diagonal ``Sq``, else its lower Cholesky factor. Returns (ok, diagonal)."""
+    n = Sq.shape[0]
+    diagonal = True
+    for i in range(n):
+        for j in range(n):
+            if i != j and Sq[i, j] != 0.0:
+                diagonal = False
+                break
+        if not diagonal:
+            break
+    if diagonal:
+        for i in range(n):
+            for j in range(n):
+                L[i, j] = 0.0
+            if not Sq[i, i] > 0.0:
+                return False, True
+            L[i, i] = np.sqrt(Sq[i, i])
+        return True, True
+    return _cholesky(Sq, L), False
+
+
+@njit(cache=True, fastmath=_FM)
+def _times_factor(X, L, diagonal):
+    """``X L`` (r, n) for ``L`` lower triangular (or diagonal)."""
+    r, n = X.shape
+    out = np.zeros((r, n))
+    if diagonal:
+        for i in range(r):
+            for j in range(n):
+                out[i, j] = X[i, j] * L[j, j]
+        return out
+    for i in range(r):
+        for p in range(n):
+            a = X[i, p]
+            if a != 0.0:
+                for j in range(p + 1):
+                    out[i, j] += a * L[p, j]
+    return out
+
+
+@njit(cache=True, fastmath=_FM)
+def _lq_householder(B, beta):
+    """Householder LQ of ``B`` (k, n), k ≤ n, in place: ``B Q = [T, 0]`` with ``T`` (k, k)
+    lower triangular (left in ``B[:, :k]``, zeros right of it), ``Q = H_0 … H_{k−1}``,
+    ``H_j = I − beta_j v_j v_jᵀ``. Returns the vectors ``V`` (k, n) (row j: ``v_j``, zero
+    before column j) and writes ``beta`` (k,) (0 for a zero row: ``H_j = I``)."""
+    k, n = B.shape
+    V = np.zeros((k, n))
+    for j in range(k):
+        s = 0.0
+        for c in range(j, n):
+            s += B[j, c] * B[j, c]
+        norm = np.sqrt(s)
+        if norm == 0.0:
+            beta[j] = 0.0
+            continue
+        x0 = B[j, j]
+        alpha = -norm if x0 >= 0.0 else norm
+        V[j, j] = x0 - alpha
+        vv = V[j, j] * V[j, j]
+        for c in range(j + 1, n):
+            V[j, c] = B[j, c]
+            vv += B[j, c] * B[j, c]
+        bj = 2.0 / vv
+        beta[j] = bj
+        B[j, j] = alpha
+        for c in range(j + 1, n):
+            B[j, c] = 0.0
+        for i in range(j + 1, k):
+            d = 0.0
+            for c in range(j, n):
+                d += B[i, c] * V[j, c]
+            d *= bj
+            for c in range(j, n):
+                B[i, c] -= d * V[j, c]
+    return V
+
+
+@njit(cache=True, fastmath=_FM)
+def _reflect_rows(X, V, beta):
+    """``X ← X H_0 … H_{k−1}`` (X (r, n)): every row times ``Q``."""
+    k, n = V.shape
+    r = X.shape[0]
+    for j in range(k):
+        bj = beta[j]
+        if bj == 0.0:
+            continue
+        for i in range(r):
+            d = 0.0
+            for c in range(j, n):
+                d += X[i, c] * V[j, c]
+            d *= bj
+            for c in range(j, n):
+                X[i, c] -= d * V[j, c]
+
+
+@njit(cache=True, fastmath=_FM)
+def _reflect_vec(w, V, beta):
+    """``w ← Q w = H_0 (H_1 (… H_{k−1} w))`` (w (n,))."""
+    k, n = V.shape
+    for j in range(k - 1, -1, -1):
+        bj = beta[j]
+        if bj == 0.0:
+            continue
+        d = 0.0
+        for c in range(j, n):
+            d += V[j, c] * w[c]
+        d *= bj
+        for c in range(j, n):
+            w[c] -= d * V[j, c]
+
+
+@njit(cache=True, fastmath=_FM)
+def _eq_reduce(mu_q, Sq, A, bA, J, b):
+    """The problem on the null space of ``A x = bA``, whitened by the prior.
+
+    With ``Σ_q = L Lᵀ`` and ``x = μ_q + L y`` the prior is ``y ~ N(0, I)`` and the rows read
+    ``(A L) y = bA − A μ_q``; the Householder LQ ``(A L) Q = [T, 0]`` splits ``Qᵀ y = (y_1,
+    z)``: ``T y_1 = bA − A μ_q`` fixes ``y_1`` (k,) and leaves ``z ~ N(0, I)`` (n − k,) (Q is
+    orthogonal: the conditioned prior stays isotropic), on which the tasks ``J x ≈ b`` read
+    ``J_z z ≈ b_z``, ``J_z = (J L Q)[:, k:]``, ``b_z = b − J μ_q − (J L Q)[:, :k] y_1``.
+
+    Returns (status, diagonal, L, V, beta, y1, J_z, b_z); status :data:`NOT_POSITIVE_DEFINITE`
+    (Σ_q has no square root: the caller's general path handles a semi-definite prior),
+    :data:`RANK_DEFICIENT` (a pivot ``|T_jj|`` below :data:`EQ_PIVOT_RTOL` of the largest, or
+    more rows than variables) or :data:`NON_FINITE`.
+    """
+    n = mu_q.shape[0]
+    k = A.shape[0]
+    m = J.shape[0]
+    L = np.empty((n, n))
+    beta = np.zeros(k)
+    y1 = np.zeros(k)
+    nz = max(n - k, 0)
+    Jz = np.empty((m, nz))
+    bz = np.empty(m)
+    V = np.zeros((k, n))
+    if k > n:
+        return RANK_DEFICIENT, False, L, V, beta, y1, Jz, bz
+    ok, diagonal = _sqrt_factor(Sq, L)
+    if not ok:
+        return NOT_POSITIVE_DEFINITE, diagonal, L, V, beta, y1, Jz, bz
+    B = _times_factor(A, L, diagonal)
+    V = _lq_householder(B, beta)
+    top = 0.0
+    for j in range(k):
+        top = max(top, abs(B[j, j]))
+    if not (top > 0.0 and np.isfinite(top)):
+        return RANK_DEFICIENT if top == 0.0 else NON_FINITE, diagonal, L, V, beta, y1, Jz, bz
+    for j in range(k):
+        if not abs(B[j, j]) > EQ_PIVOT_RTOL * top:
+            return RANK_DEFICIENT, diagonal, L, V, beta, y1, Jz, bz
+    # T y1 = bA − A μ_q (forward substitution, T = B[:, :k] lower triangular)
+    for i in range(k):
+        s = bA[i]
+        for c in range(n):
+            s -= A[i, c] * mu_q[c]
+        for c in range(i):
+            s -= B[i, c] * y1[c]
+        y1[i] = s / B[i, i]
+    JLQ = _times_factor(J, L, diagonal)
+    _reflect_rows(JLQ, V, beta)
+    for i in range(m):
+        s = b[i]
+        for c in range(n):
+            s -= J[i, c] * mu_q[c]
+        for c in range(k):
+            s -= JLQ[i, c] * y1[c]
+        bz[i] = s
+        for c in range(nz):
+            Jz[i, c] = JLQ[i, k + c]
+    if not (_finite(y1) and _finite(bz) and _finite(Jz.ravel())):
+        return NON_FINITE, diagonal, L, V, beta, y1, Jz, bz
+    return OK, diagonal, L, V, beta, y1, Jz, bz
+
+
+#: Iterative refinement of :func:`_eq_nullspace`: at most this many steps, none once the
+#: backward error is at most ``EQ_REFINED``.
+EQ_REFINE = 2
+EQ_REFINED = 1e-14
+
+
+@njit(cache=True, fastmath=_FM)
+def _times_rows(lam, X, out):
+    """``out += Xᵀ lam`` (X (m, c), lam (m,), out (c,))."""
+    m, c = X.shape
+    for i in range(m):
+        li = lam[i]
+        for j in range(c):
+            out[j] += li * X[i, j]
+
+
+@njit(
+    types.Tuple((types.int64, types.float64, types.float64))(_V, _M, _M, _V, _M, _V, _M, _V),
+    cache=True,
+    fastmath=_FM,
+)
+def _eq_nullspace(mu_q, Sq, A, bA, J, b, S, x):
+    """``bayesian`` with the equality rows ``A x = bA`` (k, n) eliminated exactly: the
+    covariance form on the whitened null space (:func:`_eq_reduce`), ``z = J_zᵀ λ``,
+    ``λ = (S + J_z J_zᵀ)⁻¹ b_z``, and ``x = μ_q + L Q (y_1, z)`` written into ``x`` (n,).
+
+    Returns (status, eta, res): ``eta`` the backward error of the reduced optimality
+    conditions ``J_z z + S λ = b_z`` (:func:`_task_rows_eta`; ``z = J_zᵀ λ`` holds by
+    construction), ``res`` the largest residual of an equality row at ``x`` relative to its
+    scale, ``|A_i x − bA_i| / (‖A_i‖ ‖x‖ + |bA_i|)`` (:func:`_limit_violation`'s measure).
+    Status as :func:`_eq_reduce`'s, or :data:`NOT_POSITIVE_DEFINITE` when ``S + J_z J_zᵀ``
+    is not positive definite. Only scalars are returned.
+    """
+    n = mu_q.shape[0]
+    k = A.shape[0]
+    m = J.shape[0]
+    for c in range(n):
+        x[c] = mu_q[c]
+    status, diagonal, L, V, beta, y1, Jz, bz = _eq_reduce(mu_q, Sq, A, bA, J, b)
+    if status != OK:
+        return status, np.inf, np.inf
+    nz = n - k
+    lam = bz.copy()
+    w = np.zeros(n)
+    eta = 0.0
+    if m:
+        Mz = np.empty((m, m))
+        _sym_into(Jz, Jz, S, Mz)
+        Lz = np.empty((m, m))
+        if not _cholesky(Mz, Lz):
+            return NOT_POSITIVE_DEFINITE, np.inf, np.inf
+        _cho_solve_vec(Lz, lam)
+        z = np.zeros(nz)
+        _times_rows(lam, Jz, z)
+        if not (_finite(lam) and _finite(z)):
+            return NON_FINITE, np.inf, np.inf
+        eta = _task_rows_eta(Jz, bz, S, z, lam)
+        # fixed-precision iterative refinement (at most EQ_REFINE steps, while it helps):
+        # the residual of S λ + J_z J_zᵀ λ = b_z solved again with the same factor
+        # brings the backward error of each row to the rounding of its own scale
+        r = np.empty(m)
+        for _ in range(EQ_REFINE):
+            if eta <= EQ_REFINED:
+                break
+            for i in range(m):
+                s = bz[i]
+                for c in range(nz):
+                    s -= Jz[i, c] * z[c]
+                for c in range(m):
+                    s -= S[i, c] * lam[c]
+                r[i] = s
+            _cho_solve_vec(Lz, r)
+            lam2 = lam + r
+            z2 = np.zeros(nz)
+            _times_rows(lam2, Jz, z2)
+            eta2 = _task_rows_eta(Jz, bz, S, z2, lam2)
+            if not eta2 < eta:
+                break
+            lam, z, eta = lam2, z2, eta2
+        for c in range(nz):
+            w[k + c] = z[c]
+    for c in range(k):
+        w[c] = y1[c]
+    _reflect_vec(w, V, beta)
+    if diagonal:
+        for c in range(n):
+            x[c] += L[c, c] * w[c]
+    else:
+        for i in range(n):
+            s = 0.0
+            for c in range(i + 1):
+                s += L[i, c] * w[c]
+            x[i] += s
+    if not _finite(x):
+        return NON_FINITE, np.inf, np.inf
+    xn = 0.0
+    for c in range(n):
+        xn += x[c] * x[c]
+    xn = np.sqrt(xn)
+    res = 0.0
+    for i in range(k):
+        r = -bA[i]
+        an = 0.0
+        for c in range(n):
+            r += A[i, c] * x[c]
+            an += A[i, c] * A[i, c]
+        e = abs(r)
+        if e > 0.0:
+            s = np.sqrt(an) * xn + abs(bA[i])
+            if not s > 0.0:
+                return OK, eta, np.inf
+            res = max(res, e / s)
+    return OK, eta, res
+
+
+@njit(types.Tuple((types.int64, _M, _M))(_V, _M, _M, _V, _M, _V), cache=True)
+def _eq_nullspace_basis(mu_q, Sq, A, bA, J, b):
+    """``(status, W (n, n − k), J_z (M, n − k))`` of :func:`_eq_reduce`: ``W = L Q[:, k:]``
+    maps the null-space coordinates ``z`` to ``x`` (the covariance of the answer is
+    ``W C_z Wᵀ``, ``C_z`` the posterior of ``z``)."""
+    n = mu_q.shape[0]
+    k = A.shape[0]
+    status, diagonal, L, V, beta, _y1, Jz, _bz = _eq_reduce(mu_q, Sq, A, bA, J, b)
+    nz = max(n - k, 0)
+    W = np.zeros((n, nz))
+    if status != OK:
+        return status, W, Jz
+    E = np.zeros(n)
+    for c in range(nz):
+        for i in range(n):
+            E[i] = 0.0
+        E[k + c] = 1.0
+        _reflect_vec(E, V, beta)
+        for i in range(n):
+            s = 0.0
+            if diagonal:
+                s = L[i, i] * E[i]
+            else:
+                for p in range(i + 1):
+                    s += L[i, p] * E[p]
+            W[i, c] = s
+    return OK, W, Jz
+
+
+eq_nullspace = _entry(_eq_nullspace)
+eq_nullspace_basis = _entry(_eq_nullspace_basis)
