@@ -388,3 +388,45 @@ def test_standing_icub_with_a_hand_task_takes_the_whitened_form():
         _, eta = _kernels.bayes_one_step(aug.mu_q, aug.Sq, aug.J, aug.b, aug.S, np.empty(p.n))
         covariance_form_refused += eta > _bayesian.ETA_TOL
     assert covariance_form_refused >= 2
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_qp_nullspace_form_equals_cvxpy_with_active_inequalities(seed):
+    """``qp`` eliminates independent equality rows (its ``nullspace`` form: x = x0 + W z, the
+    rows G x <= h and the bounds as rows in z): with rows and bounds that bind, its answer
+    equals an independent cvxpy model of the same objective and constraints, and the one
+    of the form that hands the rows to the backend (``eliminate_equalities=False``)."""
+    rng = np.random.default_rng(40 + seed)
+    p = with_equalities(rng, n=30, r=8)
+    free = get_solver("bayesian").solve(p).qdd
+    n = p.n
+    G = rng.standard_normal((12, n))
+    h = G @ free - 0.1 * np.abs(rng.standard_normal(12))  # every row violated by the free x
+    lo, hi = np.full(n, -np.inf), np.full(n, np.inf)
+    hi[:3] = free[:3] - 0.1  # three bounds that bind
+    if seed % 2:
+        lo, hi = free - 0.5, free + 10.0  # finite everywhere: bounds, not rows
+    lim = Limits(qdd_min=lo, qdd_max=hi, G=G, h=h, A=p.limits.A, b=p.limits.b)
+    q = Problem(p.prior, p.tasks, lim)
+    sol = get_solver("qp").solve(q)
+    assert sol.info["form"] == "nullspace", sol.info
+    assert sol.info["limit_violation"] <= 1e-9
+    x = cp.Variable(n)
+    cost = 0.5 * cp.quad_form(x - q.prior.mean, cp.psd_wrap(np.linalg.inv(q.prior.cov)))
+    for t in q.tasks:
+        Si = np.linalg.inv(t.target.cov)
+        cost += 0.5 * cp.quad_form(t.J @ x + t.bias - t.target.mean, cp.psd_wrap(Si))
+    cons = [lim.A @ x == lim.b, G @ x <= h]
+    fin = np.isfinite(hi)
+    cons.append(x[fin] <= hi[fin])
+    fin = np.isfinite(lo)
+    if fin.any():
+        cons.append(x[fin] >= lo[fin])
+    cp.Problem(cp.Minimize(cost), cons).solve(
+        solver=cp.CLARABEL, tol_gap_abs=1e-11, tol_gap_rel=1e-11, tol_feas=1e-11
+    )
+    assert rel(sol.qdd, x.value) < 1e-6
+    kept = get_solver("qp", eliminate_equalities=False).solve(q)
+    assert kept.info["form"] != "nullspace"
+    assert rel(sol.qdd, kept.qdd) < 1e-8
+    assert np.sum(np.abs(G @ sol.qdd - h) < 1e-9 * (1 + np.abs(h))) >= 1  # some row binds

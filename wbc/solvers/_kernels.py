@@ -783,21 +783,28 @@ def _lq_householder(B, beta):
 
 
 @njit(cache=True, fastmath=_FM)
-def _reflect_rows(X, V, beta):
-    """``X ← X H_0 … H_{k−1}`` (X (r, n)): every row times ``Q``."""
+def _wy_factor(V, beta):
+    """``T`` (k, k) upper triangular of the compact WY form ``Q = H_0 … H_{k−1} = I − Vᵀ T V``
+    (LAPACK ``dlarft``, forward, the vectors as the rows of ``V`` (k, n)): ``T_jj = beta_j``,
+    ``T[:j, j] = −beta_j T[:j, :j] (V[:j] v_j)``. With it, products with ``Q`` are two
+    matrix products (BLAS) instead of k rank-one updates."""
     k, n = V.shape
-    r = X.shape[0]
+    T = np.zeros((k, k))
+    u = np.empty(k)
     for j in range(k):
         bj = beta[j]
-        if bj == 0.0:
-            continue
-        for i in range(r):
-            d = 0.0
-            for c in range(j, n):
-                d += X[i, c] * V[j, c]
-            d *= bj
-            for c in range(j, n):
-                X[i, c] -= d * V[j, c]
+        T[j, j] = bj
+        for i in range(j):
+            s = 0.0
+            for c in range(j, n):  # v_i and v_j overlap from column j on
+                s += V[i, c] * V[j, c]
+            u[i] = s
+        for i in range(j):
+            s = 0.0
+            for p in range(i, j):
+                s += T[i, p] * u[p]
+            T[i, j] = -bj * s
+    return T
 
 
 @njit(cache=True, fastmath=_FM)
@@ -865,7 +872,10 @@ def _eq_reduce(mu_q, Sq, A, bA, J, b):
             s -= B[i, c] * y1[c]
         y1[i] = s / B[i, i]
     JLQ = _times_factor(J, L, diagonal)
-    _reflect_rows(JLQ, V, beta)
+    if m:  # J L Q = J L − ((J L) Vᵀ) T V (compact WY)
+        T = _wy_factor(V, beta)
+        XV = _matmul(_matmul(JLQ, np.ascontiguousarray(V.T)), T)  # (M, k)
+        JLQ -= _matmul(XV, V)
     for i in range(m):
         s = b[i]
         for c in range(n):
@@ -1026,3 +1036,140 @@ def _eq_nullspace_basis(mu_q, Sq, A, bA, J, b):
 
 eq_nullspace = _entry(_eq_nullspace)
 eq_nullspace_basis = _entry(_eq_nullspace_basis)
+
+
+# ---------------------------------------------------------------------------------------------
+# The QP objective at whole-body sizes: diagonal priors and sparse task rows
+
+
+@njit(cache=True)
+def _is_diagonal(A):
+    """Whether the square ``A`` has no nonzero entry off its diagonal."""
+    n = A.shape[0]
+    for i in range(n):
+        for j in range(n):
+            if i != j and A[i, j] != 0.0:
+                return False
+    return True
+
+
+@njit(types.Tuple((types.int64, _M, _V, types.float64))(_V, _M, _M, _V, _M, _I), cache=True)
+def _information_form_sparse(mu_q, Sq, J, b, S, offsets):
+    """:func:`_information_form` (the same returns, the same arithmetic up to the order of
+    the sums) for the problems of whole-body control: a diagonal ``Σ_q`` is inverted
+    entrywise (else :func:`_information_form` itself), a diagonal task covariance likewise,
+    and ``J_iᵀ (Σ_i⁻¹ J_i)`` skips the zero entries of ``J_i`` (a posture's rows select one
+    joint each, a task's rows have no force columns): O(n + Σ nnz(J_i) n) instead of O(n³).
+    """
+    n = mu_q.shape[0]
+    if not _is_diagonal(Sq):
+        return _information_form(mu_q, Sq, J, b, S, offsets)
+    P = np.zeros((n, n))
+    q = np.empty(n)
+    for i in range(n):
+        d = Sq[i, i]
+        if not d > 0.0:
+            return -2, np.eye(n), mu_q, np.inf
+        P[i, i] = 1.0 / d
+        q[i] = -mu_q[i] / d
+    for t in range(offsets.shape[0] - 1):
+        o0 = offsets[t]
+        o1 = offsets[t + 1]
+        m = o1 - o0
+        Ji = np.ascontiguousarray(J[o0:o1])
+        Si = np.ascontiguousarray(S[o0:o1, o0:o1])
+        X = Ji.copy()
+        if _is_diagonal(Si):
+            for r in range(m):
+                d = Si[r, r]
+                if not d > 0.0:
+                    return t, P, q, np.inf
+                for c in range(n):
+                    X[r, c] = Ji[r, c] / d
+        else:
+            Li = np.empty((m, m))
+            if not _cholesky(Si, Li):
+                return t, P, q, np.inf
+            _cho_solve_rows(Li, X)  # Σ_i⁻¹ J_i
+        for r in range(m):
+            br = b[o0 + r]
+            for c in range(n):
+                q[c] -= br * X[r, c]
+            for p in range(n):
+                a = Ji[r, p]
+                if a != 0.0:
+                    for c in range(n):
+                        P[p, c] += a * X[r, c]
+    for i in range(n):
+        for j in range(i):
+            s = 0.5 * (P[i, j] + P[j, i])
+            P[i, j] = s
+            P[j, i] = s
+    return -1, P, q, _norm_inf(P) * _norm_inf(Sq)
+
+
+information_form_sparse = _entry(_information_form_sparse)
+
+
+@njit(types.Tuple((types.int64, _V, _M))(_V, _M, _M, _V), cache=True, fastmath=_FM)
+def _eq_basis(mu_q, Sq, A, bA):
+    """The whitened null space of ``A x = bA`` (k, n) as a map: ``(status, x0 (n,), W (n, n −
+    k))`` with every ``x = x0 + W z`` meeting the rows and ``(x − μ_q)ᵀ Σ_q⁻¹ (x − μ_q) =
+    |y_1|² + |z|²`` (:func:`_eq_reduce`'s coordinates: ``W = L Q[:, k:]``, ``x0 = μ_q + L Q[:,
+    :k] y_1``, ``Σ_q = L Lᵀ``). Status as :func:`_eq_reduce`'s."""
+    n = mu_q.shape[0]
+    k = A.shape[0]
+    nz = max(n - k, 0)
+    x0 = mu_q.copy()
+    W = np.zeros((n, nz))
+    L = np.empty((n, n))
+    if k > n:
+        return RANK_DEFICIENT, x0, W
+    ok, diagonal = _sqrt_factor(Sq, L)
+    if not ok:
+        return NOT_POSITIVE_DEFINITE, x0, W
+    B = _times_factor(A, L, diagonal)
+    beta = np.zeros(k)
+    V = _lq_householder(B, beta)
+    top = 0.0
+    for j in range(k):
+        top = max(top, abs(B[j, j]))
+    if not (top > 0.0 and np.isfinite(top)):
+        return RANK_DEFICIENT if top == 0.0 else NON_FINITE, x0, W
+    for j in range(k):
+        if not abs(B[j, j]) > EQ_PIVOT_RTOL * top:
+            return RANK_DEFICIENT, x0, W
+    w = np.zeros(n)
+    for i in range(k):
+        s = bA[i]
+        for c in range(n):
+            s -= A[i, c] * mu_q[c]
+        for c in range(i):
+            s -= B[i, c] * w[c]
+        w[i] = s / B[i, i]
+    _reflect_vec(w, V, beta)  # Q (y_1, 0)
+    # Q[:, k:] = [0; I] − Vᵀ T V[:, k:] (compact WY)
+    T = _wy_factor(V, beta)
+    TV = _matmul(T, np.ascontiguousarray(V[:, k:]))  # (k, nz)
+    W = -_matmul(np.ascontiguousarray(V.T), TV)  # (n, nz)
+    for c in range(nz):
+        W[k + c, c] += 1.0
+    if diagonal:
+        for i in range(n):
+            d = L[i, i]
+            x0[i] += d * w[i]
+            for c in range(nz):
+                W[i, c] *= d
+    else:
+        W = _matmul(L, W)
+        for i in range(n):
+            s = 0.0
+            for c in range(i + 1):
+                s += L[i, c] * w[c]
+            x0[i] += s
+    if not (_finite(x0) and _finite(W.ravel())):
+        return NON_FINITE, x0, W
+    return OK, x0, W
+
+
+eq_basis = _entry(_eq_basis)

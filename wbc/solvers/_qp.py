@@ -15,6 +15,14 @@ condition-number bound the backend can take (``KAPPA_MAX``):
     (``e`` the whitened task error): no inverse of a task covariance at all. Its condition is
     that of ``C = [J L_q, −L_S]`` squared (``C Cᵀ = S + J Σ_q Jᵀ``), from a QR of ``Cᵀ``.
 
+``nullspace`` (first, where the limits have equality rows ``A x = b`` of full row rank)
+    the rows eliminated exactly: ``x = x0 + W z`` with ``W = L_q Q₂`` (``Σ_q = L_q L_qᵀ``,
+    ``Q₂`` the null space of ``A L_q`` from its Householder LQ), so that the prior term is
+    ``|z|²`` and ``P = I + J_zᵀ S⁻¹ J_z``, ``J_z = J W``, over ``z`` (n − k,), with the
+    inequalities as ``G W z ≤ h − G x0``: a smaller problem without equality rows (on the
+    standing iCub, 41 variables instead of 59; DAQP's set-up with 18 equality rows cost
+    more than the elimination). ``cond(P) ≤ ‖P‖_∞``.
+
 Every answer is then checked: each limit row against its own scale, and the backend's
 primal and dual variables against the optimality (KKT) conditions of the form it solved.
 """
@@ -28,6 +36,7 @@ import warnings
 
 import numpy as np
 import qpsolvers
+import scipy.linalg
 import scipy.optimize
 import scipy.sparse
 
@@ -123,7 +132,7 @@ def qp_objective(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
 def _information(problem: Problem) -> tuple[np.ndarray, np.ndarray, float]:
     """``P``, ``q`` and the bound ``‖P‖_∞ ‖Σ_q‖_∞`` on the condition number of ``P``."""
     p = problem
-    bad, P, q, kappa = _kernels.information_form(p.mu_q, p.Sq, p.J, p.b, p.S, p.offsets)
+    bad, P, q, kappa = _kernels.information_form_sparse(p.mu_q, p.Sq, p.J, p.b, p.S, p.offsets)
     if bad != -1:
         name = "problem.prior.cov" if bad == -2 else f"problem.tasks[{bad}].target.cov"
         raise NotPSDError(name, "must be positive definite for solver 'qp'")
@@ -146,6 +155,9 @@ class QPSolver(Solver):
     backend_options : dict, optional
         Settings passed to the backend (they override :data:`BACKEND_DEFAULTS`). Options that
         ``get_solver`` does not know are collected here too.
+    eliminate_equalities : bool
+        Solve problems with equality rows in the ``nullspace`` form where it applies
+        (default True; module docstring); False hands the rows to the backend.
     time_limit : float or None
         Longest a solve may take [s] (default 1.0); None for no limit. Passed as the
         backend's own option where it has one (:data:`TIME_LIMIT_OPTION`); the backends that
@@ -176,6 +188,7 @@ class QPSolver(Solver):
         backend: str = "daqp",
         backend_options: dict | None = None,
         time_limit: float | None = 1.0,
+        eliminate_equalities: bool = True,
     ):
         if not isinstance(backend, str) or backend not in qpsolvers.available_solvers:
             raise UnknownNameError(
@@ -188,6 +201,11 @@ class QPSolver(Solver):
             raise InvalidInputError(
                 "backend_options", f"expected a dict, got {type(backend_options).__name__}"
             )
+        if not isinstance(eliminate_equalities, bool | np.bool_):
+            raise InvalidInputError(
+                "eliminate_equalities", f"expected True or False, got {eliminate_equalities!r}"
+            )
+        self.eliminate_equalities = bool(eliminate_equalities)
         self.backend = backend
         self.backend_options = dict(backend_options or {})
         self.time_limit = None if time_limit is None else as_positive("time_limit", time_limit)
@@ -209,6 +227,11 @@ class QPSolver(Solver):
     def _form(self, problem: Problem) -> _Form:
         """The first form whose condition bound is within the backend's ``KAPPA_MAX``."""
         p = problem
+        lim = p.limits
+        if self.eliminate_equalities and lim is not None and lim.A is not None and lim.A.size:
+            form = self._nullspace_form(p)
+            if form is not None:
+                return form
         P, q, kappa = _information(p)
         bounds = {}
         rows = _limit_rows(p)
@@ -246,6 +269,55 @@ class QPSolver(Solver):
             f"(KAPPA_MAX {self._kappa_max:g})",
             bounds,
         )
+
+    def _nullspace_form(self, p: Problem) -> _Form | None:
+        """The ``nullspace`` form (module docstring), or None where it does not apply: rows
+        that are dependent (the rank-revealing paths of the other forms take them), a
+        covariance that is not positive definite (the ``information`` form raises the typed
+        error), a condition bound above ``KAPPA_MAX``."""
+        lim = p.limits
+        A = np.ascontiguousarray(lim.A, dtype=float)
+        bA = np.ascontiguousarray(lim.b, dtype=float)
+        status, x0, W = _kernels.eq_basis(p.mu_q, p.Sq, A, bA)
+        if status != _kernels.OK:
+            return None
+        nz = W.shape[1]
+        Jz = p.J @ W  # (M, nz)
+        r = p.b - p.J @ x0
+        S = p.S
+        d = np.diag(S)
+        if np.count_nonzero(S) == np.count_nonzero(d):  # diagonal: Σ_i⁻¹ entrywise
+            if not (d > 0.0).all():
+                return None
+            X = Jz / d[:, None]
+        else:
+            LS = _stacked.task_factor(p, definite=True)
+            if LS is None:
+                return None
+            X = scipy.linalg.cho_solve((LS, True), Jz, check_finite=False)
+        P = Jz.T @ X
+        P = 0.5 * (P + P.T)
+        P[np.diag_indices(nz)] += 1.0
+        q = -(X.T @ r)
+        kappa = float(np.max(np.abs(P).sum(axis=1), initial=1.0))  # λ_min(P) >= 1
+        if not kappa <= self._kappa_max:
+            return None
+        G, h, _, _, lb, ub = _limit_rows(p)
+        Gs = [] if G is None else [G @ W]
+        hs = [] if G is None else [h - G @ x0]
+        for bound, sign in ((ub, 1.0), (lb, -1.0)):  # bounds on x are rows in z
+            if bound is not None:
+                Gs.append(sign * W)
+                hs.append(sign * (bound - x0))
+        rows = (
+            np.concatenate(Gs) if Gs else None,
+            np.concatenate(hs) if hs else None,
+            None,
+            None,
+            None,
+            None,
+        )
+        return _NullSpaceForm(P, q, rows, x0, W, p.n, kappa)
 
     def _qp(self, form: _Form, problem: Problem) -> qpsolvers.Problem:
         """The qpsolvers problem of ``form`` (dense, or CSC for the sparse backends)."""
@@ -445,6 +517,20 @@ class _Form:
         if self.L is None:
             return w
         return problem.mu_q + self.L @ w[: self.n]
+
+
+class _NullSpaceForm(_Form):
+    """The ``nullspace`` form: variables ``z`` (n − k,), ``qdd = x0 + W z``; its rows are
+    already in ``z``."""
+
+    __slots__ = ("W", "x0")
+
+    def __init__(self, P, q, rows, x0, W, n, kappa):
+        super().__init__("nullspace", P, q, rows, None, None, n, kappa)
+        self.x0, self.W = x0, W
+
+    def to_qdd(self, problem: Problem, w: np.ndarray) -> np.ndarray:
+        return self.x0 + self.W @ w
 
 
 def _limit_rows(problem: Problem):
