@@ -60,7 +60,7 @@ from wbc.errors import (
     UnknownNameError,
 )
 from wbc.robots import ContactSet
-from wbc.solvers import Gaussian, Limits, Problem, Solver, TaskTerm, joint_limits
+from wbc.solvers import Gaussian, Limits, Problem, Solver, TaskTerm, _kernels, joint_limits
 from wbc.tasks import Prior, Task
 
 __all__ = ["CONE_TOL", "EQUALITY_TOL", "EQUALITY_VARIANCE", "WholeBodyController"]
@@ -251,8 +251,8 @@ class WholeBodyController(Controller):
         # the friction/normal-force rows of ContactSet.friction_rows, by contact
         counts = [contacts.n_facets + 1 + math.isfinite(c.f_max) for c in contacts.contacts]
         self._g_owner = np.repeat(np.arange(nc), counts)
-        self._normals = np.array([c.normal for c in contacts.contacts])  # (nc, 3)
-        self._mu = np.array([c.mu for c in contacts.contacts])  # (nc,)
+        self._normals = np.array([c.normal for c in contacts.contacts], dtype=float)  # (nc, 3)
+        self._mu = np.array([c.mu for c in contacts.contacts], dtype=float)  # (nc,)
         self._auto_anchor = contacts.anchors is None
         self._anchored = False
         self._to_anchor = np.zeros(nc, dtype=bool)
@@ -395,6 +395,8 @@ class WholeBodyController(Controller):
         avg /= np.maximum(avg.sum(axis=1, keepdims=True), 1.0)
         self._centroid = avg[avg_rows] if pts else np.zeros((0, 0))  # (k, k): p → its centroid
         self._skew = np.array(skew, dtype=np.intp)
+        self._body_group = np.array(avg_rows, dtype=np.int64)  # (k,): each point's body
+        self._n_body = G
 
     def _equalities(self, rows) -> tuple[np.ndarray, np.ndarray]:
         """``(A (nu + r, nx), b)``: the dynamics rows, and the contact rows reduced to their
@@ -428,6 +430,23 @@ class WholeBodyController(Controller):
             A = np.zeros((b.shape[0], self._nx))
             A[:, :nv] = np.concatenate(parts_A)
             A[:nu, nv:] = rows.A_dyn[:, nv:]
+        elif not self._off.size:  # rigid bodies only (the soles), all active: one kernel
+            P = rows.positions
+            if P is None:
+                P = self._contacts.positions(self._model)
+            A, b, unit = _kernels.wb_equalities(
+                np.ascontiguousarray(rows.A_dyn),
+                np.ascontiguousarray(rows.b_dyn),
+                np.ascontiguousarray(rows.J),
+                np.ascontiguousarray(rows.b_contact),
+                np.ascontiguousarray(P, dtype=float),
+                self._body_index.astype(np.int64, copy=False),
+                self._body_group,
+                self._n_body,
+                self._nx,
+            )
+            self._A_norm = unit  # the scaled rows' norms: 1 (0 for a zero row)
+            return A, b
         else:  # rigid bodies only (the soles): the rows written in place
             A = np.zeros((nu + n6, self._nx))
             b = np.empty(nu + n6)
@@ -592,17 +611,21 @@ class WholeBodyController(Controller):
             detail = str(exc)[len(exc.param) + 2 :]
             raise NotPSDError(exc.param, f"at t = {t:.6g} s: {detail}") from exc
         c3 = perf_counter()
-        x = sol.qdd
-        A, b = self._A, self._b
-        xx = float(x @ x)
-        if math.isfinite(xx):  # per row |A_i x − b_i| / (‖A_i‖ ‖x‖ + |b_i|), ‖A_i‖ = 1 or 0
-            scale = self._A_norm * math.sqrt(xx) + np.abs(b)
-            scale[scale == 0.0] = 1.0
-            res = np.abs(A @ x - b)
-            res /= scale
-            worst = float(res.max(initial=0.0))
-        else:
-            worst = math.inf
+        x = np.ascontiguousarray(sol.qdd, dtype=float)
+        rows = self.last_rows
+        # per row |A_i x − b_i| / (‖A_i‖ ‖x‖ + |b_i|), ‖A_i‖ = 1 or 0; τ = tau_A x + tau_b;
+        # the exact cone margins μ f_n − ‖f_t‖ (ContactSet.cone_margin): one kernel
+        worst, tau, margin = _kernels.wb_tick_checks(
+            self._A,
+            self._b,
+            self._A_norm,
+            x,
+            np.ascontiguousarray(rows.tau_A),
+            np.ascontiguousarray(rows.tau_b),
+            self._normals,
+            self._mu,
+            self._nv,
+        )
         if not worst <= EQUALITY_TOL:
             raise SolverError(
                 f"at t = {t:.6g} s: solver {self._solver.name!r} returned an x = (q̈, f) that "
@@ -611,13 +634,8 @@ class WholeBodyController(Controller):
                 problem=problem,
                 status="inaccurate",
             )
-        rows = self.last_rows
-        tau = rows.tau_A @ x + rows.tau_b  # (na,)
         nv = self._nv
         f = x[nv:].reshape(-1, 3)
-        fn = np.einsum("ij,ij->i", f, self._normals)  # (nc,) normal forces [N]
-        ft = f - fn[:, None] * self._normals
-        margin = self._mu * fn - np.sqrt(np.einsum("ij,ij->i", ft, ft))  # cone_margin(f)
         violated = bool((margin[self._active] < -CONE_TOL).any())
         self.n_ticks += 1
         self.n_cone_violations += violated

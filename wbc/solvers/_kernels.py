@@ -1173,3 +1173,139 @@ def _eq_basis(mu_q, Sq, A, bA):
 
 
 eq_basis = _entry(_eq_basis)
+
+
+# ---------------------------------------------------------------------------------------------
+# The whole-body rows (wbc.control._wholebody): the reduced equality rows and the tick's checks
+
+
+@njit(
+    types.Tuple((_M, _V, _V))(_M, _V, _M, _V, _M, _I, _I, types.int64, types.int64),
+    cache=True,
+    fastmath=_FM,
+)
+def _wb_equalities(A_dyn, b_dyn, J, bc, P, pts, grp, n_groups, nx):
+    """The equality rows of a whole-body problem over ``x = (q̈, f)`` whose contact points
+    all sit on rigid bodies of three or more points: ``(A (nu + 6 G, nx), b, unit)``.
+
+    Rows ``0 : nu``: the dynamics rows ``A_dyn`` (nu, nx), ``b_dyn``. Then per body ``g`` (its
+    points ``pts[grp == g]``, indices into the contact points; ``P`` (nc, 3) their positions,
+    ``c`` the centroid, ``r_i = p_i − c``): the summed rows ``Σ J_i q̈ = Σ b_i`` and the moment
+    rows ``Σ [r_i]× J_i q̈ = Σ [r_i]× b_i`` (``J_i`` the rows ``3 i : 3 i + 3`` of ``J``
+    (3 nc, nv), ``b_i`` of ``bc``), zero in the force columns. Every row is then scaled to unit
+    norm; ``unit`` (r,) is 1 for a scaled row, 0 for a zero row (left as it is)."""
+    nu = A_dyn.shape[0]
+    nv = J.shape[1]
+    r = nu + 6 * n_groups
+    A = np.zeros((r, nx))
+    b = np.zeros(r)
+    for i in range(nu):
+        for c in range(nx):
+            A[i, c] = A_dyn[i, c]
+        b[i] = b_dyn[i]
+    cen = np.zeros((n_groups, 3))
+    cnt = np.zeros(n_groups)
+    for t in range(pts.shape[0]):
+        g = grp[t]
+        cnt[g] += 1.0
+        for a in range(3):
+            cen[g, a] += P[pts[t], a]
+    for g in range(n_groups):
+        if cnt[g] > 0.0:
+            for a in range(3):
+                cen[g, a] /= cnt[g]
+    for t in range(pts.shape[0]):
+        g = grp[t]
+        i = pts[t]
+        x = P[i, 0] - cen[g, 0]
+        y = P[i, 1] - cen[g, 1]
+        z = P[i, 2] - cen[g, 2]
+        r0 = nu + 6 * g
+        j0 = 3 * i
+        for a in range(3):  # the summed rows
+            row = r0 + a
+            for c in range(nv):
+                A[row, c] += J[j0 + a, c]
+            b[row] += bc[j0 + a]
+        # [r]× = [[0, −z, y], [z, 0, −x], [−y, x, 0]]
+        m0 = r0 + 3
+        for c in range(nv):
+            jx = J[j0, c]
+            jy = J[j0 + 1, c]
+            jz = J[j0 + 2, c]
+            A[m0, c] += y * jz - z * jy
+            A[m0 + 1, c] += z * jx - x * jz
+            A[m0 + 2, c] += x * jy - y * jx
+        bx = bc[j0]
+        by = bc[j0 + 1]
+        bz = bc[j0 + 2]
+        b[m0] += y * bz - z * by
+        b[m0 + 1] += z * bx - x * bz
+        b[m0 + 2] += x * by - y * bx
+    unit = np.zeros(r)
+    for i in range(r):
+        s = 0.0
+        for c in range(nx):
+            s += A[i, c] * A[i, c]
+        if s > 0.0:
+            d = 1.0 / np.sqrt(s)
+            for c in range(nx):
+                A[i, c] *= d
+            b[i] *= d
+            unit[i] = 1.0
+    return A, b, unit
+
+
+@njit(
+    types.Tuple((types.float64, _V, _V))(_M, _V, _V, _V, _M, _V, _M, _V, types.int64),
+    cache=True,
+    fastmath=_FM,
+)
+def _wb_tick_checks(A, b, unit, x, tau_A, tau_b, normals, mu, nv):
+    """The checks and outputs of a whole-body tick at ``x = (q̈, f)`` (nx,):
+    ``(worst, tau (na,), margin (nc,))``. ``worst`` is the largest equality-row residual
+    ``|A_i x − b_i| / (unit_i ‖x‖ + |b_i|)`` (a zero scale counts as 1; inf when ``x`` is
+    not finite), ``tau = tau_A x + tau_b``, ``margin_c = μ_c f_n − ‖f_t‖`` the exact friction
+    cone margin of contact c (``normals`` (nc, 3) unit, ``f`` the last 3 nc entries of x)."""
+    nx = x.shape[0]
+    na = tau_A.shape[0]
+    nc = normals.shape[0]
+    tau = np.empty(na)
+    margin = np.empty(nc)
+    xx = 0.0
+    for c in range(nx):
+        xx += x[c] * x[c]
+    worst = np.inf
+    if np.isfinite(xx):
+        xn = np.sqrt(xx)
+        worst = 0.0
+        for i in range(A.shape[0]):
+            s = -b[i]
+            for c in range(nx):
+                s += A[i, c] * x[c]
+            scale = unit[i] * xn + abs(b[i])
+            if scale == 0.0:
+                scale = 1.0
+            e = abs(s) / scale
+            if not e <= worst:  # NaN propagates as a failure
+                worst = e if e == e else np.inf
+    for i in range(na):
+        s = tau_b[i]
+        for c in range(nx):
+            s += tau_A[i, c] * x[c]
+        tau[i] = s
+    for k in range(nc):
+        o = nv + 3 * k
+        fn = 0.0
+        for a in range(3):
+            fn += x[o + a] * normals[k, a]
+        tt = 0.0
+        for a in range(3):
+            ft = x[o + a] - fn * normals[k, a]
+            tt += ft * ft
+        margin[k] = mu[k] * fn - np.sqrt(tt)
+    return worst, tau, margin
+
+
+wb_equalities = _entry(_wb_equalities)
+wb_tick_checks = _entry(_wb_tick_checks)
