@@ -398,6 +398,9 @@ def test_qp_nullspace_form_equals_cvxpy_with_active_inequalities(seed):
     of the form that hands the rows to the backend (``eliminate_equalities=False``)."""
     rng = np.random.default_rng(40 + seed)
     p = with_equalities(rng, n=30, r=8)
+    if seed >= 2:  # diagonal task covariances (as the whole-body tasks): one compiled kernel
+        covs = [np.diag(rng.uniform(1e-3, 1.0, t.dim)) for t in p.tasks]
+        p = with_covariances(p, p.prior.cov, covs, p.limits)
     free = get_solver("bayesian").solve(p).qdd
     n = p.n
     G = rng.standard_normal((12, n))

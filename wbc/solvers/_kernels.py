@@ -1309,3 +1309,66 @@ def _wb_tick_checks(A, b, unit, x, tau_A, tau_b, normals, mu, nv):
 
 wb_equalities = _entry(_wb_equalities)
 wb_tick_checks = _entry(_wb_tick_checks)
+
+
+@njit(
+    types.Tuple((types.int64, _V, _M, _M, _V, types.float64, _M, _V))(
+        _V, _M, _M, _V, _M, _V, _V, _M, _V
+    ),
+    cache=True,
+    fastmath=_FM,
+)
+def _eq_qp_form(mu_q, Sq, A, bA, J, b, s, G, h):
+    """``qp``'s ``nullspace`` form for a diagonal task covariance ``s`` (M,) (its diagonal, all
+    entries > 0: the caller checked): :func:`_eq_basis`'s ``x = x0 + W z`` and, over ``z``
+    (n − k,), ``P = I + J_zᵀ diag(s)⁻¹ J_z``, ``q = −J_zᵀ diag(s)⁻¹ (b − J x0)`` (``J_z = J W``),
+    the bound ``‖P‖_∞`` on its condition number (``λ_min(P) ≥ 1``), and the rows
+    ``G W z ≤ h − G x0``. Returns (status, x0, W, P, q, kappa, G_z, h_z); status as
+    :func:`_eq_basis`'s."""
+    m = J.shape[0]
+    status, x0, W = _eq_basis(mu_q, Sq, A, bA)
+    nz = W.shape[1]
+    if status != OK:
+        return status, x0, W, np.zeros((0, 0)), np.zeros(0), np.inf, np.zeros((0, 0)), h
+    Jz = _matmul(J, W)  # (M, nz)
+    X = np.empty((m, nz))
+    r = np.empty(m)
+    for i in range(m):
+        v = b[i]
+        for c in range(J.shape[1]):
+            v -= J[i, c] * x0[c]
+        d = 1.0 / s[i]
+        r[i] = v * d
+        for c in range(nz):
+            X[i, c] = Jz[i, c] * d
+    P = _matmul(np.ascontiguousarray(Jz.T), X)  # (nz, nz)
+    q = np.zeros(nz)
+    for i in range(m):
+        ri = r[i]
+        for c in range(nz):
+            q[c] -= ri * Jz[i, c]
+    kappa = 1.0
+    for i in range(nz):
+        P[i, i] += 1.0
+        for j in range(i):
+            v = 0.5 * (P[i, j] + P[j, i])
+            P[i, j] = v
+            P[j, i] = v
+    for i in range(nz):
+        t = 0.0
+        for j in range(nz):
+            t += abs(P[i, j])
+        kappa = max(kappa, t)
+    Gz = _matmul(G, W)  # (p, nz)
+    hz = h.copy()
+    for i in range(G.shape[0]):
+        v = 0.0
+        for c in range(G.shape[1]):
+            v += G[i, c] * x0[c]
+        hz[i] -= v
+    if not (_finite(q) and _finite(P.ravel()) and _finite(hz)):
+        return NON_FINITE, x0, W, P, q, np.inf, Gz, hz
+    return OK, x0, W, P, q, kappa, Gz, hz
+
+
+eq_qp_form = _entry(_eq_qp_form)

@@ -278,23 +278,30 @@ class QPSolver(Solver):
         lim = p.limits
         A = np.ascontiguousarray(lim.A, dtype=float)
         bA = np.ascontiguousarray(lim.b, dtype=float)
+        G, h, _, _, lb, ub = _limit_rows(p)
+        S = p.S
+        d = np.diag(S)
+        if np.count_nonzero(S) == np.count_nonzero(d) and (d > 0.0).all():  # one kernel
+            Gk = np.zeros((0, p.n)) if G is None else np.ascontiguousarray(G, dtype=float)
+            hk = _EMPTY_V if G is None else np.ascontiguousarray(h, dtype=float)
+            status, x0, W, P, q, kappa, Gz, hz = _kernels.eq_qp_form(
+                p.mu_q, p.Sq, A, bA, p.J, p.b, np.ascontiguousarray(d), Gk, hk
+            )
+            if status != _kernels.OK or not kappa <= self._kappa_max:
+                return None
+            Gs = [] if G is None else [Gz]
+            hs = [] if G is None else [hz]
+            return self._nullspace_rows(P, q, Gs, hs, lb, ub, x0, W, p.n, kappa)
         status, x0, W = _kernels.eq_basis(p.mu_q, p.Sq, A, bA)
         if status != _kernels.OK:
             return None
         nz = W.shape[1]
         Jz = p.J @ W  # (M, nz)
         r = p.b - p.J @ x0
-        S = p.S
-        d = np.diag(S)
-        if np.count_nonzero(S) == np.count_nonzero(d):  # diagonal: Σ_i⁻¹ entrywise
-            if not (d > 0.0).all():
-                return None
-            X = Jz / d[:, None]
-        else:
-            LS = _stacked.task_factor(p, definite=True)
-            if LS is None:
-                return None
-            X = scipy.linalg.cho_solve((LS, True), Jz, check_finite=False)
+        LS = _stacked.task_factor(p, definite=True)
+        if LS is None:
+            return None
+        X = scipy.linalg.cho_solve((LS, True), Jz, check_finite=False)
         P = Jz.T @ X
         P = 0.5 * (P + P.T)
         P[np.diag_indices(nz)] += 1.0
@@ -302,22 +309,26 @@ class QPSolver(Solver):
         kappa = float(np.max(np.abs(P).sum(axis=1), initial=1.0))  # λ_min(P) >= 1
         if not kappa <= self._kappa_max:
             return None
-        G, h, _, _, lb, ub = _limit_rows(p)
         Gs = [] if G is None else [G @ W]
         hs = [] if G is None else [h - G @ x0]
+        return self._nullspace_rows(P, q, Gs, hs, lb, ub, x0, W, p.n, kappa)
+
+    @staticmethod
+    def _nullspace_rows(P, q, Gs, hs, lb, ub, x0, W, n, kappa) -> _Form:
+        """The ``nullspace`` form with the rows ``Gs``/``hs`` in z and the bounds on x."""
         for bound, sign in ((ub, 1.0), (lb, -1.0)):  # bounds on x are rows in z
             if bound is not None:
                 Gs.append(sign * W)
                 hs.append(sign * (bound - x0))
         rows = (
-            np.concatenate(Gs) if Gs else None,
-            np.concatenate(hs) if hs else None,
+            (Gs[0] if len(Gs) == 1 else np.concatenate(Gs)) if Gs else None,
+            (hs[0] if len(hs) == 1 else np.concatenate(hs)) if hs else None,
             None,
             None,
             None,
             None,
         )
-        return _NullSpaceForm(P, q, rows, x0, W, p.n, kappa)
+        return _NullSpaceForm(P, q, rows, x0, W, n, kappa)
 
     def _qp(self, form: _Form, problem: Problem) -> qpsolvers.Problem:
         """The qpsolvers problem of ``form`` (dense, or CSC for the sparse backends)."""
