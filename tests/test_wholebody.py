@@ -430,3 +430,32 @@ def test_bad_input(icub):
     with pytest.raises(ShapeError) as exc:
         ctrl.step(0.0, icub.q_home, np.zeros(model.nv))
     assert exc.value.param == "limits"
+
+
+def test_rows_from_the_joints_equal_the_contact_sets(icub):
+    """The controller reads each contact point's rows from the joint that carries it (its
+    Jacobian, velocity and acceleration, transported rigidly to the point); they equal
+    ``ContactSet.rows``, which asks Pinocchio for every point's frame Jacobian and classical
+    acceleration, at moving states (and the reduced equality rows built from them are those
+    of the moment map ``T J``)."""
+    ctrl = _controller(icub, "bayesian")
+    model = icub.model
+    for seed in range(3):
+        q, qd = _moving_state(icub, seed=seed)
+        ctrl.step(0.0, q, qd)  # anchors the contacts where they are at seed 0
+        mine, ref = ctrl._rows(model), ctrl.contacts.rows(model)
+        for field in ("J", "drift", "b_contact", "tau_A", "tau_b", "A_dyn", "b_dyn"):
+            a, b = getattr(mine, field), getattr(ref, field)
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(np.abs(b).max(), 1.0))
+        np.testing.assert_allclose(mine.positions, ref.positions, atol=1e-14)
+        np.testing.assert_array_equal(mine.G, ref.G)
+        np.testing.assert_array_equal(mine.h, ref.h)
+        A, b = ctrl._equalities(mine)
+        T = ctrl._moment_map(ref)
+        At = np.vstack((ref.A_dyn[:, : model.nv], T @ ref.J))
+        bt = np.concatenate((ref.b_dyn, T @ ref.b_contact))
+        norms = np.linalg.norm(
+            np.hstack((At, np.vstack((ref.A_dyn[:, model.nv :], 0 * T)))), axis=1
+        )
+        np.testing.assert_allclose(A[:, : model.nv], At / norms[:, None], atol=1e-12)
+        np.testing.assert_allclose(b, bt / norms, atol=1e-12 * np.abs(bt / norms).max())

@@ -59,7 +59,8 @@ from wbc.errors import (
     SolverError,
     UnknownNameError,
 )
-from wbc.robots import ContactSet
+from wbc.robots import ContactSet, WholeBodyRows
+from wbc.robots._pin import pin
 from wbc.solvers import Gaussian, Limits, Problem, Solver, TaskTerm, _kernels, joint_limits
 from wbc.tasks import Prior, Task
 
@@ -82,6 +83,9 @@ CONE_TOL = 1e-6
 #: and the G1 standing) while ``bayesian``'s checks accept the answers at rest (module
 #: docstring).
 EQUALITY_VARIANCE = 1e-10
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_NO_ANCHORS = np.zeros((0, 3))
 
 #: The entries of ``[r]×`` in the order of ``_prepare_reduction``'s cells: −z, y, z, −x, −y, x.
 _SKEW_AXES = np.array([2, 1, 2, 0, 1, 0])
@@ -258,6 +262,8 @@ class WholeBodyController(Controller):
         self._to_anchor = np.zeros(nc, dtype=bool)
         self._active = np.ones(nc, dtype=bool)
         self._apply_active(contacts.frames if active is None else active, param="active")
+        self._positions = self._rows_now = None
+        self._prepare_rows()
         self.last_rows = None
         self.last_forces = np.zeros((nc, 3))
         self.n_ticks = 0
@@ -398,6 +404,90 @@ class WholeBodyController(Controller):
         self._body_group = np.array(avg_rows, dtype=np.int64)  # (k,): each point's body
         self._n_body = G
 
+    def _prepare_rows(self) -> None:
+        """The constant parts of :meth:`_rows`: the contact points grouped by the Pinocchio
+        joint that carries them (their positions in its frame), the friction rows ``[0,
+        G_f]`` and ``h``; ``self._by_joint`` is None for a model without Pinocchio."""
+        model, contacts = self._model, self._contacts
+        pm = getattr(model, "pin_model", None)
+        self._by_joint = None
+        if pm is None or getattr(model, "pin_data", None) is None:
+            return
+        frames = [pm.frames[model.frame_id(f)] for f in contacts.frames]
+        parents = [int(fr.parentJoint) for fr in frames]
+        joints = tuple(dict.fromkeys(parents))
+        grp = np.array([joints.index(j) for j in parents], dtype=np.int64)
+        local = np.array([fr.placement.translation for fr in frames], dtype=float)  # (nc, 3)
+        G_f, h = contacts.friction_rows()
+        G = np.zeros((G_f.shape[0], self._nx))
+        G[:, self._nv :] = G_f
+        G.setflags(write=False)
+        h.setflags(write=False)
+        self._by_joint = (joints, grp, np.ascontiguousarray(local), G, h)
+
+    def _rows(self, model) -> WholeBodyRows:
+        """``contacts.rows(model)`` (:class:`~wbc.robots.WholeBodyRows`), computed from the
+        Jacobian, velocity and acceleration of the joint that carries each contact point (one
+        Pinocchio read of each per joint instead of a Jacobian and an acceleration per point;
+        the points are rigidly attached: ``J_i = J_lin − [r_i]× J_ang``, the drift
+        ``a + α × r_i + ω × (v + ω × r_i)``; :func:`wbc.solvers._kernels._wb_contact_rows`),
+        or ``contacts.rows`` itself for a model without Pinocchio."""
+        contacts = self._contacts
+        if self._by_joint is None:
+            return contacts.rows(model)
+        joints, grp, local, G, h = self._by_joint
+        pm, pd = model.pin_model, model.pin_data
+        nv, nu = self._nv, self._nu
+        ng = len(joints)
+        J6 = np.empty((ng, 6, nv))
+        VA = np.empty((ng, 12))
+        R = np.empty((ng, 3, 3))
+        O = np.empty((ng, 3))
+        for g, j in enumerate(joints):
+            J6[g] = pin.getJointJacobian(pm, pd, j, _LWA)
+            VA[g, :6] = pin.getVelocity(pm, pd, j, _LWA).vector
+            VA[g, 6:] = pin.getAcceleration(pm, pd, j, _LWA).vector
+            M = pd.oMi[j]
+            R[g] = M.rotation
+            O[g] = M.translation
+        kp = float(contacts.kp)
+        anchors = contacts.anchors if kp > 0.0 else None
+        anchored = anchors is not None
+        J, drift, P, target = _kernels.wb_contact_rows(
+            J6,
+            VA,
+            R,
+            O,
+            grp,
+            local,
+            np.ascontiguousarray(model.qd, dtype=float),
+            float(contacts.kd),
+            kp,
+            np.ascontiguousarray(anchors, dtype=float) if anchored else _NO_ANCHORS,
+            anchored,
+        )
+        self._positions = P
+        MJ = np.empty((nv, self._nx))  # [M, −J_cᵀ]: its first nu rows are A_dyn, the rest tau_A
+        MJ[:, :nv] = model.mass_matrix()
+        np.negative(J.T, out=MJ[:, nv:])
+        hq = model.nonlinear_effects()
+        return WholeBodyRows(
+            nv=nv,
+            nu=nu,
+            nf=contacts.nf,
+            A_dyn=MJ[:nu],
+            b_dyn=-hq[:nu],
+            b_contact=target,
+            G=G,
+            h=h.copy(),
+            tau_A=MJ[nu:],
+            tau_b=hq[nu:],
+            J=J,
+            drift=drift,
+            frames=contacts.frames,
+            positions=P if anchored else None,
+        )
+
     def _equalities(self, rows) -> tuple[np.ndarray, np.ndarray]:
         """``(A (nu + r, nx), b)``: the dynamics rows, and the contact rows reduced to their
         least-squares equivalent of full row rank r.
@@ -432,6 +522,8 @@ class WholeBodyController(Controller):
             A[:nu, nv:] = rows.A_dyn[:, nv:]
         elif not self._off.size:  # rigid bodies only (the soles), all active: one kernel
             P = rows.positions
+            if P is None:
+                P = self._positions if rows is self._rows_now else None
             if P is None:
                 P = self._contacts.positions(self._model)
             A, b, unit = _kernels.wb_equalities(
@@ -518,7 +610,7 @@ class WholeBodyController(Controller):
                     anchors[i] = model.frame_position(contacts.frames[i])
                 contacts.hold(model, anchors)
             self._to_anchor[:] = False
-        rows = contacts.rows(model)
+        rows = self._rows_now = self._rows(model)
         A, b = self._equalities(rows)
         self.last_rows = rows
         self._A, self._b = A, b

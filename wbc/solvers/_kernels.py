@@ -1372,3 +1372,73 @@ def _eq_qp_form(mu_q, Sq, A, bA, J, b, s, G, h):
 
 
 eq_qp_form = _entry(_eq_qp_form)
+
+
+_T3 = types.float64[:, :, ::1]  # (g, r, c) C-contiguous
+
+
+@njit(
+    types.Tuple((_M, _V, _M, _V))(
+        _T3, _M, _T3, _M, _I, _M, _V, types.float64, types.float64, _M, types.boolean
+    ),
+    cache=True,
+    fastmath=_FM,
+)
+def _wb_contact_rows(J6, VA, R, O, grp, local, qd, kd, kp, anchors, anchored):
+    """The contact rows of points rigidly attached to joints, from each joint's Jacobian and
+    motion: ``(J (3 nc, nv), drift (3 nc,), P (nc, 3), target (3 nc,))``.
+
+    Joint ``g`` (``J6[g]`` its (6, nv) Jacobian, ``VA[g] = (v, ω, a, α)`` its spatial velocity
+    and (zero-q̈) acceleration, all at its origin ``O[g]`` in world axes, ``R[g]`` its
+    orientation) carries point ``i`` (``grp[i] = g``) at ``local[i]`` in its frame:
+    ``p_i = O + R local_i``, ``r = p_i − O``; ``J_i = J_lin − [r]× J_ang``, the classical drift
+    ``a + α × r + ω × (v + ω × r)`` (the point's acceleration at q̈ = 0, world axes), and the
+    stabilised right-hand side ``−drift − kd J_i q̇ − kp (p_i − anchor_i)`` (the last term
+    only where ``anchored``)."""
+    nc = grp.shape[0]
+    nv = qd.shape[0]
+    J = np.empty((3 * nc, nv))
+    drift = np.empty(3 * nc)
+    P = np.empty((nc, 3))
+    target = np.empty(3 * nc)
+    for i in range(nc):
+        g = grp[i]
+        r0 = R[g, 0, 0] * local[i, 0] + R[g, 0, 1] * local[i, 1] + R[g, 0, 2] * local[i, 2]
+        r1 = R[g, 1, 0] * local[i, 0] + R[g, 1, 1] * local[i, 1] + R[g, 1, 2] * local[i, 2]
+        r2 = R[g, 2, 0] * local[i, 0] + R[g, 2, 1] * local[i, 1] + R[g, 2, 2] * local[i, 2]
+        P[i, 0] = O[g, 0] + r0
+        P[i, 1] = O[g, 1] + r1
+        P[i, 2] = O[g, 2] + r2
+        o = 3 * i
+        # J_i = J_lin − [r]× J_ang, [r]× = [[0, −r2, r1], [r2, 0, −r0], [−r1, r0, 0]]
+        for c in range(nv):
+            wx = J6[g, 3, c]
+            wy = J6[g, 4, c]
+            wz = J6[g, 5, c]
+            J[o, c] = J6[g, 0, c] - (r1 * wz - r2 * wy)
+            J[o + 1, c] = J6[g, 1, c] - (r2 * wx - r0 * wz)
+            J[o + 2, c] = J6[g, 2, c] - (r0 * wy - r1 * wx)
+        vx, vy, vz = VA[g, 0], VA[g, 1], VA[g, 2]
+        wx, wy, wz = VA[g, 3], VA[g, 4], VA[g, 5]
+        ax, ay, az = VA[g, 6], VA[g, 7], VA[g, 8]
+        bx, by, bz = VA[g, 9], VA[g, 10], VA[g, 11]
+        px = vx + (wy * r2 - wz * r1)  # the point's velocity v + ω × r
+        py = vy + (wz * r0 - wx * r2)
+        pz = vz + (wx * r1 - wy * r0)
+        drift[o] = ax + (by * r2 - bz * r1) + (wy * pz - wz * py)
+        drift[o + 1] = ay + (bz * r0 - bx * r2) + (wz * px - wx * pz)
+        drift[o + 2] = az + (bx * r1 - by * r0) + (wx * py - wy * px)
+        for a in range(3):
+            t = -drift[o + a]
+            if kd > 0.0:
+                s = 0.0
+                for c in range(nv):
+                    s += J[o + a, c] * qd[c]
+                t -= kd * s
+            if anchored:
+                t -= kp * (P[i, a] - anchors[i, a])
+            target[o + a] = t
+    return J, drift, P, target
+
+
+wb_contact_rows = _entry(_wb_contact_rows)
