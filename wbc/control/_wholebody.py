@@ -628,11 +628,24 @@ class WholeBodyController(Controller):
             problem = Problem(prior, terms, Limits(A=A, b=b))
         else:
             g = self._g_rows
-            Gs, hs = [rows.G[g]], [rows.h[g]]
-            if self._torque_limits and self._tau_rows.size:
+            ng = g.size
+            nt = self._tau_rows.size if self._torque_limits else 0
+            G_all = np.empty((ng + 2 * nt, nx))  # [friction; τ(x) <= tau_max; −τ(x) <= tau_max]
+            h_all = np.empty(ng + 2 * nt)
+            if ng == rows.G.shape[0]:  # every contact active: the rows as they are
+                G_all[:ng] = rows.G
+                h_all[:ng] = rows.h
+            else:
+                np.take(rows.G, g, axis=0, out=G_all[:ng])
+                np.take(rows.h, g, out=h_all[:ng])
+            if nt:
                 i = self._tau_rows
-                Gs += [rows.tau_A[i], -rows.tau_A[i]]
-                hs += [self._tau_max[i] - rows.tau_b[i], self._tau_max[i] + rows.tau_b[i]]
+                up = G_all[ng : ng + nt]
+                np.take(rows.tau_A, i, axis=0, out=up)
+                np.negative(up, out=G_all[ng + nt :])
+                tb, tm = rows.tau_b[i], self._tau_max[i]
+                np.subtract(tm, tb, out=h_all[ng : ng + nt])
+                np.add(tm, tb, out=h_all[ng + nt :])
             lo = hi = None
             if self._joint_limits:
                 nu, nq0 = self._nu, self._nu + 1 if self._nu else 0
@@ -646,9 +659,7 @@ class WholeBodyController(Controller):
                 )
                 lo, hi = np.full(nx, -np.inf), np.full(nx, np.inf)
                 lo[nu:nv], hi[nu:nv] = jl.qdd_min, jl.qdd_max
-            lim = Limits(
-                qdd_min=lo, qdd_max=hi, G=np.concatenate(Gs), h=np.concatenate(hs), A=A, b=b
-            )
+            lim = Limits(qdd_min=lo, qdd_max=hi, G=G_all, h=h_all, A=A, b=b)
             user = self._limits
             if user is not None and not isinstance(user, Limits):
                 user = user(model, t, self._dt)
