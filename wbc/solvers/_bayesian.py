@@ -329,8 +329,11 @@ def _eq_one_step(
     """The checked one-step answer with the equality limits ``A x = b`` held exactly
     (``p``: the arrays solved, ``problem``: the problem the errors name).
 
-    Fast path: the equalities as a task of covariance 0 (the limit of a vanishing covariance,
-    taken exactly) in the covariance form, accepted when the backward error of its
+    First: the rows eliminated exactly on the whitened null space (:func:`_eq_whitened`: a
+    Householder LQ of ``A L_q``, the covariance form on the tasks restricted to it), checked
+    by the backward error of its optimality conditions and every row's residual; it refuses
+    dependent rows. Then: the equalities as a task of covariance 0 (the limit of a vanishing
+    covariance, taken exactly) in the covariance form, accepted when the backward error of its
     optimality conditions, the rows ``A x = b`` included, is at most :data:`ETA_TOL`;
     rows that a pivoted Cholesky factorisation of ``A Σ_q Aᵀ`` finds redundant are left out
     of the solve and the answer is then held to all of them (:data:`CONSISTENCY_TOL`).
