@@ -5,8 +5,9 @@ n = 7 with two tasks of m = 3, and n = 29 with four tasks (m = 6, 6, 3, 3); and 
 near-exact problem (n = 10, three 6-D tasks of covariance 1e-14 I: more task rows than
 joints, the case where the covariance form loses the answer and ``bayesian`` takes its
 square-root fallback, issue 10). Each time is
-printed with its ratio to ``qpsolvers.solve_qp(P, q, solver="daqp")`` on the same problem,
-measured in the same run (P, q built beforehand, so the baseline is the bare QP solve).
+printed with its ratio to ``qpsolvers.solve_qp(P, q, solver="daqp")`` on the same problem
+(P, q built beforehand, so the baseline is the bare QP solve), the two timed in alternating
+short rounds and the ratio the median of the rounds' ratios (:func:`paired_time`).
 The target of the project is ``bayesian`` at most 0.3x daqp at both sizes.
 
 ``--hqp``: the strict hierarchy ``hqp`` (one QP per task plus one for the prior) against
@@ -47,6 +48,23 @@ def best_time(fn, min_time: float) -> float:
     number = max(1, int(number * min_time / 7 / 0.2))
     runs = timer.repeat(repeat=7, number=number)
     return float(np.median(runs)) / number
+
+
+def paired_time(fn, base, min_time: float, rounds: int = 15) -> tuple[float, float, float]:
+    """(time of ``fn``, time of ``base`` [s per call], median ratio) over ``rounds`` rounds,
+    each timing ``base`` then ``fn`` for about ``min_time / rounds / 2`` s: a ratio is taken
+    between two measurements a few milliseconds apart, so the slow phases of a shared
+    machine (seconds long) move both and not the ratio."""
+    fn(), base()  # warm up (numba compilation, caches)
+    tf, tb = timeit.Timer(fn), timeit.Timer(base)
+    nf = max(1, int(tf.autorange()[0] * min_time / rounds / 2 / 0.2))
+    nb = max(1, int(tb.autorange()[0] * min_time / rounds / 2 / 0.2))
+    f, b = [], []
+    for _ in range(rounds):
+        b.append(tb.timeit(nb) / nb)
+        f.append(tf.timeit(nf) / nf)
+    f, b = np.array(f), np.array(b)
+    return float(np.median(f)), float(np.median(b)), float(np.median(f / b))
 
 
 def checks_cost() -> None:
@@ -126,9 +144,12 @@ def main(argv=None) -> None:
         if cov is not None:
             p = with_covariances(p, p.prior.cov, [cov * np.eye(m) for m in dims])
         P, q = qp_objective(p)
-        base = best_time(lambda P=P, q=q: qpsolvers.solve_qp(P, q, solver="daqp"), args.min_time)
-        print(f"\n## {label}: baseline qpsolvers.solve_qp(daqp) {base * 1e6:8.1f} us")
-        print(f"{'solver':40s} {'time [us]':>10s} {'ratio':>7s}")
+
+        def daqp(P=P, q=q):
+            return qpsolvers.solve_qp(P, q, solver="daqp")
+
+        print(f"\n## {label}: ratios to qpsolvers.solve_qp(daqp), timed beside each solver")
+        print(f"{'solver':40s} {'time [us]':>10s} {'daqp [us]':>10s} {'ratio':>7s}")
         for name, opts in configs:
             solver = get_solver(name, **opts)
             try:
@@ -136,11 +157,11 @@ def main(argv=None) -> None:
             except SolverError as err:  # a refusal is reported, not timed
                 print(f"{name + str(opts):40s} refused: {err.status}")
                 continue
-            t = best_time(lambda s=solver, p=p: s.solve(p), args.min_time)
+            t, base, ratio = paired_time(lambda s=solver, p=p: s.solve(p), daqp, args.min_time)
             desc = name + (
                 "" if not opts else "(" + ", ".join(f"{k}={v!r}" for k, v in opts.items()) + ")"
             )
-            print(f"{desc:40s} {t * 1e6:10.1f} {t / base:7.2f}x")
+            print(f"{desc:40s} {t * 1e6:10.1f} {base * 1e6:10.1f} {ratio:7.2f}x")
 
 
 if __name__ == "__main__":

@@ -10,7 +10,7 @@ from wbc.errors import InvalidInputError, SolverError
 from wbc.solvers import _kernels, _stacked
 from wbc.solvers._equalities import CONSISTENCY_TOL, Equalities, has_inequalities, row_residual
 from wbc.solvers._registry import Solver, register_solver
-from wbc.solvers._types import Arrays, Problem, Solution
+from wbc.solvers._types import Arrays, Problem, Solution, optimal_solution
 
 _FORMS = ("one_step", "recursive")
 
@@ -88,6 +88,8 @@ class BayesianSolver(Solver):
 
     def solve(self, problem: Problem) -> Solution:
         p = problem
+        if p.limits is None and not self._recursive:  # the control loop's path
+            return _one_step(p, self._mode, p)
         eq = False
         if p.limits is not None:
             if has_inequalities(p.limits):
@@ -185,8 +187,9 @@ def _one_step(p: Problem | Arrays, mode: int, problem: Problem) -> Solution:
 
     ``p``: the arrays solved (``problem``'s, or a system derived from it); ``problem``: the
     problem the errors name."""
-    qdd = np.empty(p.mu_q.shape[0])
-    status, eta = _bayes_one_step(p.mu_q, p.Sq, p.J, p.b, p.S, qdd)
+    mu = p.mu_q
+    qdd = np.empty(mu.shape[0])
+    status, eta = _bayes_one_step(mu, p.Sq, p.J, p.b, p.S, qdd)
     if status == _OK and eta <= ETA_TOL:
         if mode:
             sampled = mode == 2
@@ -195,9 +198,8 @@ def _one_step(p: Problem | Arrays, mode: int, problem: Problem) -> Solution:
                 return _kernels.posterior_cov(p.Sq, p.J, p.S, sampled)
         else:
             cov = None
-        return Solution(
-            qdd, cov, "optimal", {"form": "one_step", "form_used": "covariance", "eta": eta}
-        )
+        info = {"form": "one_step", "form_used": "covariance", "eta": eta}
+        return optimal_solution(qdd, cov, info)
     tried = {"covariance": eta}
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         for res in _stacked.robust(p):

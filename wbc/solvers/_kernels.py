@@ -144,6 +144,24 @@ def _cho_solve_vec(L, x):
 
 
 @njit(cache=True, fastmath=_FM)
+def _cho_solve_vec_inv(L, dinv, x):
+    """Solve (L Lᵀ) y = x in place, ``dinv`` the reciprocals of L's diagonal: the two
+    substitutions are chains of dependent steps, and a multiplication is several times
+    shorter than a division on the chain."""
+    n = x.shape[0]
+    for i in range(n):
+        s = x[i]
+        for j in range(i):
+            s -= L[i, j] * x[j]
+        x[i] = s * dinv[i]
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for j in range(i + 1, n):
+            s -= L[j, i] * x[j]
+        x[i] = s * dinv[i]
+
+
+@njit(cache=True, fastmath=_FM)
 def _cho_solve_rows(L, X):
     """Solve (L Lᵀ) Y = X in place, row-oriented; X (n, k) C-contiguous."""
     n, k = X.shape
@@ -235,22 +253,26 @@ def _bayes_one_step(mu_q, Sq, J, b, S, qdd):
     these sizes); :func:`_posterior_cov` recomputes the factors when the covariance is read.
     """
     m, n = J.shape
-    JS = _matmul(J, Sq)  # (M, n)
-    ws = np.empty(2 * m * m + m)  # one allocation for A, L and λ
-    A = ws[: m * m].reshape((m, m))  # (M, M)
-    L = ws[m * m : 2 * m * m].reshape((m, m))
-    r = ws[2 * m * m :]
+    mm = m * m
+    JS = _matmul(J, Sq)
+    ws = np.empty(2 * mm + 2 * m)  # one allocation for A, L, λ, 1 / diag L
+    A = ws[:mm].reshape((m, m))  # (M, M)
+    L = ws[mm : 2 * mm].reshape((m, m))
+    r = ws[2 * mm : 2 * mm + m]
+    dinv = ws[2 * mm + m :]
     _sym_into(JS, J, S, A)
     for j in range(n):
         qdd[j] = mu_q[j]
     if not _cholesky(A, L):
         return NOT_POSITIVE_DEFINITE, np.inf
     for i in range(m):
+        dinv[i] = 1.0 / L[i, i]
+    for i in range(m):
         s = b[i]
         for j in range(n):
             s -= J[i, j] * mu_q[j]
         r[i] = s
-    _cho_solve_vec(L, r)  # λ
+    _cho_solve_vec_inv(L, dinv, r)  # λ
     for i in range(m):
         ri = r[i]
         for j in range(n):
