@@ -21,10 +21,11 @@ $(STAMP): requirements.lock pyproject.toml
 	$(PY) -m pip install --quiet --no-deps -e .
 	touch $(STAMP)
 
-# The main job: Table III on the Panda, then on the standing iCub (3 reproductions per cell;
-# `python -m experiments humanoid_table3` adds the other 7 of its default 10 to the same folder).
+# The main job: Table III on the Panda (5 reproductions per cell), then on the standing iCub
+# (3 per cell); `python -m experiments table3` / `humanoid_table3` add the others of their
+# default 10 to the same folders (the figures of docs/results.md are from 10).
 demo: $(STAMP)
-	$(PY) -m experiments table3
+	$(PY) -m experiments table3 n_reproductions=5
 	$(PY) -m experiments humanoid_table3 n_reproductions=3
 
 # Every experiment of the paper's Sec. V with its default trial counts (about 12 minutes).
