@@ -24,9 +24,13 @@ schema, the cells it runs, one cell's run, its report); this module owns everyth
 
 from __future__ import annotations
 
+import ast
+import dataclasses
 import fcntl
 import hashlib
 import importlib
+import inspect
+import io
 import json
 import logging
 import math
@@ -36,8 +40,11 @@ import pkgutil
 import re
 import shutil
 import sys
+import textwrap
 import threading
 import time
+import tokenize
+import typing
 from collections.abc import Callable, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -284,8 +291,56 @@ def _drop(conf: dict, path: list[str]) -> None:
         node.pop(path[-1], None)
 
 
+def field_comments(schema: type, prefix: str = "") -> list[tuple[str, str]]:
+    """``(dotted key, comment)`` for every field of the dataclass ``schema`` (nested
+    dataclass fields included) that its source comments: the ``#`` comment on the field's
+    line(s) and the block of ``#`` lines right above it, in source order; for ``--help``."""
+    try:
+        lines, _ = inspect.getsourcelines(schema)
+    except (OSError, TypeError):  # no source (built dynamically, frozen)
+        return []
+    src = textwrap.dedent("".join(lines))
+    comments: dict[int, str] = {}
+    for tok in tokenize.generate_tokens(io.StringIO(src).readline):
+        if tok.type == tokenize.COMMENT:
+            comments[tok.start[0]] = tok.string.lstrip("#").strip()
+    (cls,) = ast.parse(src).body
+    types = {f.name: f.type for f in dataclasses.fields(schema)}
+    hints = typing.get_type_hints(schema)
+    out = [
+        c
+        for base in schema.__bases__
+        if dataclasses.is_dataclass(base)
+        for c in field_comments(base, prefix)
+    ]
+    for node in cls.body:
+        if not (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)):
+            continue
+        name = node.target.id
+        if name not in types:
+            continue
+        above, k = [], node.lineno - 1
+        while k in comments and not src.splitlines()[k - 1].split("#")[0].strip():
+            above.insert(0, comments[k])
+            k -= 1
+        inline = [comments[i] for i in range(node.lineno, node.end_lineno + 1) if i in comments]
+        text = " ".join(above + inline)
+        if text:
+            out.append((prefix + name, text))
+        sub = hints.get(name)
+        if dataclasses.is_dataclass(sub):
+            out.extend(field_comments(sub, f"{prefix}{name}."))
+    return list(dict(out).items())  # a field a subclass comments again: its comment
+
+
 def _help_node(exp: Experiment) -> dict:
     doc = (exp.doc or "").strip() or f"The experiment {exp.name}."
+    fields = "\n".join(
+        textwrap.fill(f"{key}: {text}", width=92, subsequent_indent="    ")
+        for key, text in field_comments(exp.schema)
+    )
+    if fields:
+        doc += "\n\n== Fields ==\n" + fields
     doc = doc.replace("$", "$$").replace("${", "$\\{")  # never an interpolation
     return {
         "app_name": exp.name,

@@ -11,6 +11,7 @@ import math
 import os
 import subprocess
 import sys
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
@@ -209,6 +210,7 @@ def test_help_and_cfg_name_the_experiment_and_run_nothing(tmp_path):
     proc = app("singularity", "--help")
     assert "== singularity ==" in proc.stdout and "Table I" in proc.stdout
     assert "solver:" in proc.stdout  # the config groups
+    assert "== Fields ==" in proc.stdout and "seed: the experiment's random seed" in proc.stdout
     proc = app("singularity", "--cfg", "job", f"out={tmp_path}")
     assert "case_defs:" in proc.stdout and not (tmp_path / "runs").exists()
     proc = app("nonexistent", check=False)
@@ -216,6 +218,35 @@ def test_help_and_cfg_name_the_experiment_and_run_nothing(tmp_path):
     assert "singularity" in _app.available_experiments()
     with pytest.raises(UnknownNameError):
         _app.get_experiment("nonexistent")
+
+
+@dataclass
+class _Inner:
+    gain: float = 1.0  # [1/s] inner gain
+
+
+@dataclass
+class _Commented(_app.ExperimentConfig):
+    # two lines
+    # above the field
+    alpha: int = 1  # and one beside it
+    beta: int = 2
+    inner: _Inner = field(default_factory=_Inner)  # the inner block
+    seed: int = 3  # overridden: this seed
+    gamma: list[int] = field(default_factory=lambda: [1, 2])  # after the closing parenthesis
+
+
+def test_field_comments_are_read_from_the_schema_source():
+    got = dict(_app.field_comments(_Commented))
+    assert got == {
+        "experiment": "the experiment's name (set by Experiment)",
+        "out": "output folder (default results/<name>): runs go to <out>/runs/",
+        "seed": "overridden: this seed",
+        "alpha": "two lines above the field and one beside it",
+        "inner": "the inner block",
+        "inner.gain": "[1/s] inner gain",
+        "gamma": "after the closing parenthesis",
+    }
 
 
 def test_variant_labels_name_only_what_differs():
