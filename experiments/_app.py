@@ -677,6 +677,8 @@ def describe(exp: Experiment, run: Run) -> str:
 
 
 def _flat(conf: Any, prefix: str = "") -> dict[str, Any]:
+    """A config as dotted keys, lists and dicts as JSON text (a run folder's readable
+    prefix)."""
     if isinstance(conf, dict) and conf:
         out = {}
         for k, v in conf.items():
@@ -695,18 +697,19 @@ def variant_labels(runs: Sequence[Run], cell_keys: Sequence[str] = ()) -> list[s
     seed, backend or λ than the rest becomes a row of its own and is never merged into, or
     dropped beside, the default rows.
     """
-    flats = [_flat(r.config) for r in runs]
+    from experiments._groups import flatten, varying_keys
+
+    flats = [flatten(r.config) for r in runs]
     skip = tuple(cell_keys) + ALWAYS_OUT_OF_KEY
     names = {r.config.get("experiment") for r in runs}
     if len(names) == 1 and (name := names.pop()) in _loaded:  # its own list-only keys
         skip += _loaded[name].not_in_key + _loaded[name].cell_keys
+    differ = varying_keys(flats, skip)
 
-    def skipped(key: str) -> bool:
-        return any(key == s or key.startswith(s + ".") for s in skip)
+    def shown(v: Any) -> Any:
+        return json.dumps(v, sort_keys=True) if isinstance(v, list | dict) else v
 
-    keys = sorted({k for f in flats for k in f if not skipped(k)})
-    differ = [k for k in keys if len({json.dumps(f.get(k), default=str) for f in flats}) > 1]
-    return [" ".join(f"{k}={f.get(k)}" for k in differ if k in f) for f in flats]
+    return [" ".join(f"{k}={shown(f[k])}" for k in differ if k in f) for f in flats]
 
 
 def build_report(exp: Experiment, cfg: DictConfig, out: Path | None = None) -> list[Path]:

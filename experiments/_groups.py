@@ -38,7 +38,16 @@ def _ignored(key: str, ignore: Iterable[str]) -> bool:
 
 
 def _canon(v: Any) -> str:
-    return json.dumps(v, sort_keys=True)
+    return json.dumps(v, sort_keys=True, default=str)
+
+
+def varying_keys(flats: Sequence[Mapping[str, Any]], ignore: Iterable[str] = ()) -> list[str]:
+    """The dotted keys, sorted, whose value differs between the flattened configs ``flats``
+    (a key missing from one counts as ``None`` there), less ``ignore`` and any key below
+    them."""
+    ignore = tuple(ignore)
+    keys = sorted({k for f in flats for k in f if not _ignored(k, ignore)})
+    return [k for k in keys if len({_canon(f.get(k)) for f in flats}) > 1]
 
 
 @dataclass(frozen=True)
@@ -87,8 +96,7 @@ def group_runs(
 
     ignore = (*NEVER, *cell_keys, *not_in_key)
     flat = [{k: v for k, v in flatten(r.config).items() if not _ignored(k, ignore)} for r in runs]
-    keys = sorted({k for f in flat for k in f})
-    varying = [k for k in keys if len({_canon(f.get(k)) for f in flat}) > 1]
+    varying = varying_keys(flat)
     # solver options that differ between runs of one solver (not just between solvers)
     by_solver: dict[str, list[dict]] = {}
     for f in flat:
