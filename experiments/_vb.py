@@ -513,22 +513,6 @@ def styles(
     return out
 
 
-def pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def save_png(fig, path: Path) -> Path:
-    with atomic_open(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=100)
-    pyplot().close(fig)
-    return path
-
-
 def replay(plant, record: dict):
     """A record's joint path ``q`` (N, n) at its ``times`` (N,) [s] as a
     :class:`wbc.control.Rollout` for :func:`wbc.viz.render_rollout` (velocities,

@@ -8,6 +8,7 @@ import numpy as np
 from omegaconf import DictConfig
 
 from experiments import _vb
+from experiments._plots import pyplot, save_figure
 from experiments.icub_v_b import run
 
 HAND_COLORS = {"left": (0.12, 0.47, 0.71, 1.0), "right": (0.84, 0.15, 0.16, 1.0)}
@@ -24,7 +25,7 @@ def _styles(rows):
 
 def plot_distance(rows, st, path: Path) -> Path:
     """Each hand's distance to its target over time, a line per row, the target times."""
-    plt = _vb.pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(15, 5.2), sharey=True)
     for ax, hand in zip(axes, run.HANDS, strict=True):
         for row in rows:
@@ -43,13 +44,13 @@ def plot_distance(rows, st, path: Path) -> Path:
     fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=7)
     fig.suptitle("iCub, hip fixed: hand-to-target distance per row", fontsize=10)
     fig.tight_layout(rect=(0, 0.05 + 0.028 * (len(labels) // 3), 1, 1))
-    return _vb.save_png(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_shares(rows, st, path: Path) -> Path:
     """Each hand's weight share over time, a line per row of the base solver, beside each
     hand's demonstrated position sd."""
-    plt = _vb.pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(18, 4.6))
     for ax, hand in zip(axes[:2], run.HANDS, strict=True):
         for row in rows:
@@ -74,7 +75,7 @@ def plot_shares(rows, st, path: Path) -> Path:
     axes[2].legend(fontsize=8)
     axes[2].grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    return _vb.save_png(fig, path)
+    return save_figure(fig, path)
 
 
 def _view(r0: dict):

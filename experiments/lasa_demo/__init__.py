@@ -24,6 +24,7 @@ from omegaconf import DictConfig
 
 from experiments._app import Experiment, ExperimentConfig, Run
 from experiments._groups import group_runs
+from experiments._plots import pyplot, save_figure
 from wbc._io import atomic_open, save_json
 from wbc.errors import InvalidInputError, UnknownNameError
 from wbc.promp import ProMP, ProMPController, rollout
@@ -154,10 +155,7 @@ def plot(rows: list[tuple[str, Run]], multi: bool, path: Path) -> None:
     """One column per run (shape, and the run's group when there are several): the x-y
     paths (demonstrations grey, rollouts blue, ProMP mean dashed, reproduced mean red), and
     x(t), y(t) with the learned ±2σ band and the reproduced ±2σ."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(3, len(rows), figsize=(4 * len(rows), 10), squeeze=False)
     for col, (label, run) in enumerate(rows):
@@ -190,9 +188,7 @@ def plot(rows: list[tuple[str, Run]], multi: bool, path: Path) -> None:
     axes[1, 0].legend(loc="best", fontsize=8)
     fig.suptitle("LASA: demonstrations (grey), learned ProMP and its controller's reproduction")
     fig.tight_layout()
-    with atomic_open(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def report(cfg: DictConfig, runs: list[Run], out: Path) -> list[Path]:

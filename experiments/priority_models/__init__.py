@@ -28,6 +28,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from experiments._app import Experiment, ExperimentConfig, Run, SolverConfig
 from experiments._groups import group_runs
+from experiments._plots import pyplot, save_figure
 from wbc._io import atomic_open, save_json
 from wbc.errors import InvalidInputError, UnknownNameError
 from wbc.promp import PRIORITIES, PRIORITY_ABLATIONS, ProMP, ProMPController, ablate_priorities
@@ -238,10 +239,7 @@ def plot(groups, path: Path) -> None:
     """One row per group (solver, seed, ...), one panel per (target, ridge): the closed-loop
     x(t) − 0.15 t of every priority model (colour; solid: robust tracking, dashed: plain)
     against the two primitives' means (black), their precise points marked."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     panels = sorted(
         {(r.config["cov_reg_target"], r.config["cov_reg"]) for g in groups for r in g.runs},
@@ -274,9 +272,7 @@ def plot(groups, path: Path) -> None:
             ax.grid(True, alpha=0.3)
     axes[0, 0].legend(fontsize=6, ncol=2)
     fig.tight_layout()
-    with atomic_open(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=100)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def report(cfg: DictConfig, runs: list[Run], out: Path) -> list[Path]:

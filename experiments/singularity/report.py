@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from experiments._plots import pyplot, save_figure
 from wbc._io import atomic_open, save_json
 
 SUMMARY_KIND = "wbc.experiments.singularity.summary"
@@ -96,10 +97,7 @@ def weighting_table(runs: dict) -> str:
 
 def plot(runs: dict, norms: dict, path: Path) -> None:
     """One row per case: Table I's inverses for its robot, then ‖q̈‖(t) per reach."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     cases = list(dict.fromkeys(k[0] for k in runs))
     ncol = 1 + max(len({k[1] for k in runs if k[0] == c}) for c in cases)
@@ -128,9 +126,7 @@ def plot(runs: dict, norms: dict, path: Path) -> None:
             ax.set_ylabel("‖q̈‖ [rad/s²]")
             ax.legend(fontsize=6)
     fig.tight_layout()
-    with atomic_open(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=100)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def write(out: Path, runs: dict, norms: dict, config: dict) -> dict:

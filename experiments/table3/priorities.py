@@ -27,8 +27,9 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from experiments._plots import pyplot, save_figure
 from experiments.table3 import library, run, scene
-from wbc._io import atomic_open, save_json
+from wbc._io import save_json
 
 SHARE_STRIDE = 5  # ticks between the weight shares computed along the motion
 AXES = "xyz"
@@ -114,10 +115,7 @@ def figure(cfg: DictConfig, path: Path) -> Path:
     """Draw the figure at ``path`` (PNG) and write its key numbers to ``priorities.json``
     beside it: per primitive, the avoidance task's z share per ablation and the weight shares
     when the hand passes the wall and at the end."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     robot = run.robot_named(cfg.robot.name)
     prims = run.load_library(cfg)
@@ -198,8 +196,6 @@ def figure(cfg: DictConfig, path: Path) -> Path:
     )
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_open(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=90)
-    plt.close(fig)
+    save_figure(fig, path, dpi=90)
     save_json(path.with_suffix(".json"), numbers, kind=FIGURE_KIND, version=FIGURE_VERSION)
     return path

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
+from experiments._plots import pyplot, save_figure
 from experiments.table3 import scene
 from wbc._io import atomic_open, save_json
 
@@ -672,10 +673,7 @@ def plot_paths(t: Table, solvers: list[str], path: Path) -> Path:
     """End-effector paths of every main method (nominal plant, deterministic, learned
     priorities) in side and top view, per primitive: the wall, the object area, the targets
     (black +), and where each method touched the wall (× in its colour)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from matplotlib.lines import Line2D
     from matplotlib.patches import Rectangle
 
@@ -743,9 +741,7 @@ def plot_paths(t: Table, solvers: list[str], path: Path) -> Path:
         "deterministic, learned priorities; qp dashed over bayesian)"
     )
     fig.tight_layout()
-    with atomic_open(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=100)
-    plt.close(fig)
+    save_figure(fig, path)
     return path
 
 

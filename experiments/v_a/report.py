@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments._groups import LINESTYLES, group_runs
+from experiments._plots import pyplot, save_figure
 from experiments.v_a.run import ABLATIONS, CASES
 from wbc._io import atomic_open, save_json
 
@@ -194,27 +195,12 @@ def _vias(groups) -> list[int]:
     )
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig, path: Path) -> None:
-    with atomic_open(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=100)
-    _plt().close(fig)
-
-
 def plot(groups, path: Path) -> None:
     """Fig. 3 of the paper: x(t), y(t) of the end effector, demonstrated mean ± 2σ (blue),
     the reproductions; rows: reproduction, the conditionings (joint prior × 1 where run),
     robust vs original. One line style per group (solver, seed, ...), named in the legend;
     the thin lines (single reproductions) of the first group only."""
-    plt = _plt()
+    plt = pyplot()
     multi = len(groups) > 1
     rows = [("reproduction", [("reproduction", None)])]
     rows += [(f"condition via {j}", [("condition", j)]) for j in _vias(groups)]
@@ -267,13 +253,13 @@ def plot(groups, path: Path) -> None:
         axes[r, 0].legend(fontsize=6, loc="best")
     fig.suptitle("Sec. V-A (Fig. 3): " + ", ".join(g.label for g in groups), fontsize=10)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_plane(groups, path: Path) -> None:
     """The end-effector paths in the x-y plane: demonstrations (of the first group), the
     reproductions' means (colour: case, line style: group) and the new via-points."""
-    plt = _plt()
+    plt = pyplot()
     multi = len(groups) > 1
     fig, ax = plt.subplots(figsize=(7.5, 6))
     rec = next(r.record for r in groups[0].runs)
@@ -304,7 +290,7 @@ def plot_plane(groups, path: Path) -> None:
     ax.legend(fontsize=6)
     ax.set_title("Sec. V-A: end-effector paths, " + ", ".join(g.label for g in groups), fontsize=9)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_priority(groups, path: Path) -> None:
@@ -312,7 +298,7 @@ def plot_priority(groups, path: Path) -> None:
     over time (``task_share`` along the first reproduction; colour: case, line style:
     priority ablation), beside the task ProMP's position sd (demonstrated, and conditioned
     on each via-point): the priority follows the spread."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(len(groups), 2, figsize=(12, 4 * len(groups)), squeeze=False)
     for gi, g in enumerate(groups):
         ax, bx = axes[gi]
@@ -346,7 +332,7 @@ def plot_priority(groups, path: Path) -> None:
         bx.set_title(f"{g.label}: the task's spread (what its priority follows)", fontsize=9)
         bx.legend(fontsize=7)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def _summary_row(run) -> dict:

@@ -8,6 +8,7 @@ import numpy as np
 from omegaconf import DictConfig
 
 from experiments import _vb
+from experiments._plots import pyplot, save_figure
 from experiments.v_b import run
 
 CHAINS = (
@@ -29,7 +30,7 @@ def _styles(rows):
 
 def plot_errors(rows, st, path: Path) -> Path:
     """The four task errors over time [mm] (log scale), a line per deterministic row."""
-    plt = _vb.pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(ERRORS), figsize=(18, 4.6))
     for row in rows:
         r = row.ok[0]
@@ -44,13 +45,13 @@ def plot_errors(rows, st, path: Path) -> Path:
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=min(4, len(labels)), fontsize=8)
     fig.tight_layout(rect=(0, 0.06 + 0.03 * (len(labels) // 4), 1, 1))
-    return _vb.save_png(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_shares(rows, st, path: Path) -> Path:
     """How much the hip yields per direction (1 − its share, x and height) for each row of
     the base solver, each task's weight share (its learned row), the demonstrated spread."""
-    plt = _vb.pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 4, figsize=(21, 4.4))
     a0, a1, a2, a3 = axes
     for row in rows:
@@ -87,7 +88,7 @@ def plot_shares(rows, st, path: Path) -> Path:
     a3.legend(fontsize=7)
     a3.grid(True, alpha=0.3)
     fig.tight_layout()
-    return _vb.save_png(fig, path)
+    return save_figure(fig, path)
 
 
 def _band(ax, r: dict, **kw) -> np.ndarray:
@@ -103,7 +104,7 @@ def plot_robot(rows, paths, st, path: Path, n_frames: int = 5) -> Path:
     against the primitive (close up), each in its style."""
     from wbc.robots import get_robot
 
-    plt = _vb.pyplot()
+    plt = pyplot()
     model = get_robot(run.ROBOT).model
     n = max(len(rows), 1)
     fig = plt.figure(figsize=(max(4.2 * n, 10), 9.5))
@@ -146,7 +147,7 @@ def plot_robot(rows, paths, st, path: Path, n_frames: int = 5) -> Path:
     bottom.grid(True, alpha=0.3)
     fig.suptitle("Sec. V-B: hip primitive + two expert attractors")
     fig.tight_layout()
-    return _vb.save_png(fig, path)
+    return save_figure(fig, path)
 
 
 def _hip_mean(r0: dict):

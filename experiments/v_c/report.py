@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from experiments._groups import LINESTYLES, group_runs
+from experiments._plots import pyplot, save_figure
 from wbc._io import atomic_open, save_json
 
 SUMMARY_KIND = "wbc.experiments.v_c.summary"
@@ -124,27 +125,12 @@ def markdown(blocks: list[tuple[str, list[dict]]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig, path: Path) -> None:
-    with atomic_open(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=100)
-    _plt().close(fig)
-
-
 def plot(blocks: list[tuple[str, list[dict]]], path: Path) -> None:
     """Fig. 7: the score against the number of demonstrations per combination (mean ± std
     over trials; right: the median over combinations, log). Colour and marker: the row;
     line style and marker fill: the group (solver, stochastic, ...), both in the legend
     (with one group, the ablation rows dashed)."""
-    plt = _plt()
+    plt = pyplot()
     multi = len(blocks) > 1
     fig, axes = plt.subplots(1, 2, figsize=(13, 5))
     for gi, (label, rows) in enumerate(blocks):
@@ -177,14 +163,14 @@ def plot(blocks: list[tuple[str, list[dict]]], path: Path) -> None:
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=6)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_trace(traces: list[tuple[str, dict]], path: Path) -> None:
     """Per trace run (one row): the part of each hand task's directions the prior takes over
     time, ``1 − n s_i / 2`` from :func:`wbc.solvers.weight_shares` (learned solid,
     time-averaged dashed), beside the demonstrated position sd of each hand primitive."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(len(traces), 2, figsize=(12, 4.2 * len(traces)), squeeze=False)
     colors = {"left_hand": "tab:blue", "right_hand": "tab:red", "prior": "0.4"}
     for (label, tr), (ax_s, ax_d) in zip(traces, axes):
@@ -220,7 +206,7 @@ def plot_trace(traces: list[tuple[str, dict]], path: Path) -> None:
         for ax in (ax_s, ax_d):
             ax.grid(True, alpha=0.3)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def report(runs, out: Path, *, cell_keys, not_in_key) -> list[Path]:

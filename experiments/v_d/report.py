@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from experiments._plots import pyplot, save_figure
 from experiments.v_d import scene
 from wbc._io import atomic_open, save_json
 from wbc.promp import PRIORITY_ABLATIONS
@@ -161,10 +162,7 @@ def plot(setups: list[dict], path: Path, common: str = "") -> None:
     location), and the left contact point's height over time (triangles: the first
     contact). ``setups``: ``[{"label": str, "variants": {name: {(contact, object):
     records}}}]``; ``common``: what every setup shares (in the title)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from matplotlib.lines import Line2D
     from matplotlib.patches import Rectangle
 
@@ -274,18 +272,13 @@ def plot(setups: list[dict], path: Path, common: str = "") -> None:
     fig.suptitle(title + (f"  ({common})" if common else ""), fontsize=10)
     fig.tight_layout(rect=(0, 0.5 / fig.get_figheight(), 1, 1 - 0.3 / fig.get_figheight()))
     path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_open(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=90)
-    plt.close(fig)
+    save_figure(fig, path, dpi=90)
 
 
 def plot_trace(tr: dict, path: Path) -> None:
     """The tasks' shares along one reproduction (learned solid, time-average dashed) beside
     the demonstrated position sd of the two primitives."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, (ax_s, ax_p, ax_d) = plt.subplots(1, 3, figsize=(16, 4.2))
     colors = {"left": "tab:blue", "right": "tab:red", "prior": "0.4"}
@@ -328,9 +321,7 @@ def plot_trace(tr: dict, path: Path) -> None:
     )
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_open(path, "wb") as f:
-        fig.savefig(f, format="png", dpi=100)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 #: Config keys that say which cell a run is (not which setup): the variant, the
