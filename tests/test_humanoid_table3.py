@@ -1,6 +1,7 @@
 """Humanoid Table III in a reduced form: one object, the library primitive alone against the
-library combined with the avoidance primitive (bayesian), on the standing iCub in MuJoCo;
-the report's rows against the records they come from."""
+library combined with the avoidance primitive (bayesian), with learned and with ablated
+priorities, on the standing iCub in MuJoCo; the report's rows against the records they come
+from."""
 
 from __future__ import annotations
 
@@ -15,10 +16,12 @@ from hydra import compose, initialize_config_dir
 from experiments._app import CONF_DIR, Run
 from experiments.humanoid_table3 import EXPERIMENT, library, report, run, scene
 from wbc.errors import InvalidInputError, UnknownNameError
+from wbc.promp import ProMPController
 
 ROW_KEYS = {
     "primitive": str,
     "method": str,
+    "priority": str,
     "avoidance_rate": float,
     "final_error_cm_mean": float,
     "final_error_cm_std": float,
@@ -41,13 +44,19 @@ def out(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def records(out):
-    """One reproduction (bottle, object 0) before adaptation and under bayesian, and the
-    damped cell; the library learned by the experiment's prepare step."""
+    """One reproduction (bottle, object 0) before adaptation, under bayesian with the learned
+    priorities and with their time average, and the damped cell; the library learned by the
+    experiment's prepare step."""
     EXPERIMENT.prepare(config(out))
     recs = {}
-    for method, solver in (("before", "bayesian"), ("bayesian", "bayesian"), ("damped", "damped")):
-        cell = ["primitive=bottle", f"method={method}", f"solver={solver}", "rep=0"]
-        recs[method] = EXPERIMENT.run_cell(config(out, cell), out)
+    for key, method, solver, extra in (
+        ("before", "before", "bayesian", []),
+        ("bayesian", "bayesian", "bayesian", []),
+        ("time_average", "bayesian", "bayesian", ["priority=time_average"]),
+        ("damped", "damped", "damped", []),
+    ):
+        cell = ["primitive=bottle", f"method={method}", f"solver={solver}", "rep=0", *extra]
+        recs[key] = EXPERIMENT.run_cell(config(out, cell), out)
     return recs
 
 
@@ -56,12 +65,20 @@ def test_cells_cover_primitives_methods_reps(out):
     cells = EXPERIMENT.cells(cfg, [])
     methods = run.methods_available()
     assert "damped" in methods and methods[0] == "before"
-    # damped is refused by the controller: one cell per primitive, not one per reproduction
-    assert len(cells) == 2 * (2 * (len(methods) - 1) + 1)
+    # damped is refused by the controller: one cell per primitive, not one per reproduction;
+    # bayesian also with each of the three priority ablations
+    assert len(cells) == 2 * (2 * (len(methods) - 1) + 1) + 2 * 3 * 2
     assert ["primitive=peg", "method=before", "solver=bayesian", "rep=1"] in cells
     assert ["primitive=button", "method=qp", "solver=qp", "rep=0"] in cells
+    for a in ("time_average", "equal", "literal"):
+        cell = ["primitive=peg", "method=bayesian", "solver=bayesian", f"priority={a}", "rep=1"]
+        assert cell in cells
+    assert not any("priority=" in c for cell in cells for c in cell if "method=qp" in cell)
     if "placo" in methods:  # the peer uses no wbc solver
         assert ["primitive=peg", "method=placo", "rep=1"] in cells
+    # methods=[bayesian] ablations=[]: the learned row alone
+    only = EXPERIMENT.cells(config(out, ["methods=[bayesian]", "ablations=[]"]), [])
+    assert len(only) == 3 * 10 and not any("priority=" in c for cell in only for c in cell)
 
 
 def test_domain_checks(out):
@@ -71,6 +88,64 @@ def test_domain_checks(out):
         run.check_config(config(out, ["methods=[before,lqr]"]))
     with pytest.raises(InvalidInputError, match="solver"):
         run.check_config(config(out, ["method=qp", "solver=bayesian"]))
+    with pytest.raises(UnknownNameError, match="priority"):
+        run.check_config(config(out, ["priority=uniform"]))
+    with pytest.raises(UnknownNameError, match="ablations"):
+        run.check_config(config(out, ["ablations=[equal,flat]"]))
+    if "placo" in run.methods_available():
+        with pytest.raises(UnknownNameError, match="ablation_methods"):
+            run.check_config(config(out, ["ablation_methods=[placo]"]))
+        with pytest.raises(InvalidInputError, match="priority"):
+            run.check_config(config(out, ["method=placo", "priority=equal"]))
+
+
+@pytest.mark.parametrize("mode", ["time_average", "equal", "literal"])
+def test_ablated_priorities_are_what_the_solver_gets(out, records, mode):
+    """The covariance the controller's avoidance and library tasks hand the solver, on the
+    ProMP controllers' grid: with ``priority=<mode>`` it is the ablation computed here from
+    the learned controllers' own priorities (the time average of each one's series; c I
+    with c the mean of tr/3; Σ_u/dt), and it differs from the learned one."""
+    cell = ["primitive=bottle", "method=bayesian", "solver=bayesian", "rep=0"]
+    cfg, cfg_a = config(out, cell), config(out, [*cell, f"priority={mode}"])
+    robot = run.robot_of(run.ROBOT)
+    q0 = scene.start_posture(robot)
+    prims = run.library_of(cfg)
+    _, _, lib = run.conditioned(cfg, prims)
+    avoid = prims[library.AVOIDANCE]
+
+    own = {
+        name: ProMPController(pm, float(cfg.dt), robust=True)
+        for name, pm in (("avoidance", avoid), ("library", lib))
+    }
+    series = {name: c.priority_series() for name, c in own.items()}  # (n_grid, 3, 3)
+    # every ~50th time of each controller's own grid (the two durations differ)
+    idx = {n: np.arange(0, c.grid.size, max(1, c.grid.size // 50)) for n, c in own.items()}
+
+    def task_covs(c) -> dict[str, np.ndarray]:
+        """The covariance of each ProMP task's command at its grid times idx (k, 3, 3)."""
+        tasks = {t.name: t for t in run.build_controller(c, robot, q0, lib, avoid).tasks}
+        return {
+            n: np.stack(
+                [tasks[n].controller.acceleration(pc.grid[j], np.zeros(6)).cov for j in idx[n]]
+            )
+            for n, pc in own.items()
+        }
+
+    learned, ablated = task_covs(cfg), task_covs(cfg_a)
+    scale = np.mean([np.trace(s, axis1=1, axis2=2).mean() / 3 for s in series.values()])
+    for name in own:
+        cov_l, cov_a = learned[name], ablated[name]
+        np.testing.assert_allclose(cov_l, series[name][idx[name]], rtol=1e-10, atol=1e-14)
+        if mode == "time_average":
+            expect = np.broadcast_to(series[name].mean(axis=0), cov_a.shape)
+        elif mode == "equal":
+            expect = np.broadcast_to(scale * np.eye(3), cov_a.shape)
+        else:
+            expect = np.stack([own[name].command_cov(own[name].grid[j]) for j in idx[name]])
+        np.testing.assert_allclose(cov_a, expect, rtol=1e-9, atol=1e-14)
+        # not a no-op: somewhere on the grid the covariance differs by more than half
+        rel = np.linalg.norm(cov_a - cov_l, axis=(1, 2)) / np.linalg.norm(cov_l, axis=(1, 2))
+        assert rel.max() > 0.5, (name, rel.max())
 
 
 def test_library_through_and_over_the_wall(out, records):
@@ -114,6 +189,20 @@ def test_bayesian_avoids_where_the_library_alone_hits(records):
     assert np.asarray(bayes["path"]).max(axis=0)[2] > scene.WALL_POS[2] + scene.WALL_HALF[2]
 
 
+def test_time_averaged_priorities_change_the_reproduction(records):
+    """The same object and scene with the priorities averaged over time: the avoidance
+    primitive's mid-movement precision is gone, the palm takes another path and ends
+    elsewhere (the ablation is not a no-op in the closed loop)."""
+    bayes, avg = records["bayesian"], records["time_average"]
+    assert bayes["priority"] == "learned" and avg["priority"] == "time_average"
+    assert not avg["failure"]
+    np.testing.assert_array_equal(avg["object"], bayes["object"])
+    p, q = np.asarray(bayes["path"]), np.asarray(avg["path"])
+    assert p.shape == q.shape
+    assert np.abs(p - q).max() > 0.02  # paths 2 cm apart somewhere
+    assert abs(avg["final_error_cm"] - bayes["final_error_cm"]) > 0.5
+
+
 def test_damped_is_refused_with_the_reason(records):
     rec = records["damped"]
     assert rec["refused"].startswith("InvalidInputError: solver:")
@@ -122,8 +211,15 @@ def test_damped_is_refused_with_the_reason(records):
 
 def test_summary_rows_fit_the_schema(out, records, tmp_path):
     runs = []
-    for i, (method, rec) in enumerate(records.items()):
-        cfg = {"primitive": "bottle", "method": method, "rep": 0, "seed": 0, "methods": []}
+    for i, rec in enumerate(records.values()):
+        cfg = {
+            "primitive": "bottle",
+            "method": rec["method"],
+            "priority": rec["priority"],
+            "rep": 0,
+            "seed": 0,
+            "methods": [],
+        }
         runs.append(
             Run(config=cfg, record=rec, overrides=(), folder=tmp_path / str(i), seconds=1.0)
         )
@@ -135,6 +231,7 @@ def test_summary_rows_fit_the_schema(out, records, tmp_path):
             config={
                 "primitive": "bottle",
                 "method": "bayesian",
+                "priority": "learned",
                 "rep": 1,
                 "seed": 0,
                 "methods": ["bayesian"],
@@ -152,12 +249,32 @@ def test_summary_rows_fit_the_schema(out, records, tmp_path):
     summary = load_json(
         tmp_path / "summary.json", kind=report.SUMMARY_KIND, version=report.SUMMARY_VERSION
     )
-    rows = {r["method"]: r for r in summary["rows"]}
-    assert set(rows) == {"before", "bayesian", "damped"}
-    for name in ("before", "bayesian"):
+    rows = {(r["method"], r["priority"]): r for r in summary["rows"]}
+    assert set(rows) == {
+        ("before", "learned"),
+        ("bayesian", "learned"),
+        ("bayesian", "time_average"),
+        ("damped", "learned"),
+    }
+    for name in rows:
         for key, typ in ROW_KEYS.items():
-            assert isinstance(rows[name][key], typ), (name, key)
-    b = rows["bayesian"]
+            if name[0] != "damped":
+                assert isinstance(rows[name][key], typ), (name, key)
+    rows = {m if p == "learned" else p: r for (m, p), r in rows.items()}
+    b, a = rows["bayesian"], rows["time_average"]
+    # the ablated row is its one reproduction, not merged into the learned row
+    assert a["n_reproductions"] == 1
+    assert a["final_error_cm_mean"] == pytest.approx(records["time_average"]["final_error_cm"])
+    assert a["avoidance_rate"] == float(not records["time_average"]["contact"])
+    # the ablation table: the learned row, then the ablated one, with the same numbers
+    lines = summary["ablation_markdown"].splitlines()
+    assert (
+        lines[2].startswith("| bayesian: learned") and f"{b['final_error_cm_mean']:.2f}" in lines[2]
+    )
+    assert lines[3].startswith("| bayesian: time average") and (
+        f"{a['final_error_cm_mean']:.2f}" in lines[3]
+    )
+    assert len(lines) == 4 and (tmp_path / report.ABLATION_FIGURE).exists()
     errs = [records["bayesian"]["final_error_cm"], 3.0]
     assert b["n_reproductions"] == 2 and b["avoidance_rate"] == 0.5
     assert b["final_error_cm_mean"] == pytest.approx(np.mean(errs))

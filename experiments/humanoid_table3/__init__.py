@@ -16,13 +16,19 @@ order of the tasks for the strict ones: centre of mass, avoidance, library, post
 ``damped`` is refused by the whole-body controller on a floating base and its row says so;
 ``placo`` (where PlaCo is installed) is the peer: PlaCo's DynamicsSolver
 (``wbc.control.PlacoController``) on the same robot, contacts and plant, the two primitives'
-mean paths as palm targets with hand-set weights (``placo.*``). docs/results.md has the table.
+mean paths as palm targets with hand-set weights (``placo.*``). The priority ablation: each
+method of ``ablation_methods`` (``bayesian``) also runs with each of ``ablations``
+(``priority=time_average|equal|literal``, :func:`wbc.promp.ablate_priorities` on the two
+ProMP tasks; same scene, objects and metrics), one row each beside the learned one.
+docs/results.md has the tables.
 Writes ``<out>/summary.json``, ``humanoid_table3.md`` and ``humanoid_table3.png`` (the palm
 paths seen from the side and from above, the wall drawn).
 
     python -m experiments humanoid_table3                       # every cell, the report
     python -m experiments humanoid_table3 n_reproductions=3     # fewer per cell
     python -m experiments humanoid_table3 primitives=[peg] methods=[before,bayesian]
+    python -m experiments humanoid_table3 methods=[bayesian]    # learned + the ablations
+    python -m experiments humanoid_table3 methods=[bayesian] ablations=[]  # learned only
     python -m experiments humanoid_table3 cell primitive=peg method=qp solver=qp rep=0
     python -m experiments humanoid_table3 report
 """
@@ -94,11 +100,20 @@ class HumanoidTable3Config(ExperimentConfig):
     solver: SolverConfig = field(default_factory=SolverConfig)  # set per cell by `method`
     primitives: list[str] = field(default_factory=lambda: ["bottle", "peg", "button"])
     methods: list[str] = field(default_factory=list)  # empty: before + every solver
+    # the priority ablations (priority=...), each a row of every method of ablation_methods
+    # that is also in methods (the learned priorities are that method's main row)
+    ablations: list[str] = field(default_factory=lambda: ["time_average", "equal", "literal"])
+    ablation_methods: list[str] = field(default_factory=lambda: ["bayesian"])
     n_reproductions: int = 10  # per primitive and method
     dt: float = 0.004  # [s] control step
     settle: float = 0.2  # [s] simulated after the primitives end, before the final error
     condition_cov: float = 1.0e-6  # [m^2] noise of the conditioning on the target (1 mm sd)
     robust: bool = True  # the ProMP controllers' robust tracking (paper Sec. III-D)
+    # the priorities of the two ProMP tasks (avoidance, library; the centre of mass and the
+    # posture keep theirs): learned (the controllers' own, time-varying, from the
+    # demonstrated spread) | time_average | equal | literal (Sigma_u/dt):
+    # wbc.promp.PRIORITY_ABLATIONS, applied by wbc.promp.ablate_priorities
+    priority: str = "learned"
     fall_drop: float = 0.10  # [m] a fall: the base this far below its start height (or any
     #                          body but the soles touching the floor or the table)
     library: LibraryConfig = field(default_factory=LibraryConfig)
@@ -116,11 +131,12 @@ class HumanoidTable3Config(ExperimentConfig):
     rep: int = 0  # which reproduction: the object is drawn from [seed, rep]
 
 
-#: The keys a cell is named by (its row in the table: primitive, method; rep within it).
-CELL_KEYS = ("primitive", "method", "rep")
+#: The keys a cell is named by (its row in the table: primitive, method, priority; rep
+#: within it).
+CELL_KEYS = ("primitive", "method", "priority", "rep")
 #: Keys that say which cells were asked for, not how one was made (not in a cell's key):
 #: never a variant label.
-NOT_IN_KEY = ("n_reproductions", "primitives", "methods")
+NOT_IN_KEY = ("n_reproductions", "primitives", "methods", "ablations", "ablation_methods")
 #: A method the whole-body controller refuses is one cell per primitive, not one per rep.
 REFUSED_ONCE = ("damped",)
 
@@ -146,6 +162,18 @@ def cells(cfg: DictConfig, done: list[Run]) -> list[list[str]]:
             reps = 1 if method in REFUSED_ONCE else cfg.n_reproductions
             for rep in range(reps):
                 out.append([f"primitive={prim}", f"method={method}", *solver, f"rep={rep}"])
+            if method in cfg.ablation_methods:  # the priority ablation's rows
+                for a in cfg.ablations:
+                    for rep in range(reps):
+                        out.append(
+                            [
+                                f"primitive={prim}",
+                                f"method={method}",
+                                *solver,
+                                f"priority={a}",
+                                f"rep={rep}",
+                            ]
+                        )
     return out
 
 
@@ -170,16 +198,22 @@ def make_report(cfg: DictConfig, runs: list[Run], out: Path) -> list[Path]:
     by_method: dict[str, list[Run]] = {}
     for r in runs:
         by_method.setdefault(r.config["method"], []).append(r)
-    groups: dict[tuple[str, str], list[dict]] = {}
+    groups: dict[tuple[str, str, str | None], list[dict]] = {}
     for method, rs in by_method.items():
         # what sets a run apart from the others of its method (seed, backend, λ, ...)
         for r, label in zip(rs, variant_labels(rs, CELL_KEYS + NOT_IN_KEY)):
             name = f"{method} ({label})" if label else method
-            groups.setdefault((r.config["primitive"], name), []).append(r.record)
+            key = (r.config["primitive"], name, r.record.get("priority"))
+            groups.setdefault(key, []).append(r.record)
     base = OmegaConf.to_container(cfg, resolve=True)
     summary = rep.write(out, groups, {"base": base})
     print("\n" + summary["markdown"])
-    return [out / "summary.json", out / "humanoid_table3.md", out / "humanoid_table3.png"]
+    return [
+        out / "summary.json",
+        out / "humanoid_table3.md",
+        out / "humanoid_table3.png",
+        *([out / rep.ABLATION_FIGURE] if summary["ablation_markdown"] else []),
+    ]
 
 
 def describe(r: Run) -> str:
@@ -188,7 +222,10 @@ def describe(r: Run) -> str:
         f"contact={rec['contact']!s:5s} error={rec['final_error_cm']:6.2f} cm "
         f"fell={rec['fell']!s:5s} cone={100 * rec['cone_violation_fraction']:4.1f}%"
     )
-    return f"{c['primitive']:6s} {c['method']:9s} rep {c['rep']:2d}  {status}"
+    method = c["method"] + (
+        "" if c.get("priority", "learned") == "learned" else f"/{c['priority']}"
+    )
+    return f"{c['primitive']:6s} {method:22s} rep {c['rep']:2d}  {status}"
 
 
 EXPERIMENT = Experiment(
@@ -199,7 +236,7 @@ EXPERIMENT = Experiment(
     report=make_report,
     describe=describe,
     prepare=prepare,
-    version=1,
+    version=2,  # 2: the priority (ablation) in the config and the record
     not_in_key=NOT_IN_KEY,
     doc=__doc__,
 )

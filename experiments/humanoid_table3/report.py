@@ -1,6 +1,8 @@
 """The humanoid Table III report: rows per primitive × method, a markdown table, the paths.
 
-A row aggregates the reproductions (cells) of one primitive and method (and variant label):
+A row aggregates the reproductions (cells) of one primitive, method (and variant label) and
+``priority`` (the ProMP tasks' priorities: ``learned``, or the ablation the row ran with;
+``null`` for ``placo``, whose weights are set by hand):
 
 - ``avoidance_rate``: the fraction of the completed reproductions in which no robot body
   touched the wall;
@@ -16,6 +18,10 @@ A row aggregates the reproductions (cells) of one primitive and method (and vari
   method the controller refuses, ``failed: …`` where every reproduction failed).
 
 Rates and errors are ``null`` where no reproduction completed.
+
+The priority ablation (:func:`ablation_markdown`, :data:`ABLATION_FIGURE`): for each method
+with an ablated row, its learned row and each ablation side by side per primitive (avoidance
+rate · final error · fall rate); the palm paths of each priority of the first such method.
 """
 
 from __future__ import annotations
@@ -28,18 +34,38 @@ from experiments.humanoid_table3 import library, scene
 from wbc._io import atomic_open, save_json
 
 SUMMARY_KIND = "wbc.experiments.humanoid_table3.summary"
-SUMMARY_VERSION = 1
+SUMMARY_VERSION = 2  # 2: the rows' priority, ablation_markdown
 METHOD_ORDER = ("before", "bayesian", "qp", "hqp", "nullspace", "damped", "placo")
+PRIORITY_ORDER = ("learned", "time_average", "equal", "literal")
+PRIORITY_LABELS = {
+    "learned": "learned, time-varying",
+    "time_average": "time average (fixed in time)",
+    "equal": "equal (c I)",
+    "literal": "literal Σ_u/dt",
+}
+ABLATION_FIGURE = "humanoid_table3_ablation.png"
 
 
-def _order(key: tuple[str, str]) -> tuple:
-    prim, name = key
+def _order(key: tuple) -> tuple:
+    """Sort key of ``(primitive, name[, priority])``: primitive, method, name, priority (a
+    name from :func:`label_of` carries its priority)."""
+    prim, name, *rest = key
+    priority = rest[0] if rest else "learned"
+    if " [priority=" in name:
+        name, priority = name[:-1].split(" [priority=")
     base = name.split(" (")[0]
     m = METHOD_ORDER.index(base) if base in METHOD_ORDER else len(METHOD_ORDER)
-    return (scene.PRIMITIVES.index(prim) if prim in scene.PRIMITIVES else 99, m, name)
+    p = PRIORITY_ORDER.index(priority) if priority in PRIORITY_ORDER else -1
+    return (scene.PRIMITIVES.index(prim) if prim in scene.PRIMITIVES else 99, m, name, p)
 
 
-def row_of(primitive: str, method: str, records: list[dict]) -> dict:
+def label_of(method: str, priority: str | None) -> str:
+    """The row's name in the tables and the figures: the method, with the priority where
+    it is an ablation (``bayesian [priority=equal]``)."""
+    return method if priority in (None, "learned") else f"{method} [priority={priority}]"
+
+
+def row_of(primitive: str, method: str, records: list[dict], priority: str | None = None) -> dict:
     """One row of the table from the records of its reproductions (module docstring)."""
     refused = [r["refused"] for r in records if r.get("refused")]
     failed = [r for r in records if not r.get("refused") and r.get("failure")]
@@ -47,6 +73,7 @@ def row_of(primitive: str, method: str, records: list[dict]) -> dict:
     row = {
         "primitive": primitive,
         "method": method,
+        "priority": priority,
         "n_reproductions": len(done),
         "n_failed": len(failed),
         "avoidance_rate": None,
@@ -99,11 +126,47 @@ def markdown(rows: list[dict]) -> str:
         )
         status = r["status"] if len(r["status"]) < 90 else r["status"][:87] + "..."
         lines.append(
-            f"| {r['primitive']} | {r['method']} | {_fmt(r['avoidance_rate'], '.1f')} | {err} "
+            f"| {r['primitive']} | {label_of(r['method'], r['priority'])} "
+            f"| {_fmt(r['avoidance_rate'], '.1f')} | {err} "
             f"| {_fmt(r['fall_rate'], '.1f')} | {_fmt(r['cone_violation_pct'], '.2f')} "
             f"| {_fmt(r['saturated_ticks_mean'], '.1f')} | {r['n_reproductions']} "
             f"| {r['n_failed']} | {status} |"
         )
+    return head + "\n".join(lines) + "\n"
+
+
+def _cell(r: dict | None) -> str:
+    if r is None:
+        return "–"
+    if r["final_error_cm_mean"] is None:
+        return r["status"][:40]
+    return (
+        f"{r['avoidance_rate']:.1f} · {r['final_error_cm_mean']:.2f} ± "
+        f"{r['final_error_cm_std']:.2f} · {r['fall_rate']:.1f}"
+    )
+
+
+def ablation_markdown(rows: list[dict]) -> str:
+    """The priority ablation: for each method with an ablated row, one line per priority
+    (learned first), one column per primitive: avoidance rate · final error [cm] mean ± sd ·
+    fall rate. ``""`` where no row is ablated."""
+    methods = [
+        m
+        for m in dict.fromkeys(r["method"] for r in rows if r["priority"])
+        if any(r["method"] == m and r["priority"] not in (None, "learned") for r in rows)
+    ]
+    if not methods:
+        return ""
+    prims = [p for p in scene.PRIMITIVES if any(r["primitive"] == p for r in rows)]
+    find = {(r["primitive"], r["method"], r["priority"]): r for r in rows}
+    head = "| | " + " | ".join(p.capitalize() for p in prims) + " |\n"
+    head += "|---" * (len(prims) + 1) + "|\n"
+    lines = []
+    for m in methods:
+        present = {r["priority"] for r in rows if r["method"] == m and r["priority"]}
+        for pr in sorted(present, key=lambda x: (PRIORITY_ORDER + (x,)).index(x)):
+            cells = " | ".join(_cell(find.get((p, m, pr))) for p in prims)
+            lines.append(f"| {m}: {PRIORITY_LABELS.get(pr, pr)} | {cells} |")
     return head + "\n".join(lines) + "\n"
 
 
@@ -170,14 +233,32 @@ def figure(path: Path, groups: dict[tuple[str, str], list[dict]]) -> None:
     plt.close(fig)
 
 
-def write(out: Path, groups: dict[tuple[str, str], list[dict]], meta: dict) -> dict:
-    """``summary.json``, ``humanoid_table3.md`` and ``humanoid_table3.png`` under ``out``."""
+def write(out: Path, groups: dict[tuple[str, str, str | None], list[dict]], meta: dict) -> dict:
+    """``summary.json``, ``humanoid_table3.md`` and ``humanoid_table3.png`` under ``out``
+    (and :data:`ABLATION_FIGURE` where a row is a priority ablation). ``groups``: the
+    records of each (primitive, method name, priority)."""
     out.mkdir(parents=True, exist_ok=True)
-    rows = [row_of(p, m, groups[(p, m)]) for p, m in sorted(groups, key=_order)]
+    rows = [row_of(p, m, groups[(p, m, pr)], pr) for p, m, pr in sorted(groups, key=_order)]
+    abl = ablation_markdown(rows)
     md = markdown(rows)
-    summary = {"rows": rows, "markdown": md, **meta}
+    if abl:
+        md += (
+            "\n### Priority ablation (avoidance rate · final error [cm] mean ± sd · "
+            "fall rate)\n\n" + abl
+        )
+    summary = {"rows": rows, "markdown": md, "ablation_markdown": abl, **meta}
     save_json(out / "summary.json", summary, kind=SUMMARY_KIND, version=SUMMARY_VERSION)
     with atomic_open(out / "humanoid_table3.md", "w") as f:
         f.write(md)
-    figure(out / "humanoid_table3.png", groups)
+    # the main figure: every method with its learned priorities; the ablation figure: the
+    # ablated methods, one line style per priority
+    main = {(p, m): recs for (p, m, pr), recs in groups.items() if pr in (None, "learned")}
+    figure(out / "humanoid_table3.png", main)
+    if abl:  # the first ablated method (qp draws over bayesian where no limit is active)
+        first = min(
+            (m for (_, m, pr) in groups if pr not in (None, "learned")),
+            key=lambda m: _order(("", m)),
+        )
+        sub = {(p, label_of(m, pr)): recs for (p, m, pr), recs in groups.items() if m == first}
+        figure(out / ABLATION_FIGURE, sub)
     return summary

@@ -14,6 +14,13 @@ rows as equalities). The tasks, by priority (the order matters to ``hqp`` and
 3. ``library``: the conditioned library primitive's ProMP controller on the same palm;
 4. ``posture``: the start posture of the legs, torso and left arm (weak).
 
+``priority`` ablates the priorities of the two ProMP tasks (``avoidance`` and ``library``;
+the centre of mass and the posture keep theirs), as the Panda Table III does
+(:func:`wbc.promp.ablate_priorities`): ``learned`` (the controllers' own, time-varying, from
+the demonstrated spread), ``time_average`` (each one's own averaged over time),
+``equal`` (``c I`` for both, ``c`` the mean of the learned ones' ``tr / 3``) or ``literal``
+(``Σ_u / dt``). The gains, the conditioning and the robust tracking are unchanged.
+
 The prior is ``DefaultPrior`` ``N(−kd q̇, σ² I)``. ``before`` is the library primitive alone
 (no avoidance task) under ``bayesian``; the adapted methods add the avoidance primitive and
 differ only in the solver. ``damped`` cannot control a floating base: the controller refuses
@@ -34,7 +41,7 @@ from omegaconf import DictConfig, OmegaConf
 from experiments.humanoid_table3 import library, scene
 from wbc.control import WholeBodyController, simulate
 from wbc.errors import InvalidInputError, UnknownNameError, WbcError
-from wbc.promp import ProMP, ProMPController
+from wbc.promp import PRIORITY_ABLATIONS, ProMP, ProMPController, ablate_priorities
 from wbc.robots import ContactSet, get_robot
 from wbc.solvers import available_solvers
 from wbc.tasks import ComAttractor, DefaultPrior, FrameProMPTask, Posture
@@ -44,6 +51,9 @@ SOLES = ("l_sole", "r_sole")
 BEFORE = "before"
 PLACO = "placo"
 PATH_STRIDE = 10  # keep every 10th tick of the palm path in the record
+#: The values of ``priority`` (and of the entries of ``ablations``).
+PRIORITIES = tuple(PRIORITY_ABLATIONS)
+LEARNED = "learned"
 
 
 def _placo_installed() -> bool:
@@ -71,6 +81,22 @@ def check_config(cfg: DictConfig) -> None:
     for m in (*cfg.methods, cfg.method):
         if m not in allowed:
             raise UnknownNameError("methods" if m != cfg.method else "method", str(m), allowed)
+    for key, values in (("priority", [cfg.priority]), ("ablations", cfg.ablations)):
+        for v in values:
+            if v not in PRIORITIES:
+                raise UnknownNameError(key, str(v), PRIORITIES)
+    for m in cfg.ablation_methods:
+        if m not in allowed or m == PLACO:
+            raise UnknownNameError(
+                "ablation_methods",
+                str(m),
+                [a for a in allowed if a != PLACO],
+                "a method with ProMP tasks (placo has hand-set weights, no ProMP priorities)",
+            )
+    if cfg.method == PLACO and cfg.priority != LEARNED:
+        raise InvalidInputError(
+            "priority", "placo has hand-set weights, no ProMP priorities to ablate"
+        )
     if cfg.method not in (BEFORE, PLACO) and cfg.solver.name != cfg.method:
         raise InvalidInputError(
             "solver", f"method {cfg.method!r} runs solver={cfg.method}, got {cfg.solver.name!r}"
@@ -123,6 +149,18 @@ def conditioned(cfg: DictConfig, prims: dict[str, ProMP]) -> tuple[np.ndarray, n
     return obj, goal, lib.condition(lib.duration, goal, cov=float(cfg.condition_cov) * np.eye(3))
 
 
+def task_controllers(cfg: DictConfig, lib: ProMP, avoid: ProMP | None) -> dict:
+    """The ProMP controllers of the palm tasks, ``{"avoidance": …, "library": …}``
+    (``avoidance`` only with ``avoid``), with the cell's ``priority`` ablation applied to
+    them together (:func:`wbc.promp.ablate_priorities`)."""
+    pms = {} if avoid is None else {"avoidance": avoid}
+    pms["library"] = lib
+    ctrls = [ProMPController(pm, float(cfg.dt), robust=bool(cfg.robust)) for pm in pms.values()]
+    if cfg.priority != LEARNED:
+        ctrls = ablate_priorities(ctrls, str(cfg.priority))
+    return dict(zip(pms, ctrls))
+
+
 def build_controller(cfg: DictConfig, robot, q0: np.ndarray, lib: ProMP, avoid: ProMP | None):
     """The whole-body controller of one reproduction (module docstring); raises the
     controller's InvalidInputError for a solver it refuses (``damped``)."""
@@ -135,11 +173,8 @@ def build_controller(cfg: DictConfig, robot, q0: np.ndarray, lib: ProMP, avoid: 
     joints = [j for j in model.actuated_joint_names if j not in scene.RIGHT_ARM]
     ref = q0[7:][[model.actuated_joint_names.index(j) for j in joints]]
     tasks = [ComAttractor("com", model.com(), kp=b.com_kp, cov=b.com_cov)]
-    if avoid is not None:
-        ctrl = ProMPController(avoid, dt, robust=bool(cfg.robust))
-        tasks.append(FrameProMPTask("avoidance", scene.EE_FRAME, ctrl))
-    ctrl = ProMPController(lib, dt, robust=bool(cfg.robust))
-    tasks.append(FrameProMPTask("library", scene.EE_FRAME, ctrl))
+    for name, ctrl in task_controllers(cfg, lib, avoid).items():  # avoidance above library
+        tasks.append(FrameProMPTask(name, scene.EE_FRAME, ctrl))
     tasks.append(Posture("posture", ref, kp=b.posture_kp, cov=b.posture_cov, joints=joints))
     prior = DefaultPrior(kd=cfg.prior.kd, sigma=cfg.prior.sigma)
     options = OmegaConf.to_container(cfg.solver.options, resolve=True) or {}
@@ -221,6 +256,8 @@ def reproduce(cfg: DictConfig) -> dict:
         "primitive": str(cfg.primitive),
         "method": str(cfg.method),
         "solver": PLACO if cfg.method == PLACO else str(cfg.solver.name),
+        # the ProMP tasks' priorities; placo has none (hand-set weights)
+        "priority": None if cfg.method == PLACO else str(cfg.priority),
         "seed": int(cfg.seed),
         "rep": int(cfg.rep),
         "object": obj,
