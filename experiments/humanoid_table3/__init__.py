@@ -103,6 +103,7 @@ class HumanoidTable3Config(ExperimentConfig):
     # the priority ablations (priority=...), each a row of every method of ablation_methods
     # that is also in methods (the learned priorities are that method's main row)
     ablations: list[str] = field(default_factory=lambda: ["time_average", "equal", "literal"])
+    # the methods run with each of ablations (placo has no ProMP priorities: refused)
     ablation_methods: list[str] = field(default_factory=lambda: ["bayesian"])
     n_reproductions: int = 10  # per primitive and method
     dt: float = 0.004  # [s] control step
