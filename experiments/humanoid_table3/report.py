@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from experiments._plots import pyplot, save_figure
 from experiments.humanoid_table3 import library, scene
 from wbc._io import atomic_open, save_json
 
@@ -173,11 +174,9 @@ def ablation_markdown(rows: list[dict]) -> str:
 def figure(path: Path, groups: dict[tuple[str, str], list[dict]]) -> None:
     """The palm paths: per primitive, a side view across the wall (y, z) and a top view
     (x, y); one colour per method, the wall and the table drawn."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.patches import Rectangle
+
+    plt = pyplot()
 
     prims = [p for p in scene.PRIMITIVES if any(k[0] == p for k in groups)]
     methods = sorted({k[1] for k in groups}, key=lambda n: _order(("bottle", n)))
@@ -228,9 +227,7 @@ def figure(path: Path, groups: dict[tuple[str, str], list[dict]]) -> None:
             ax.set_aspect("equal")
     axes[0, 0].legend(loc="upper left", fontsize=7)
     fig.tight_layout()
-    with atomic_open(path) as f:
-        fig.savefig(f, format="png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, dpi=110)
 
 
 def write(out: Path, groups: dict[tuple[str, str, str | None], list[dict]], meta: dict) -> dict:
