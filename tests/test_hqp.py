@@ -194,12 +194,16 @@ def shared_direction_problem(seed: int, bounds: bool = False) -> Problem:
     return Problem(p.prior, tasks, lim)
 
 
-def lexicographic_lstsq(p: Problem, rcond: float = 1e-10) -> np.ndarray:
+def lexicographic_lstsq(p: Problem, rcond: float = 1e-10, level_rcond: float = 0.0) -> np.ndarray:
     """The hierarchy of an equality-only problem by numpy least squares on null spaces, in
     the prior's whitened variable ``x = μ_q + L_q z``: ``z`` the minimum-norm solution of
     the equalities, then per task the least-squares step within what is left free
     (``lstsq``), the free space shrunk by that task's row space (``scipy`` ``null_space``),
-    last the point nearest the prior mean."""
+    last the point nearest the prior mean. ``level_rcond``: both ``lstsq`` and
+    ``null_space`` also cut the singular values of a task's rows on the free space below
+    that fraction of their largest (their own ``rcond`` semantics: no step there, the
+    direction stays free); hqp's smooth band above the cut (``level_rcond`` to twice it)
+    has no counterpart here, so a problem with a singular value in it is refused."""
     import scipy.linalg
 
     Lq = np.linalg.cholesky(p.prior.cov)
@@ -213,16 +217,12 @@ def lexicographic_lstsq(p: Problem, rcond: float = 1e-10) -> np.ndarray:
         d = W @ (t.target.mean - t.bias - t.J @ mu)
         M = C @ N
         if M.size and np.linalg.norm(M, 2) > rcond * np.linalg.norm(C, 2):
-            z = (
-                z
-                + N
-                @ np.linalg.lstsq(
-                    M, d - C @ z, rcond=rcond * np.linalg.norm(C, 2) / np.linalg.norm(M, 2)
-                )[0]
-            )
-            N = N @ scipy.linalg.null_space(
-                M, rcond=rcond * np.linalg.norm(C, 2) / np.linalg.norm(M, 2)
-            )
+            cut = max(rcond * np.linalg.norm(C, 2) / np.linalg.norm(M, 2), level_rcond)
+            s = np.linalg.svd(M, compute_uv=False) / np.linalg.norm(M, 2)
+            band = (s > level_rcond) & (s < 2.0 * level_rcond)
+            assert not np.any(band), f"{t.name}: singular values {s[band]} in hqp's band"
+            z = z + N @ np.linalg.lstsq(M, d - C @ z, rcond=cut)[0]
+            N = N @ scipy.linalg.null_space(M, rcond=cut)
     z = z - N @ (N.T @ z)
     return mu + Lq @ z
 
@@ -234,7 +234,7 @@ def test_levels_sharing_directions_with_the_equalities(seed):
     the one above it no directions of its own (``rank`` 0), and leaves every level's
     residual where that level set it."""
     p = shared_direction_problem(seed)
-    sol = get_solver("hqp").solve(p)
+    sol = get_solver("hqp", rcond=0).solve(p)  # the exact cascade
     want = lexicographic_lstsq(p)
     assert rel(sol.qdd, want) < STRICT_RTOL
     lim = p.limits
@@ -243,6 +243,75 @@ def test_levels_sharing_directions_with_the_equalities(seed):
     assert levels["lib"]["rank"] == 0 and levels["avoid"]["rank"] == 3
     for lv, r in zip(sol.info["levels"], whitened_residuals(p, sol.qdd)):
         assert abs(r - lv["residual"]) <= 1e-9 * (1 + r), lv["name"]
+
+
+@pytest.mark.parametrize("seed", [0, 3, 13, 21])
+def test_a_level_leaves_the_directions_it_has_nearly_lost(seed):
+    """The same hierarchy at the default ``rcond``: the centre-of-mass row that lies almost
+    along an equality row is a direction the equalities nearly set (its singular value on
+    their null space 1e-3 of the level's largest): the level takes no step there and leaves
+    it free, as ``lstsq`` / ``null_space`` with that ``rcond`` on the level's own scale do;
+    the other levels are as in the exact cascade."""
+    from wbc.solvers._hqp import RCOND
+
+    p = shared_direction_problem(seed)
+    sol = get_solver("hqp").solve(p)
+    want = lexicographic_lstsq(p, level_rcond=RCOND)
+    assert rel(sol.qdd, want) < STRICT_RTOL
+    assert rel(want, lexicographic_lstsq(p)) > 1e-4  # the cut changes the answer
+    lim = p.limits
+    np.testing.assert_allclose(lim.A @ sol.qdd, lim.b, atol=1e-9 * (1 + np.abs(lim.b).max()))
+    levels = {lv["name"]: lv for lv in sol.info["levels"]}
+    assert levels["com"]["dropped"] == 1 and levels["com"]["rank"] == 2
+    assert levels["lib"]["rank"] == 0 and levels["avoid"]["rank"] == 3
+
+
+def band_problem(sigma: float) -> Problem:
+    """x (3,) ~ N(0, I); task ``a``: x0 = 1; task ``b``: x1 = 2 and sigma x2 = 3 (identity
+    covariances): on what ``a`` leaves free, ``b``'s rows have the singular values 1 and
+    ``sigma``; the exact step along x2 is 3 / sigma, and none leaves x2 to the prior (0)."""
+    prior = Gaussian(np.zeros(3), np.eye(3))
+    a = TaskTerm("a", np.array([[1.0, 0.0, 0.0]]), [0.0], Gaussian([1.0], [[1.0]]))
+    Jb = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, sigma]])
+    b = TaskTerm("b", Jb, np.zeros(2), Gaussian([2.0, 3.0], np.eye(2)))
+    return Problem(prior, [a, b])
+
+
+def test_near_singular_directions_enter_a_level_smoothly():
+    """Along a direction whose singular value crosses the band ``[rcond, 2 rcond]`` of the
+    level's largest, the step goes from none (below: the direction dropped and left free,
+    the prior's 0) to the exact one (above: nullspace's, undamped) without a jump, and is
+    the fraction ``φ = 3u² − 2u³`` (C¹) of the exact one in between, never more; the other
+    directions are exact throughout."""
+    rc = 1e-2
+    hqp = get_solver("hqp", rcond=rc)
+    sigmas = rc * np.linspace(0.5, 2.5, 201)
+    x2 = []
+    for s in sigmas:
+        p = band_problem(s)
+        sol = hqp.solve(p)
+        x = sol.qdd
+        np.testing.assert_allclose(x[:2], [1.0, 2.0], atol=1e-8)
+        x2.append(x[2])
+        u = min(max(s / rc - 1.0, 0.0), 1.0)
+        phi = u * u * (3.0 - 2.0 * u)
+        phi = phi if phi >= 1e-6 else 0.0
+        assert abs(x[2] - phi * 3.0 / s) <= 1e-6 * (1 + 3.0 / s), (s, x[2])
+        exact = get_solver("nullspace").solve(p).qdd
+        if s >= 2 * rc:
+            assert rel(x, exact) < STRICT_RTOL
+        levels = {lv["name"]: lv for lv in sol.info["levels"]}
+        assert levels["b"]["dropped"] == (1 if s <= rc else 0)
+        assert levels["b"]["filtered"] == (1 if rc < s < 2 * rc else 0)
+    x2 = np.array(x2)
+    assert np.all(x2[sigmas <= rc] == 0.0)
+    assert np.all(np.abs(x2) <= 3.0 / sigmas + 1e-9)  # never past the exact step
+    # no jump: neighbouring sigmas (1 % of rcond apart) move x2 by at most 1.5 % of 1/rcond;
+    # the hard cut (a direction taken exactly as soon as it passes rcond) jumps by 3 / rcond
+    assert np.max(np.abs(np.diff(x2))) < 0.015 * 3.0 / rc
+    assert get_solver("hqp", rcond=0).solve(band_problem(0.5 * rc)).qdd[2] == pytest.approx(
+        3.0 / (0.5 * rc), rel=1e-6
+    )
 
 
 @pytest.mark.parametrize("backend", ["clarabel", "piqp"])
@@ -254,7 +323,7 @@ def test_shared_directions_with_bounds_on_other_backends(backend):
         pytest.skip(f"{backend} not installed")
     for seed in (0, 3):
         p = shared_direction_problem(seed, bounds=True)
-        sol = get_solver("hqp", backend=backend).solve(p)
+        sol = get_solver("hqp", backend=backend, rcond=0).solve(p)
         assert sol.info["backend"] == backend
         assert rel(sol.qdd, lexicographic_lstsq(p)) < 1e-5
         assert limit_violations(p.limits, sol.qdd) <= 1e-8
@@ -415,6 +484,11 @@ def test_bad_options_and_covariances():
     for tol in (0.0, 1.0, -1e-9, True):
         with pytest.raises(InvalidInputError):
             get_solver("hqp", tol=tol)
+    for rcond in (0.5, 1.0, -1e-3, True, False, "1e-2"):
+        with pytest.raises(InvalidInputError) as err:
+            get_solver("hqp", rcond=rcond)
+        assert err.value.param == "rcond"
+    assert get_solver("hqp", rcond=0).rcond == 0.0
     with pytest.raises(InvalidInputError):
         get_solver("hqp", time_limit=0.0)
     rng = np.random.default_rng(1)

@@ -14,15 +14,32 @@ directions the levels above leave free (Kanoun et al. 2011; the null-space form 
 lexicographic cascade): ``z = w + Z y``, ``w`` the answer so far, ``Z`` (n, r) an orthonormal
 basis of the free directions, at first the null space of the equalities (``w`` their
 minimum-norm solution). A least-squares level leaves ``C_i z`` unique over its feasible set,
-so it fixes the directions it sets exactly: the right singular vectors of ``C_i Z`` above
+so it fixes the directions it sets: the right singular vectors of ``C_i Z`` above
 ``rank_rtol`` of ``‖C_i‖`` leave ``Z``, the rest stay free. No level carries the rows above
 as constraints, so rows that several levels (and the equalities) share cannot make a level
 rank-deficient or inconsistent; a task the levels above set entirely (two tasks on the same
-rows of one frame) adds nothing and is skipped (``rank`` 0). The inequality rows are the
-limits at every level; below the first level solved, a row that the level above left within
-``tol`` of its bound (its own scale) may go that far past it, no further, which keeps the
-answer so far feasible and lets the backends leave degenerate vertices (the friction
-pyramids of a corner without force are tight all at once).
+rows of one frame) adds nothing and is skipped (``rank`` 0).
+
+A level's own numerical rank is decided on its own scale, ``σ_1(C_i Z)``, as ``lstsq``'s
+``rcond`` (``nullspace``'s ``rcond`` plays that part on its own scale): along a singular
+direction below ``rcond σ_1`` the level has lost rank (the levels above nearly set it) and
+takes no step; the direction stays free for the levels below. Between ``rcond σ_1`` and
+``2 rcond σ_1`` the level takes a fraction ``φ`` of the exact step, rising smoothly from 0 to 1
+(:func:`level_filter`; a damped least-squares step, ``λ_i² = σ_i² (1/φ_i − 1)``, as the
+singularity-robust task priority of Chiaverini 1997), and fixes the direction; above it the
+step is exact. Without it a strict cascade follows an algorithmic singularity (a lower task
+that the levels above nearly determine) with steps of ``1/σ_i``: on the standing humanoid
+(experiments/humanoid_table3) the posture level (legs, torso, left arm) keeps three singular
+values of 1e-4 to 7e-2 of its largest: leg postures that the feet and the centre of mass
+nearly fix, reachable only through the right arm's self-motion with the palm held; the exact
+cascade (``rcond=0``) commands 46 rad/s² at the first tick, thousands from tick 20, and
+fails; a hard cut at ``rcond`` alone completes but jumps to 1000 rad/s² where a direction
+crosses it (docs/solvers.md).
+
+The inequality rows are the limits at every level; below the first level solved, a row that
+the level above left within ``tol`` of its bound (its own scale) may go that far past it, no
+further, which keeps the answer so far feasible and lets the backends leave degenerate
+vertices (the friction pyramids of a corner without force are tight all at once).
 The task levels have semi-definite Hessians: daqp solves them by its proximal-point
 iterations (``eps_prox``; retries in :data:`DAQP_TASK_RETRIES`); backends that need a
 definite Hessian (quadprog) are refused.
@@ -97,15 +114,53 @@ RELAX_TOL_DEFAULT = 1e-9
 #: (unit rows) are constants.
 RANK_RTOL = 1e-10
 
+#: A level's own numerical rank: singular values of its rows on the free directions below
+#: ``RCOND`` of the largest (``σ_1(C_i Z)``) are directions the level has lost (nearly set
+#: by the levels above): the level takes no step along them and leaves them free; from
+#: ``RCOND`` to ``2 RCOND`` the step rises smoothly from none to the exact one
+#: (:func:`level_filter`), so that no direction enters a level with a jump. Measured on the
+#: standing humanoid (experiments/humanoid_table3, bottle, rep 0): the posture level's three
+#: smallest singular values over the run are 2.0e-2–7.5e-2, 2.4e-3–1.2e-2 and 9.6e-5–2.0e-3
+#: of its largest (leg postures that the contacts and the centre of mass nearly fix, left to
+#: the right arm's self-motion with the palm held); taken exactly, the last two need |q̈| in
+#: the thousands (module docstring).
+RCOND = 1e-2
+#: Fractions of the exact step below this are no step (the direction is dropped).
+PHI_MIN = 1e-6
+
+
+def level_filter(s: np.ndarray, scale: float, rank_rtol: float, rcond: float) -> np.ndarray:
+    """``φ`` (k,) in [0, 1]: the fraction of the exact step a level takes along each of its
+    singular directions, ``s`` (k,) its singular values on the free directions (descending),
+    ``scale`` ``‖C_i‖``. ``φ = 0`` at or below ``rank_rtol ‖C_i‖`` (set above) and below
+    ``rcond s_1`` (lost), ``1`` from ``2 rcond s_1`` up, and between them the C¹ step
+    ``3 u² − 2 u³``, ``u = s / (rcond s_1) − 1``; values below :data:`PHI_MIN` are 0."""
+    s = np.asarray(s, dtype=float)
+    phi = np.zeros_like(s)
+    if not s.size or not scale > 0.0:
+        return phi
+    kept = s > rank_rtol * scale
+    phi[kept] = 1.0
+    if rcond > 0.0 and s[0] > 0.0:
+        u = np.clip(s / (rcond * s[0]) - 1.0, 0.0, 1.0)
+        phi = np.where(kept, u * u * (3.0 - 2.0 * u), 0.0)
+        phi[phi < PHI_MIN] = 0.0
+    return phi
+
 
 @register_solver
 class HQPSolver(Solver):
     """A strict hierarchy with inequalities at every level (module docstring).
 
     The hard limits are level 0; each task, in the order of the problem, is a level below
-    them, met as well as the levels above allow (its residual whitened by its covariance);
-    the prior is the last level. Per-task inequality rows are not part of the ``TaskTerm``
-    contract: inequalities are the problem's :class:`Limits`, all at level 0.
+    them, met as well as the levels above allow (its residual whitened by its covariance;
+    directions the level has nearly lost, below ``rcond`` of its own largest singular value,
+    are left to the levels below); the prior is the last level. ``info["levels"]``: per
+    level its name, whitened residual at the end of its level, ``rank`` (the directions it
+    fixed), ``dropped`` (directions below ``rcond``), ``filtered`` (directions it took
+    only in part), KKT residuals and solve time. Per-task inequality rows are not part of
+    the ``TaskTerm`` contract: inequalities are the problem's :class:`Limits`, all at level
+    0.
 
     Parameters
     ----------
@@ -126,10 +181,16 @@ class HQPSolver(Solver):
         The answer is checked against every limit row at ``max(FEASIBILITY_TOL, 2 tol)``.
     rank_rtol : float in (0, 1), optional
         Singular values of a task's whitened rows on the free directions below this
-        fraction of ``‖L_i⁻¹ J_i L_q‖`` are directions the task does not set (default
-        :data:`RANK_RTOL`, 1e-10): a lower level may move the task along them. Larger values
-        keep a strict hierarchy away from near-singular directions (as ``nullspace``'s
-        ``rcond``).
+        fraction of ``‖L_i⁻¹ J_i L_q‖`` are directions the levels above already set
+        (default :data:`RANK_RTOL`, 1e-10, rounding): the task takes no step there and a
+        lower level may move it along them.
+    rcond : float, 0 or in (0, 0.5), optional
+        The level's own numerical rank (default :data:`RCOND`, 1e-2): along singular
+        directions of its rows on the free directions below ``rcond σ_1`` (``σ_1`` the
+        largest) it takes no step and leaves them free; from ``rcond σ_1`` to
+        ``2 rcond σ_1`` a fraction of the exact step that rises smoothly from 0 to 1
+        (:func:`level_filter`), above it the exact step. 0: the exact cascade (every
+        direction above ``rank_rtol`` exactly, however near-singular).
 
     Raises
     ------
@@ -155,6 +216,7 @@ class HQPSolver(Solver):
         time_limit: float | None = 1.0,
         tol: float | None = None,
         rank_rtol: float = RANK_RTOL,
+        rcond: float = RCOND,
     ):
         if not isinstance(backend, str) or backend not in qpsolvers.available_solvers:
             raise UnknownNameError(
@@ -177,6 +239,14 @@ class HQPSolver(Solver):
         self.backend_options = dict(backend_options or {})
         self.time_limit = None if time_limit is None else as_positive("time_limit", time_limit)
         self.rank_rtol = as_fraction("rank_rtol", rank_rtol)
+        if not isinstance(rcond, bool) and isinstance(rcond, int | float) and rcond == 0:
+            self.rcond = 0.0  # the exact cascade (every direction above rank_rtol, unfiltered)
+        else:
+            self.rcond = as_fraction("rcond", rcond)
+            if not self.rcond < 0.5:
+                raise InvalidInputError(
+                    "rcond", f"expected 0 or a value in (0, 0.5), got {rcond!r}"
+                )
         self.tol = (
             RELAX_TOL.get(backend, RELAX_TOL_DEFAULT) if tol is None else as_fraction("tol", tol)
         )
@@ -223,17 +293,32 @@ class HQPSolver(Solver):
                 M = C @ Z  # (m, r): the task's rows on what the levels above leave free
                 _U, s, Vt = np.linalg.svd(M, full_matrices=True)
                 scale = float(np.linalg.norm(C, 2)) if C.size else 0.0
-                k = int(np.count_nonzero(s > self.rank_rtol * scale)) if scale > 0.0 else 0
+                phi = level_filter(s, scale, self.rank_rtol, self.rcond)
+                k = int(np.count_nonzero(phi > 0.0))  # phi is non-increasing along s
+                dropped = int(np.count_nonzero(s > self.rank_rtol * scale)) - k
+                filtered = int(np.count_nonzero(phi[:k] < 1.0))
                 if k == 0:  # the levels above (or nothing) set every direction of this task
                     report.append(
-                        {"name": name, "residual": float(np.linalg.norm(C @ w - d)), "rank": 0}
+                        {
+                            "name": name,
+                            "residual": float(np.linalg.norm(C @ w - d)),
+                            "rank": 0,
+                            "dropped": dropped,
+                            "filtered": 0,
+                        }
                     )
                     continue
                 sc = s[0] ** 2
                 e = d - C @ w
-                H = (M.T @ M) / sc
-                f = -(M.T @ e) / sc
-                norm_H = float(np.sqrt(np.sum(s**4)) / sc)  # ‖MᵀM‖_F / σ_max²
+                # the level's objective on its k directions (right singular vectors v_i of
+                # M): ½ Σ_i (s_i² / φ_i) (v_iᵀ y)² − s_i (u_iᵀ e) (v_iᵀ y), whose minimiser
+                # takes φ_i of the exact step u_iᵀ e / s_i along v_i (φ_i = 1: exact)
+                Vk = Vt[:k]
+                hk = s[:k] ** 2 / phi[:k]
+                R = Vk * np.sqrt(hk / sc)[:, None]  # (k, r): H = RᵀR, a Gram matrix
+                H = R.T @ R
+                f = -Vk.T @ (s[:k] * (_U[:, :k].T @ e)) / sc
+                norm_H = float(np.sqrt(np.sum(hk**2)) / sc)  # ‖H‖_F
                 caller = self._task_qp
             else:
                 if r == 0:
@@ -261,6 +346,8 @@ class HQPSolver(Solver):
             if C is not None:
                 entry["residual"] = float(np.linalg.norm(C @ w - d))
                 entry["rank"] = k
+                entry["dropped"] = dropped
+                entry["filtered"] = filtered
                 Z = Z @ Vt[k:].T  # (n, r - k): fix the k directions this task sets
             else:
                 entry["rank"] = r
