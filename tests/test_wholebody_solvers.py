@@ -433,3 +433,37 @@ def test_qp_nullspace_form_equals_cvxpy_with_active_inequalities(seed):
     assert kept.info["form"] != "nullspace"
     assert rel(sol.qdd, kept.qdd) < 1e-8
     assert np.sum(np.abs(G @ sol.qdd - h) < 1e-9 * (1 + np.abs(h))) >= 1  # some row binds
+
+
+def test_eliminated_forms_hand_on_what_they_cannot_take():
+    """A semi-definite prior (no square root) and a task covariance that is not positive
+    definite are not taken by the eliminated forms: ``bayesian`` answers on its other paths
+    (the rows held), ``qp`` raises the typed error naming the covariance, as without
+    equality rows."""
+    from wbc.errors import NotPSDError
+
+    rng = np.random.default_rng(8)
+    p = with_equalities(rng, n=12, r=3)
+    V = np.linalg.qr(rng.standard_normal((12, 12)))[0]
+    # no spread along V[:, 0], which the rows do not fix (A V[:, 0] = 0 after projecting)
+    A = p.limits.A - np.outer(p.limits.A @ V[:, 0], V[:, 0])
+    cov = V @ np.diag(np.r_[0.0, rng.uniform(0.5, 2.0, 11)]) @ V.T
+    cov = 0.5 * (cov + cov.T)
+    q = Problem(Gaussian(p.prior.mean, cov), p.tasks, Limits(A=A, b=p.limits.b))
+    x = np.empty(q.n)
+    status, _, _ = _kernels.eq_nullspace(
+        q.mu_q, q.Sq, np.ascontiguousarray(A), q.limits.b, q.J, q.b, q.S, x
+    )
+    assert status == _kernels.NOT_POSITIVE_DEFINITE
+    sol = get_solver("bayesian").solve(q)
+    assert sol.info["form_used"] != "nullspace_covariance"
+    assert sol.info["equality_residual"] <= 1e-9
+    with pytest.raises(NotPSDError) as err:
+        get_solver("qp").solve(q)
+    assert err.value.param == "problem.prior.cov"
+    t = p.tasks[0]
+    flat = TaskTerm(t.name, t.J, t.bias, Gaussian(t.target.mean, np.zeros((t.dim, t.dim))))
+    r = Problem(p.prior, [flat, *p.tasks[1:]], p.limits)
+    with pytest.raises(NotPSDError) as err:
+        get_solver("qp").solve(r)
+    assert err.value.param == "problem.tasks[0].target.cov"
