@@ -33,6 +33,7 @@ ERROR_BOUND_TOL = 1e-5
 AGREEMENT_TOL = 1e-9
 _COVARIANCES = {None: 0, "posterior": 1, "sampled": 2}
 _bayes_one_step, _OK = _kernels.bayes_one_step, _kernels.OK
+_posterior_cov, _empty = _kernels.posterior_cov, np.empty
 
 
 @register_solver
@@ -88,8 +89,17 @@ class BayesianSolver(Solver):
 
     def solve(self, problem: Problem) -> Solution:
         p = problem
-        if p.limits is None and not self._recursive:  # the control loop's path
-            return _one_step(p, self._mode, p)
+        if p.limits is None and not self._recursive:  # the control loop's path, inline
+            mu = p.mu_q
+            qdd = _empty(mu.shape[0])
+            status, eta = _bayes_one_step(mu, p.Sq, p.J, p.b, p.S, qdd)
+            if status == _OK and eta <= ETA_TOL:
+                info = {"form": "one_step", "form_used": "covariance", "eta": eta}
+                if self._mode:
+                    args = (p.Sq, p.J, p.S, self._mode == 2)
+                    return optimal_solution(qdd, _posterior_cov, info, args)
+                return optimal_solution(qdd, None, info)
+            return _one_step(p, self._mode, p)  # its fallbacks and refusals
         eq = False
         if p.limits is not None:
             if has_inequalities(p.limits):
@@ -178,7 +188,7 @@ class BayesianSolver(Solver):
             if err <= AGREEMENT_TOL:
                 return Solution(qdd, cov if self._mode else None, "optimal", info)
         info["form_used"] = ref.info["form_used"]
-        return Solution(ref.qdd, ref._cov_fn or ref._cov, "optimal", info)
+        return ref._same_cov(ref.qdd, info)
 
 
 def _one_step(p: Problem | Arrays, mode: int, problem: Problem) -> Solution:
@@ -191,15 +201,10 @@ def _one_step(p: Problem | Arrays, mode: int, problem: Problem) -> Solution:
     qdd = np.empty(mu.shape[0])
     status, eta = _bayes_one_step(mu, p.Sq, p.J, p.b, p.S, qdd)
     if status == _OK and eta <= ETA_TOL:
-        if mode:
-            sampled = mode == 2
-
-            def cov():
-                return _kernels.posterior_cov(p.Sq, p.J, p.S, sampled)
-        else:
-            cov = None
         info = {"form": "one_step", "form_used": "covariance", "eta": eta}
-        return optimal_solution(qdd, cov, info)
+        if mode:
+            return optimal_solution(qdd, _posterior_cov, info, (p.Sq, p.J, p.S, mode == 2))
+        return optimal_solution(qdd, None, info)
     tried = {"covariance": eta}
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         for res in _stacked.robust(p):

@@ -612,7 +612,7 @@ class Solution:
     info : solver-specific diagnostics: per-task condition numbers, residuals, the backend.
     """
 
-    __slots__ = ("_cov", "_cov_fn", "info", "qdd", "status")
+    __slots__ = ("_cov", "_cov_args", "_cov_fn", "info", "qdd", "status")
 
     def __init__(
         self, qdd: np.ndarray, cov=None, status: str = "optimal", info: dict[str, Any] | None = None
@@ -622,14 +622,19 @@ class Solution:
             self._cov, self._cov_fn = None, cov
         else:
             self._cov, self._cov_fn = cov, None
+        self._cov_args = ()
         self.status = status
         self.info = {} if info is None else info
 
     @property
     def cov(self) -> np.ndarray | None:
         if self._cov_fn is not None:
-            self._cov, self._cov_fn = self._cov_fn(), None
+            self._cov, self._cov_fn = self._cov_fn(*self._cov_args), None
         return self._cov
+
+    def _same_cov(self, qdd: np.ndarray, info: dict[str, Any]) -> Solution:
+        """Another optimal Solution with this one's covariance (computed or not yet)."""
+        return optimal_solution(qdd, self._cov_fn, info, self._cov_args, self._cov)
 
     def __repr__(self) -> str:
         return f"Solution(status={self.status!r}, n={self.qdd.shape[0]})"
@@ -638,14 +643,17 @@ class Solution:
 _new = object.__new__
 
 
-def optimal_solution(qdd: np.ndarray, cov_fn, info: dict[str, Any]) -> Solution:
-    """``Solution(qdd, cov_fn, "optimal", info)`` for a solver's hot path: ``cov_fn`` a
-    function computing the covariance on first access, or None; no argument inspection
-    (about 0.05 µs less per solve)."""
+def optimal_solution(
+    qdd: np.ndarray, cov_fn, info: dict[str, Any], cov_args: tuple = (), cov=None
+) -> Solution:
+    """``Solution(qdd, ..., "optimal", info)`` for a solver's hot path: the covariance is
+    ``cov_fn(*cov_args)``, computed on first access (no function object is made per solve:
+    about 0.1 µs), or ``cov`` where ``cov_fn`` is None; no argument inspection."""
     sol = _new(Solution)
     sol.qdd = qdd
-    sol._cov = None
+    sol._cov = cov
     sol._cov_fn = cov_fn
+    sol._cov_args = cov_args
     sol.status = "optimal"
     sol.info = info
     return sol
