@@ -199,3 +199,34 @@ def test_cells():
     assert len(cells) == (len(scene.CONTACTS) + 1) * len(scene.OBJECTS) * 2
     assert len({tuple(c) for c in cells}) == len(cells)
     assert sum("support=false" in c for c in cells) == len(scene.OBJECTS) * 2
+
+
+def test_damper_bounds_are_consistent_and_keep_a_joint_inside():
+    """The velocity-damper bounds: lo <= hi for any state (inside, at, far beyond a limit), and
+    a double integrator pushed against a limit at full speed under them stays inside the
+    shrunk range and comes to rest at its edge (the closed form: q_max - margin), where the
+    one-step form of wbc.solvers.joint_limits asks for a stop of q̇ / dt in the last step."""
+    from experiments.v_d_standing.limits import damper_velocity_bounds
+    from wbc.solvers import joint_limits
+
+    rng = np.random.default_rng(0)
+    q_min, q_max, vmax = np.full(200, -0.4), np.full(200, 0.4), np.full(200, 3.0)
+    q = rng.uniform(-2.0, 2.0, 200)
+    lo, hi = damper_velocity_bounds(q, 0 * q, q_min, q_max, vmax, horizon=0.1, margin=0.02)
+    assert np.all(lo <= hi) and np.all(np.abs(lo) <= vmax) and np.all(np.abs(hi) <= vmax)
+    far = q > 0.4 + 0.3 + 0.02  # beyond q_max by more than vmax * horizon
+    assert np.allclose(hi[far], -3.0) and np.allclose(lo[far], -3.0)
+    dt, x, v, peak = 0.004, np.zeros(1), np.full(1, 2.5), 0.0
+    for _ in range(500):
+        lo, hi = damper_velocity_bounds(x, v, [-0.4], [0.4], [3.0], horizon=0.1, margin=0.02)
+        a = np.clip(1e3, (lo - v) / dt, (hi - v) / dt)  # push up as hard as allowed
+        x, v = x + v * dt + 0.5 * a * dt**2, v + a * dt
+        peak = max(peak, float(x[0]))
+    assert peak <= 0.38 + 1e-12 and x[0] == pytest.approx(0.38, abs=1e-3)
+    one = joint_limits([0.396], [2.5], dt, q_min=[-0.4], q_max=[0.4])
+    assert one.qdd_max[0] < -2.5 / dt  # the one-step form: stop within a step
+
+
+def test_limit_form_checked():
+    with pytest.raises(InvalidInputError, match=r"limits\.form"):
+        reproduce.check(reproduce.default_config(**{"limits.form": "soft"}))

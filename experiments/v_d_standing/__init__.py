@@ -42,7 +42,7 @@ EXPERIMENT = Experiment(
     run_cell=report.run_cell,
     report=report.report,
     describe=report.describe,
-    version=1,
+    version=2,
     not_in_key=("n_reproductions",),
     doc=__doc__,
 )

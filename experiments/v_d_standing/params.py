@@ -15,6 +15,7 @@ class PostureParams:
     # and roll (they keep their home angles: the lean is the torso's pitch; a free torso yaw
     # turns the right shoulder forward to its joint limit, which the controller's model
     # lacks, and the robot collapses, measured)
+    stiff_left_elbow: bool = True  # with support: the left elbow gets leg_cov (its home angle)
     upper_cov: float = 10.0  # ... on the torso and the arms (weak: the hands' ProMPs lead;
     # at 1 or 100 the right hand's reach stops 19-26 cm short, measured)
 
@@ -23,7 +24,11 @@ class PostureParams:
 class HoldParams:
     kp: float = 100.0  # [1/s^2] once the hand is down: an attractor of its orientation at
     # the touch (a point contact leaves the hand free to turn about it: it rolls off)
-    cov: float = 1e-2  # [rad^2/s^4]
+    cov: float = 100.0  # [rad^2/s^4] weak (chosen on seed 1, 1 reproduction per row: with
+    # 1e-2 the held orientation, with the hand anchored and the torso still leaning for the
+    # right hand's reach, folds the left arm into its elbow and wrist limits and puts the
+    # forearm on the table; 6 of 9 rows fell under qp, 6 under bayesian; with 100, 1 of 9 under
+    # qp, 3 under bayesian; with 1e4, 4 under bayesian)
 
 
 @dataclass
@@ -47,6 +52,16 @@ class DemoParams:
 
 
 @dataclass
+class LimitParams:
+    form: str = "damper"  # damper: velocity dampers (experiments.v_d_standing.limits);
+    # one_step: wbc.solvers.joint_limits (the acceleration form over one control step)
+    horizon: float = 0.1  # [s] damper: the velocity after a step <= the distance left / this
+    margin: float = 0.02  # [rad] damper: the limits are kept this far inside the model's
+    free: list = field(default_factory=lambda: ["l_wrist"])  # damper: joints (names containing
+    # one of these) without limit rows: their mechanical stops are left to carry the load
+
+
+@dataclass
 class StandingParams:
     contact: str = "blue"  # blue | green | red: the left hand's support location
     object: str = "marker"  # marker | ball | cake: the right hand's target
@@ -66,6 +81,7 @@ class StandingParams:
     # default, one contact's share of the weight (m |g| / 8 = 35 N)
     joint_limits: bool = True  # the joints' position and velocity limits as inequalities
     # (solvers with inequalities only: qp, hqp; bayesian cannot express them)
+    limits: LimitParams = field(default_factory=lambda: LimitParams())
     contact_kp: float = 100.0  # [1/s^2] contact stabilisation (kd = 2 sqrt(kp))
     fall_drop: float = 0.10  # [m] a fall: the base this far below its standing height
     after_fall: float = 0.3  # [s] simulated after a fall before the run stops

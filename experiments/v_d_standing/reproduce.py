@@ -29,11 +29,13 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from experiments.v_d_standing import scene
+from experiments.v_d_standing.limits import damper_limits
 from wbc.control import WholeBodyController
 from wbc.demonstrations import smooth_path
 from wbc.errors import InvalidInputError, WbcError
 from wbc.promp import DEFAULT_PRIORITY_GAINS, ProMP, ProMPController
 from wbc.robots import ContactSet, PointContact, _icub_standing
+from wbc.solvers import get_solver
 from wbc.tasks import DefaultPrior, FrameProMPTask, OrientationAttractor, Posture
 
 SAMPLE_RATE = 100.0  # [Hz] of the demonstrations
@@ -57,6 +59,10 @@ def check(cfg: DictConfig) -> None:
     for key in ("dt", "duration_left", "duration_right", "settle", "fall_drop", "mu"):
         if not float(cfg[key]) > 0:
             raise InvalidInputError(key, f"expected a positive value, got {cfg[key]}")
+    if cfg.limits.form not in ("damper", "one_step"):
+        raise InvalidInputError(
+            "limits.form", f"expected 'damper' or 'one_step', got {cfg.limits.form!r}"
+        )
     if cfg.n_reproductions < 1:
         raise InvalidInputError("n_reproductions", f"expected >= 1, got {cfg.n_reproductions}")
     if cfg.rep < 0:
@@ -204,7 +210,10 @@ def controller(cfg: DictConfig, robot, q0: np.ndarray, state: dict | None = None
             )
         )
     names = model.actuated_joint_names
-    stiff = STIFF + (("l_elbow",) if cfg.support else ("l_shoulder", "l_elbow", "l_wrist"))
+    if cfg.support:
+        stiff = STIFF + (("l_elbow",) if cfg.posture.stiff_left_elbow else ())
+    else:
+        stiff = STIFF + ("l_shoulder", "l_elbow", "l_wrist")
     if cfg.posture.free_hips:
         stiff = tuple(j for j in stiff if j != "hip_pitch")
     legs = np.array([any(j in n for j in stiff) for n in names])
@@ -221,6 +230,19 @@ def controller(cfg: DictConfig, robot, q0: np.ndarray, state: dict | None = None
         kd=2.0 * math.sqrt(cfg.contact_kp),
     )
     options = OmegaConf.to_container(cfg.solver.options, resolve=True) or {}
+    damper = cfg.joint_limits and cfg.limits.form == "damper"
+    if damper and get_solver(cfg.solver.name, **options).supports_limits:
+        nu = int(model.n_base)
+        free = np.array([any(j in n for j in cfg.limits.free) for n in names])
+        limits = damper_limits(
+            model.nv + contacts.nf,
+            nu,
+            horizon=cfg.limits.horizon,
+            margin=cfg.limits.margin,
+            free=free,
+        )
+    else:
+        limits = None
     ctrl = WholeBodyController(
         model,
         DefaultPrior(kd=cfg.prior.kd, sigma=cfg.prior.sigma),
@@ -231,7 +253,8 @@ def controller(cfg: DictConfig, robot, q0: np.ndarray, state: dict | None = None
         active=FEET,
         solver_options=options,
         force_sigma=cfg.force_sigma if cfg.force_sigma > 0 else None,
-        joint_limits=cfg.joint_limits,
+        joint_limits=bool(cfg.joint_limits and not damper),
+        limits=limits,
     )
     return ctrl, prims
 
