@@ -230,3 +230,23 @@ def test_damper_bounds_are_consistent_and_keep_a_joint_inside():
 def test_limit_form_checked():
     with pytest.raises(InvalidInputError, match=r"limits\.form"):
         reproduce.check(reproduce.default_config(**{"limits.form": "soft"}))
+
+
+def test_limit_damper_task_targets_the_bound_it_passes():
+    """LimitDamper: a joint between its damper bounds has no say (the idle variance, zero
+    mean); one past a bound is sent back onto it in one step, (v - q̇) / dt, with ``cov``."""
+    from experiments.v_d_standing.limits import LimitDamper, damper_velocity_bounds
+
+    lim = dict(q_min=[-1.0, -1.0, -1.0], q_max=[1.0, 1.0, 1.0], qd_max=[5.0, 5.0, 5.0])
+    task = LimitDamper("lim", ["a", "b", "c"], dt=0.004, horizon=0.1, margin=0.02, cov=1e-4, **lim)
+    x, xd = np.array([0.0, 0.95, -0.97]), np.array([0.5, 0.5, -0.3])
+    g = task.compute_target(0.0, x, xd)
+    lo, hi = damper_velocity_bounds(x, xd, *lim.values(), horizon=0.1, margin=0.02)
+    assert hi[1] == pytest.approx(0.3) and lo[2] == pytest.approx(-0.1)
+    assert g.mean[0] == 0.0 and g.cov[0, 0] == 1e8
+    assert g.mean[1] == pytest.approx((0.3 - 0.5) / 0.004) and g.cov[1, 1] == 1e-4
+    assert g.mean[2] == pytest.approx((-0.1 + 0.3) / 0.004) and g.cov[2, 2] == 1e-4
+    with pytest.raises(InvalidInputError, match="q_max"):
+        LimitDamper(
+            "lim", ["a"], [0.0], [1.0, 2.0], [1.0], dt=0.004, horizon=0.1, margin=0.0, cov=1.0
+        )

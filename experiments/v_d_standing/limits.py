@@ -19,7 +19,8 @@ import numpy as np
 
 from wbc._validation import as_positive
 from wbc.errors import InvalidInputError
-from wbc.solvers import Limits
+from wbc.solvers import Gaussian, Limits
+from wbc.tasks import JointTask
 
 
 def damper_velocity_bounds(q, qd, q_min, q_max, qd_max, *, horizon: float, margin: float):
@@ -69,3 +70,74 @@ def damper_limits(nx: int, nu: int, *, horizon: float, margin: float, free=None)
         return Limits(qdd_min=lo, qdd_max=hi)
 
     return limits
+
+
+class LimitDamper(JointTask):
+    """The velocity dampers as a task, for a solver without inequalities (``bayesian``).
+
+    Every tick, a joint whose velocity ``q̇`` is beyond its damper bounds
+    (:func:`damper_velocity_bounds`, ``v_lo ≤ q̇ ≤ v_hi``) gets the target
+    ``q̈* = (v − q̇) / dt`` (``v`` the bound it passes: back onto it in one step) with the
+    variance ``cov``; the others get ``q̈* = 0`` with the variance ``idle_cov`` (no say). A
+    Gaussian term cannot be one-sided: what it cannot express is the inequality itself
+    (between the bounds the joint is free, past one it is pulled back as hard as ``cov``
+    says, never exactly), and a joint can overshoot a bound by one tick's acceleration.
+
+    Parameters
+    ----------
+    name : str
+    joints : sequence of str
+        Actuated joints (names).
+    q_min, q_max, qd_max : (k,) [rad], [rad/s]
+        Their limits.
+    dt : float
+        Control step [s].
+    horizon, margin : float
+        [s], [rad]: see :func:`damper_velocity_bounds`.
+    cov : float
+        [rad²/s⁴] variance of a row past its bound.
+    idle_cov : float
+        [rad²/s⁴] variance of the other rows (default 1e8).
+    """
+
+    def __init__(
+        self,
+        name: str,
+        joints,
+        q_min,
+        q_max,
+        qd_max,
+        *,
+        dt: float,
+        horizon: float,
+        margin: float,
+        cov: float,
+        idle_cov: float = 1e8,
+        active=None,
+    ):
+        super().__init__(name, list(joints), active=active)
+        k = len(self.joints)
+        self._lim = [np.asarray(a, dtype=float).reshape(-1) for a in (q_min, q_max, qd_max)]
+        for key, a in zip(("q_min", "q_max", "qd_max"), self._lim, strict=True):
+            if a.shape != (k,):
+                raise InvalidInputError(key, f"expected ({k},) for {k} joints, got {a.shape}")
+        self._dt = as_positive("dt", dt)
+        self._horizon = as_positive("horizon", horizon)
+        self._margin = float(margin)
+        self._cov = as_positive("cov", cov)
+        self._idle = as_positive("idle_cov", idle_cov)
+        damper_velocity_bounds(self._lim[0], 0.0, *self._lim, horizon=horizon, margin=margin)
+        self.n_binding = 0  # ticks with at least one row past its bound
+
+    def compute_target(self, t: float, x: np.ndarray, xd: np.ndarray) -> Gaussian:
+        v_lo, v_hi = damper_velocity_bounds(
+            x, xd, *self._lim, horizon=self._horizon, margin=self._margin
+        )
+        mean = np.zeros(x.shape[0])
+        var = np.full(x.shape[0], self._idle)
+        hi, lo = xd > v_hi, xd < v_lo
+        mean[hi] = (v_hi[hi] - xd[hi]) / self._dt
+        mean[lo] = (v_lo[lo] - xd[lo]) / self._dt
+        var[hi | lo] = self._cov
+        self.n_binding += bool((hi | lo).any())
+        return Gaussian(mean, np.diag(var), name=self.name)

@@ -57,6 +57,10 @@ class LimitParams:
     # one_step: wbc.solvers.joint_limits (the acceleration form over one control step)
     horizon: float = 0.1  # [s] damper: the velocity after a step <= the distance left / this
     margin: float = 0.02  # [rad] damper: the limits are kept this far inside the model's
+    soft: bool = False  # damper, solvers without inequalities (bayesian): the dampers as a
+    # task (experiments.v_d_standing.limits.LimitDamper) of variance soft_cov (off: on seed 1,
+    # 2 reproductions per row, 11 of 18 supported reproductions stood with it, 13 without)
+    soft_cov: float = 1e-4  # [rad^2/s^4]
     free: list = field(default_factory=lambda: ["l_wrist"])  # damper: joints (names containing
     # one of these) without limit rows: their mechanical stops are left to carry the load
 
@@ -80,7 +84,7 @@ class StandingParams:
     force_sigma: float = 0.0  # [N] std of the force prior per contact; 0: the controller's
     # default, one contact's share of the weight (m |g| / 8 = 35 N)
     joint_limits: bool = True  # the joints' position and velocity limits as inequalities
-    # (solvers with inequalities only: qp, hqp; bayesian cannot express them)
+    # (solvers with inequalities only: qp, hqp; bayesian cannot express them: limits.soft)
     limits: LimitParams = field(default_factory=lambda: LimitParams())
     contact_kp: float = 100.0  # [1/s^2] contact stabilisation (kd = 2 sqrt(kp))
     fall_drop: float = 0.10  # [m] a fall: the base this far below its standing height

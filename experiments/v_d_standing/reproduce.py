@@ -29,7 +29,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from experiments.v_d_standing import scene
-from experiments.v_d_standing.limits import damper_limits
+from experiments.v_d_standing.limits import LimitDamper, damper_limits
 from wbc.control import WholeBodyController
 from wbc.demonstrations import smooth_path
 from wbc.errors import InvalidInputError, WbcError
@@ -231,9 +231,10 @@ def controller(cfg: DictConfig, robot, q0: np.ndarray, state: dict | None = None
     )
     options = OmegaConf.to_container(cfg.solver.options, resolve=True) or {}
     damper = cfg.joint_limits and cfg.limits.form == "damper"
+    free = np.array([any(j in n for j in cfg.limits.free) for n in names])
+    limits = None
     if damper and get_solver(cfg.solver.name, **options).supports_limits:
         nu = int(model.n_base)
-        free = np.array([any(j in n for j in cfg.limits.free) for n in names])
         limits = damper_limits(
             model.nv + contacts.nf,
             nu,
@@ -241,8 +242,21 @@ def controller(cfg: DictConfig, robot, q0: np.ndarray, state: dict | None = None
             margin=cfg.limits.margin,
             free=free,
         )
-    else:
-        limits = None
+    elif damper and cfg.limits.soft:  # a solver without inequalities: the dampers as a task
+        keep = np.flatnonzero(~free)
+        tasks.append(
+            LimitDamper(
+                "limits",
+                [names[i] for i in keep],
+                np.asarray(model.q_min)[7:][keep],
+                np.asarray(model.q_max)[7:][keep],
+                np.asarray(model.qd_max)[6:][keep],
+                dt=dt,
+                horizon=cfg.limits.horizon,
+                margin=cfg.limits.margin,
+                cov=cfg.limits.soft_cov,
+            )
+        )
     ctrl = WholeBodyController(
         model,
         DefaultPrior(kd=cfg.prior.kd, sigma=cfg.prior.sigma),

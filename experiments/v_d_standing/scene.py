@@ -51,10 +51,13 @@ SOLE_BODIES = _icub_standing.SOLES
 #: ahead of the feet (measured), which the fall criterion counts as a fall.
 PAD_HEIGHT = 0.06
 PAD_HALF = 0.05
-#: [m] the pad's centre is this far ahead (+x) of its location (3 cm: the hand lands on the
-#: pad's back edge and rolls off it, measured; 0: the forearm may land on the pad behind the
-#: hand, which counts as a fall)
-PAD_AHEAD = 0.0
+#: [m] the pad's centre is this far ahead (+x) of its location, so that the pad's back edge is
+#: clear of the forearm, which slopes down from the wrist to the elbow (chosen on seed 1, 2
+#: reproductions per row, with the weak orientation hold: at 0 the left forearm landed on the
+#: red pad behind the hand in 3 of 4 red–marker/red–cake reproductions under bayesian and qp;
+#: at 0.015 in none; at 0.03, with the strong hold of before, the hand landed on the back
+#: edge and rolled off)
+PAD_AHEAD = 0.015
 #: The pads are grippy mats: MuJoCo contact dimension 6 (sliding, torsional and rolling
 #: friction) with these coefficients (sliding, torsional [m], rolling [m]); on a plain
 #: condim-3 surface the hand's box edge creeps and rolls under the support load (2-3 cm/s,
