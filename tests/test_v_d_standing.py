@@ -250,3 +250,40 @@ def test_limit_damper_task_targets_the_bound_it_passes():
         LimitDamper(
             "lim", ["a"], [0.0], [1.0, 2.0], [1.0], dt=0.004, horizon=0.1, margin=0.0, cov=1.0
         )
+
+
+def test_nearest_inside_a_rectangle():
+    """The nearest point of the shrunk rectangle [0, 2] x [0, 1] (margin 0.1) in closed form:
+    the point clipped to [0.1, 1.9] x [0.1, 0.9]."""
+    from experiments.v_d_standing.balance import nearest_inside
+
+    rect = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [0.0, 1.0]])
+    rng = np.random.default_rng(3)
+    for p in rng.uniform(-1.0, 3.0, (200, 2)):
+        expect = np.clip(p, [0.1, 0.1], [1.9, 0.9])
+        assert nearest_inside(p, rect, 0.1) == pytest.approx(expect, abs=1e-8)
+    with pytest.raises(InvalidInputError, match="margin"):
+        nearest_inside([0.0, 0.0], rect, 0.6)
+
+
+def test_balance_task_pulls_only_when_the_capture_point_leaves():
+    """SupportBalance on the standing iCub at rest (capture point = centre of mass): no say
+    with the feet's polygon around it; given a polygon behind it, a pull of kp (p - xi)
+    towards the polygon's nearest shrunk point, with its variance."""
+    from experiments.v_d_standing.balance import SupportBalance, nearest_inside
+
+    robot = scene.robot(())
+    model = robot.model
+    model.update(robot.q_home, np.zeros(model.nv))
+    feet = lambda m: np.array([m.frame_position(f)[:2] for f in FEET])  # noqa: E731
+    task = SupportBalance("balance", feet, kp=10.0, cov=1e-2, margin=0.02)
+    term = task.compute_term(model, 0.0)
+    assert np.allclose(term.target.mean, 0.0) and np.allclose(np.diag(term.target.cov), 1e8)
+    behind = lambda m: feet(m) - [0.3, 0.0]  # noqa: E731
+    task = SupportBalance("balance", behind, kp=10.0, cov=1e-2, margin=0.02)
+    term = task.compute_term(model, 0.0)
+    c = model.com()[:2]
+    p = nearest_inside(c, behind(model), 0.02)
+    assert term.target.mean == pytest.approx(10.0 * (p - c))
+    assert term.target.mean[0] < 0 and np.allclose(np.diag(term.target.cov), 1e-2)
+    assert task.n_binding == 1

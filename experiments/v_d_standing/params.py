@@ -32,6 +32,20 @@ class HoldParams:
 
 
 @dataclass
+class BalanceParams:
+    on: bool = True  # the balance task (experiments.v_d_standing.balance.SupportBalance):
+    # the capture point of the centre of mass kept inside the support polygon (feet, and the
+    # hand once down). On seed 1, 2 reproductions per row: with support 13/18 (bayesian) and
+    # 18/18 (qp) reproductions stood with it and without it; without support all fell both
+    # ways (bayesian's right hand then ends 10-30 cm from the object instead of 34-86 cm)
+    unsupported: bool = True  # ... also in the reach without support (the same controller
+    # in both rows; it does not keep the unsupported reach up)
+    kp: float = 10.0  # [1/s^2]
+    cov: float = 1e-2  # [m^2/s^4] (as humanoid_table3's centre-of-mass task)
+    margin: float = 0.02  # [m]
+
+
+@dataclass
 class PriorParams:
     kd: float = 0.0  # [1/s] DefaultPrior: q̈ ~ N(-kd q̇, sigma^2 I)
     sigma: float = 10.0  # [rad/s^2] (at 10 the ProMP tasks barely move the arms)
@@ -93,4 +107,5 @@ class StandingParams:
     posture: PostureParams = field(default_factory=PostureParams)
     prior: PriorParams = field(default_factory=PriorParams)
     hold: HoldParams = field(default_factory=HoldParams)
+    balance: BalanceParams = field(default_factory=BalanceParams)
     demos: DemoParams = field(default_factory=DemoParams)

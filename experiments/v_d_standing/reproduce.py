@@ -224,6 +224,19 @@ def controller(cfg: DictConfig, robot, q0: np.ndarray, state: dict | None = None
         for name, value in LEFT_REST.items():
             q_ref[names.index(name)] = value
     tasks.append(Posture("posture", q_ref, kp=kp, cov=cov))
+    if cfg.balance.on and (cfg.support or cfg.balance.unsupported):
+        from experiments.v_d_standing.balance import SupportBalance
+
+        where = state.setdefault("support", [None])
+
+        def polygon(m):
+            pts = [m.frame_position(f)[:2] for f in FEET]
+            if where[0] is not None:
+                pts.append(m.frame_position(where[0])[:2])
+            return np.array(pts)
+
+        b = cfg.balance
+        tasks.append(SupportBalance("balance", polygon, kp=b.kp, cov=b.cov, margin=b.margin))
     contacts = ContactSet(
         [PointContact(f, cfg.mu) for f in (*FEET, *HAND)],
         kp=cfg.contact_kp,
@@ -348,6 +361,7 @@ def reproduce(cfg: DictConfig) -> dict:
             where = np.mean([x for _, x in on_table], axis=0)
             d = [np.linalg.norm(model.frame_position(f) - where) for f in HAND]
             support = HAND[int(np.argmin(d))]
+            state.setdefault("support", [None])[0] = support
             state["grip"][0] = model.frame_rotation("l_hand")
             ctrl.set_active((*FEET, support))
             state["touched"][0] = True
