@@ -387,6 +387,12 @@ def reproduce(cfg: DictConfig) -> dict:
     outside = np.flatnonzero(R[:, 3] < 0.0)
     exit_k = int(outside[0]) if outside.size else None
     held = bool(R[-1, 8]) if len(R) else False
+    # the joints at (within 0.01 rad of) or beyond a limit at the end: the left wrist's
+    # mechanical stops carry part of the support load (limits.free)
+    names = model.actuated_joint_names
+    qa = np.asarray(plant.q)[7:]
+    lo, hi = np.asarray(model.q_min)[7:], np.asarray(model.q_max)[7:]
+    at_stop = [n for n, q, a, b in zip(names, qa, lo, hi, strict=True) if min(q - a, b - q) < 0.01]
     return {
         "contact": str(cfg.contact) if cfg.support else "none",
         "object": str(cfg.object),
@@ -414,6 +420,7 @@ def reproduce(cfg: DictConfig) -> dict:
         "com_exit_s": float(R[exit_k, 0]) if exit_k is not None else None,
         "com_exit_xy": R[exit_k, 1:3] if exit_k is not None else None,
         "cone_violation_pct": 100.0 * cone / max(n_ticks, 1),
+        "joints_at_stop": at_stop,
         "n_ticks": n_ticks,
         "trace": {
             "t": R[::TRACE_STRIDE, 0],
