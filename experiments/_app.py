@@ -24,9 +24,13 @@ schema, the cells it runs, one cell's run, its report); this module owns everyth
 
 from __future__ import annotations
 
+import ast
+import dataclasses
 import fcntl
 import hashlib
 import importlib
+import inspect
+import io
 import json
 import logging
 import math
@@ -36,8 +40,11 @@ import pkgutil
 import re
 import shutil
 import sys
+import textwrap
 import threading
 import time
+import tokenize
+import typing
 from collections.abc import Callable, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -284,8 +291,56 @@ def _drop(conf: dict, path: list[str]) -> None:
         node.pop(path[-1], None)
 
 
+def field_comments(schema: type, prefix: str = "") -> list[tuple[str, str]]:
+    """``(dotted key, comment)`` for every field of the dataclass ``schema`` (nested
+    dataclass fields included) that its source comments: the ``#`` comment on the field's
+    line(s) and the block of ``#`` lines right above it, in source order; for ``--help``."""
+    try:
+        lines, _ = inspect.getsourcelines(schema)
+    except (OSError, TypeError):  # no source (built dynamically, frozen)
+        return []
+    src = textwrap.dedent("".join(lines))
+    comments: dict[int, str] = {}
+    for tok in tokenize.generate_tokens(io.StringIO(src).readline):
+        if tok.type == tokenize.COMMENT:
+            comments[tok.start[0]] = tok.string.lstrip("#").strip()
+    (cls,) = ast.parse(src).body
+    types = {f.name: f.type for f in dataclasses.fields(schema)}
+    hints = typing.get_type_hints(schema)
+    out = [
+        c
+        for base in schema.__bases__
+        if dataclasses.is_dataclass(base)
+        for c in field_comments(base, prefix)
+    ]
+    for node in cls.body:
+        if not (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)):
+            continue
+        name = node.target.id
+        if name not in types:
+            continue
+        above, k = [], node.lineno - 1
+        while k in comments and not src.splitlines()[k - 1].split("#")[0].strip():
+            above.insert(0, comments[k])
+            k -= 1
+        inline = [comments[i] for i in range(node.lineno, node.end_lineno + 1) if i in comments]
+        text = " ".join(above + inline)
+        if text:
+            out.append((prefix + name, text))
+        sub = hints.get(name)
+        if dataclasses.is_dataclass(sub):
+            out.extend(field_comments(sub, f"{prefix}{name}."))
+    return list(dict(out).items())  # a field a subclass comments again: its comment
+
+
 def _help_node(exp: Experiment) -> dict:
     doc = (exp.doc or "").strip() or f"The experiment {exp.name}."
+    fields = "\n".join(
+        textwrap.fill(f"{key}: {text}", width=92, subsequent_indent="    ")
+        for key, text in field_comments(exp.schema)
+    )
+    if fields:
+        doc += "\n\n== Fields ==\n" + fields
     doc = doc.replace("$", "$$").replace("${", "$\\{")  # never an interpolation
     return {
         "app_name": exp.name,
@@ -622,6 +677,8 @@ def describe(exp: Experiment, run: Run) -> str:
 
 
 def _flat(conf: Any, prefix: str = "") -> dict[str, Any]:
+    """A config as dotted keys, lists and dicts as JSON text (a run folder's readable
+    prefix)."""
     if isinstance(conf, dict) and conf:
         out = {}
         for k, v in conf.items():
@@ -640,18 +697,19 @@ def variant_labels(runs: Sequence[Run], cell_keys: Sequence[str] = ()) -> list[s
     seed, backend or λ than the rest becomes a row of its own and is never merged into, or
     dropped beside, the default rows.
     """
-    flats = [_flat(r.config) for r in runs]
+    from experiments._groups import flatten, varying_keys
+
+    flats = [flatten(r.config) for r in runs]
     skip = tuple(cell_keys) + ALWAYS_OUT_OF_KEY
     names = {r.config.get("experiment") for r in runs}
     if len(names) == 1 and (name := names.pop()) in _loaded:  # its own list-only keys
         skip += _loaded[name].not_in_key + _loaded[name].cell_keys
+    differ = varying_keys(flats, skip)
 
-    def skipped(key: str) -> bool:
-        return any(key == s or key.startswith(s + ".") for s in skip)
+    def shown(v: Any) -> Any:
+        return json.dumps(v, sort_keys=True) if isinstance(v, list | dict) else v
 
-    keys = sorted({k for f in flats for k in f if not skipped(k)})
-    differ = [k for k in keys if len({json.dumps(f.get(k), default=str) for f in flats}) > 1]
-    return [" ".join(f"{k}={f.get(k)}" for k in differ if k in f) for f in flats]
+    return [" ".join(f"{k}={shown(f[k])}" for k in differ if k in f) for f in flats]
 
 
 def build_report(exp: Experiment, cfg: DictConfig, out: Path | None = None) -> list[Path]:
