@@ -3,14 +3,16 @@
 The one-step acceleration form (:func:`wbc.solvers.joint_limits`: ``q' = q + q̇ dt + ½ q̈ dt²``
 within the limits) lets a joint run at full speed until one control step before its limit
 and then asks for the whole stop in that step, ``q̈ ≈ −q̇ / dt`` (at dt = 4 ms, 250 × the
-velocity): with the iCub's wrists limited to 0.4–0.6 N m, and the left hand anchored on the
-table, no torque does that and the QP is infeasible (measured: the left wrist's yaw reaching
-its limit at 0.6 rad/s, issue 8 §3). The damper form bounds the velocity reached after the
-step by the distance still left, ``q̇' ≤ (q_max − margin − q) / horizon`` (and symmetrically
-below, and ``|q̇'| ≤ q̇_max``): a joint slows down exponentially as it nears its limit, with
-decelerations of order ``q̇ / horizon`` instead of ``q̇ / dt``. The bounds are consistent by
-construction: ``lo ≤ hi`` for every state (a state beyond a limit gets a bound that drives it
-back), so they never make the problem infeasible by themselves.
+velocity): with the iCub's wrists limited to 0.4–0.6 N m, the left hand anchored on the
+table and the torso still leaning, no torque does that once the left wrist reaches its
+limits, and the QP is infeasible (docs/results.md, the standing V-D).
+
+The damper form bounds the velocity reached after the step by the distance still left,
+``q̇' ≤ (q_max − margin − q) / horizon`` (and symmetrically below, and ``|q̇'| ≤ q̇_max``): a
+joint slows down exponentially as it nears its limit, with decelerations of order
+``q̇ / horizon`` instead of ``q̇ / dt``. The bounds are consistent by construction: ``lo ≤ hi``
+for every state (a state beyond a limit gets a bound that drives it back), so they never
+make the problem infeasible by themselves.
 """
 
 from __future__ import annotations
@@ -47,7 +49,8 @@ def damper_limits(nx: int, nu: int, *, horizon: float, margin: float, free=None)
     """A ``limits`` callable for :class:`~wbc.control.WholeBodyController`:
     ``(model, t, dt) -> Limits`` over ``x = (q̈, f)`` (nx,) bounding the actuated joints'
     ``q̈`` (entries ``nu .. nv``) so that ``q̇ + q̈ dt`` lies within
-    :func:`damper_velocity_bounds` (the model's ``q_min``, ``q_max``, ``qd_max``)."""
+    :func:`damper_velocity_bounds` (the model's ``q_min``, ``q_max``, ``qd_max``); ``free``
+    (na,) bool, optional: the actuated joints left unbounded."""
 
     def limits(model, t, dt) -> Limits:
         nv = int(model.nv)
