@@ -199,3 +199,91 @@ def test_cells():
     assert len(cells) == (len(scene.CONTACTS) + 1) * len(scene.OBJECTS) * 2
     assert len({tuple(c) for c in cells}) == len(cells)
     assert sum("support=false" in c for c in cells) == len(scene.OBJECTS) * 2
+
+
+def test_damper_bounds_are_consistent_and_keep_a_joint_inside():
+    """The velocity-damper bounds: lo <= hi for any state (inside, at, far beyond a limit), and
+    a double integrator pushed against a limit at full speed under them stays inside the
+    shrunk range and comes to rest at its edge (the closed form: q_max - margin), where the
+    one-step form of wbc.solvers.joint_limits asks for a stop of q̇ / dt in the last step."""
+    from experiments.v_d_standing.limits import damper_velocity_bounds
+    from wbc.solvers import joint_limits
+
+    rng = np.random.default_rng(0)
+    q_min, q_max, vmax = np.full(200, -0.4), np.full(200, 0.4), np.full(200, 3.0)
+    q = rng.uniform(-2.0, 2.0, 200)
+    lo, hi = damper_velocity_bounds(q, 0 * q, q_min, q_max, vmax, horizon=0.1, margin=0.02)
+    assert np.all(lo <= hi) and np.all(np.abs(lo) <= vmax) and np.all(np.abs(hi) <= vmax)
+    far = q > 0.4 + 0.3 + 0.02  # beyond q_max by more than vmax * horizon
+    assert np.allclose(hi[far], -3.0) and np.allclose(lo[far], -3.0)
+    dt, x, v, peak = 0.004, np.zeros(1), np.full(1, 2.5), 0.0
+    for _ in range(500):
+        lo, hi = damper_velocity_bounds(x, v, [-0.4], [0.4], [3.0], horizon=0.1, margin=0.02)
+        a = np.clip(1e3, (lo - v) / dt, (hi - v) / dt)  # push up as hard as allowed
+        x, v = x + v * dt + 0.5 * a * dt**2, v + a * dt
+        peak = max(peak, float(x[0]))
+    assert peak <= 0.38 + 1e-12 and x[0] == pytest.approx(0.38, abs=1e-3)
+    one = joint_limits([0.396], [2.5], dt, q_min=[-0.4], q_max=[0.4])
+    assert one.qdd_max[0] < -2.5 / dt  # the one-step form: stop within a step
+
+
+def test_limit_form_checked():
+    with pytest.raises(InvalidInputError, match=r"limits\.form"):
+        reproduce.check(reproduce.default_config(**{"limits.form": "soft"}))
+
+
+def test_limit_damper_task_targets_the_bound_it_passes():
+    """LimitDamper: a joint between its damper bounds has no say (the idle variance, zero
+    mean); one past a bound is sent back onto it in one step, (v - q̇) / dt, with ``cov``."""
+    from experiments.v_d_standing.limits import LimitDamper, damper_velocity_bounds
+
+    lim = dict(q_min=[-1.0, -1.0, -1.0], q_max=[1.0, 1.0, 1.0], qd_max=[5.0, 5.0, 5.0])
+    task = LimitDamper("lim", ["a", "b", "c"], dt=0.004, horizon=0.1, margin=0.02, cov=1e-4, **lim)
+    x, xd = np.array([0.0, 0.95, -0.97]), np.array([0.5, 0.5, -0.3])
+    g = task.compute_target(0.0, x, xd)
+    lo, hi = damper_velocity_bounds(x, xd, *lim.values(), horizon=0.1, margin=0.02)
+    assert hi[1] == pytest.approx(0.3) and lo[2] == pytest.approx(-0.1)
+    assert g.mean[0] == 0.0 and g.cov[0, 0] == 1e8
+    assert g.mean[1] == pytest.approx((0.3 - 0.5) / 0.004) and g.cov[1, 1] == 1e-4
+    assert g.mean[2] == pytest.approx((-0.1 + 0.3) / 0.004) and g.cov[2, 2] == 1e-4
+    with pytest.raises(InvalidInputError, match="q_max"):
+        LimitDamper(
+            "lim", ["a"], [0.0], [1.0, 2.0], [1.0], dt=0.004, horizon=0.1, margin=0.0, cov=1.0
+        )
+
+
+def test_nearest_inside_a_rectangle():
+    """The nearest point of the shrunk rectangle [0, 2] x [0, 1] (margin 0.1) in closed form:
+    the point clipped to [0.1, 1.9] x [0.1, 0.9]."""
+    from experiments.v_d_standing.balance import nearest_inside
+
+    rect = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [0.0, 1.0]])
+    rng = np.random.default_rng(3)
+    for p in rng.uniform(-1.0, 3.0, (200, 2)):
+        expect = np.clip(p, [0.1, 0.1], [1.9, 0.9])
+        assert nearest_inside(p, rect, 0.1) == pytest.approx(expect, abs=1e-8)
+    with pytest.raises(InvalidInputError, match="margin"):
+        nearest_inside([0.0, 0.0], rect, 0.6)
+
+
+def test_balance_task_pulls_only_when_the_capture_point_leaves():
+    """SupportBalance on the standing iCub at rest (capture point = centre of mass): no say
+    with the feet's polygon around it; given a polygon behind it, a pull of kp (p - xi)
+    towards the polygon's nearest shrunk point, with its variance."""
+    from experiments.v_d_standing.balance import SupportBalance, nearest_inside
+
+    robot = scene.robot(())
+    model = robot.model
+    model.update(robot.q_home, np.zeros(model.nv))
+    feet = lambda m: np.array([m.frame_position(f)[:2] for f in FEET])  # noqa: E731
+    task = SupportBalance("balance", feet, kp=10.0, cov=1e-2, margin=0.02)
+    term = task.compute_term(model, 0.0)
+    assert np.allclose(term.target.mean, 0.0) and np.allclose(np.diag(term.target.cov), 1e8)
+    behind = lambda m: feet(m) - [0.3, 0.0]  # noqa: E731
+    task = SupportBalance("balance", behind, kp=10.0, cov=1e-2, margin=0.02)
+    term = task.compute_term(model, 0.0)
+    c = model.com()[:2]
+    p = nearest_inside(c, behind(model), 0.02)
+    assert term.target.mean == pytest.approx(10.0 * (p - c))
+    assert term.target.mean[0] < 0 and np.allclose(np.diag(term.target.cov), 1e-2)
+    assert task.n_binding == 1

@@ -29,11 +29,13 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from experiments.v_d_standing import scene
+from experiments.v_d_standing.limits import LimitDamper, damper_limits
 from wbc.control import WholeBodyController
 from wbc.demonstrations import smooth_path
 from wbc.errors import InvalidInputError, WbcError
 from wbc.promp import DEFAULT_PRIORITY_GAINS, ProMP, ProMPController
 from wbc.robots import ContactSet, PointContact, _icub_standing
+from wbc.solvers import get_solver
 from wbc.tasks import DefaultPrior, FrameProMPTask, OrientationAttractor, Posture
 
 SAMPLE_RATE = 100.0  # [Hz] of the demonstrations
@@ -57,6 +59,10 @@ def check(cfg: DictConfig) -> None:
     for key in ("dt", "duration_left", "duration_right", "settle", "fall_drop", "mu"):
         if not float(cfg[key]) > 0:
             raise InvalidInputError(key, f"expected a positive value, got {cfg[key]}")
+    if cfg.limits.form not in ("damper", "one_step"):
+        raise InvalidInputError(
+            "limits.form", f"expected 'damper' or 'one_step', got {cfg.limits.form!r}"
+        )
     if cfg.n_reproductions < 1:
         raise InvalidInputError("n_reproductions", f"expected >= 1, got {cfg.n_reproductions}")
     if cfg.rep < 0:
@@ -204,7 +210,10 @@ def controller(cfg: DictConfig, robot, q0: np.ndarray, state: dict | None = None
             )
         )
     names = model.actuated_joint_names
-    stiff = STIFF + (("l_elbow",) if cfg.support else ("l_shoulder", "l_elbow", "l_wrist"))
+    if cfg.support:
+        stiff = STIFF + (("l_elbow",) if cfg.posture.stiff_left_elbow else ())
+    else:
+        stiff = STIFF + ("l_shoulder", "l_elbow", "l_wrist")
     if cfg.posture.free_hips:
         stiff = tuple(j for j in stiff if j != "hip_pitch")
     legs = np.array([any(j in n for j in stiff) for n in names])
@@ -215,12 +224,52 @@ def controller(cfg: DictConfig, robot, q0: np.ndarray, state: dict | None = None
         for name, value in LEFT_REST.items():
             q_ref[names.index(name)] = value
     tasks.append(Posture("posture", q_ref, kp=kp, cov=cov))
+    if cfg.balance.on and (cfg.support or cfg.balance.unsupported):
+        from experiments.v_d_standing.balance import SupportBalance
+
+        where = state.setdefault("support", [None])
+
+        def polygon(m):
+            pts = [m.frame_position(f)[:2] for f in FEET]
+            if where[0] is not None:
+                pts.append(m.frame_position(where[0])[:2])
+            return np.array(pts)
+
+        b = cfg.balance
+        tasks.append(SupportBalance("balance", polygon, kp=b.kp, cov=b.cov, margin=b.margin))
     contacts = ContactSet(
         [PointContact(f, cfg.mu) for f in (*FEET, *HAND)],
         kp=cfg.contact_kp,
         kd=2.0 * math.sqrt(cfg.contact_kp),
     )
     options = OmegaConf.to_container(cfg.solver.options, resolve=True) or {}
+    damper = cfg.joint_limits and cfg.limits.form == "damper"
+    free = np.array([any(j in n for j in cfg.limits.free) for n in names])
+    limits = None
+    if damper and get_solver(cfg.solver.name, **options).supports_limits:
+        nu = int(model.n_base)
+        limits = damper_limits(
+            model.nv + contacts.nf,
+            nu,
+            horizon=cfg.limits.horizon,
+            margin=cfg.limits.margin,
+            free=free,
+        )
+    elif damper and cfg.limits.soft:  # a solver without inequalities: the dampers as a task
+        keep = np.flatnonzero(~free)
+        tasks.append(
+            LimitDamper(
+                "limits",
+                [names[i] for i in keep],
+                np.asarray(model.q_min)[7:][keep],
+                np.asarray(model.q_max)[7:][keep],
+                np.asarray(model.qd_max)[6:][keep],
+                dt=dt,
+                horizon=cfg.limits.horizon,
+                margin=cfg.limits.margin,
+                cov=cfg.limits.soft_cov,
+            )
+        )
     ctrl = WholeBodyController(
         model,
         DefaultPrior(kd=cfg.prior.kd, sigma=cfg.prior.sigma),
@@ -231,7 +280,8 @@ def controller(cfg: DictConfig, robot, q0: np.ndarray, state: dict | None = None
         active=FEET,
         solver_options=options,
         force_sigma=cfg.force_sigma if cfg.force_sigma > 0 else None,
-        joint_limits=cfg.joint_limits,
+        joint_limits=bool(cfg.joint_limits and not damper),
+        limits=limits,
     )
     return ctrl, prims
 
@@ -311,6 +361,7 @@ def reproduce(cfg: DictConfig) -> dict:
             where = np.mean([x for _, x in on_table], axis=0)
             d = [np.linalg.norm(model.frame_position(f) - where) for f in HAND]
             support = HAND[int(np.argmin(d))]
+            state.setdefault("support", [None])[0] = support
             state["grip"][0] = model.frame_rotation("l_hand")
             ctrl.set_active((*FEET, support))
             state["touched"][0] = True
@@ -336,6 +387,12 @@ def reproduce(cfg: DictConfig) -> dict:
     outside = np.flatnonzero(R[:, 3] < 0.0)
     exit_k = int(outside[0]) if outside.size else None
     held = bool(R[-1, 8]) if len(R) else False
+    # the joints at (within 0.01 rad of) or beyond a limit at the end: the left wrist's
+    # mechanical stops carry part of the support load (limits.free)
+    names = model.actuated_joint_names
+    qa = np.asarray(plant.q)[7:]
+    lo, hi = np.asarray(model.q_min)[7:], np.asarray(model.q_max)[7:]
+    at_stop = [n for n, q, a, b in zip(names, qa, lo, hi, strict=True) if min(q - a, b - q) < 0.01]
     return {
         "contact": str(cfg.contact) if cfg.support else "none",
         "object": str(cfg.object),
@@ -363,6 +420,7 @@ def reproduce(cfg: DictConfig) -> dict:
         "com_exit_s": float(R[exit_k, 0]) if exit_k is not None else None,
         "com_exit_xy": R[exit_k, 1:3] if exit_k is not None else None,
         "cone_violation_pct": 100.0 * cone / max(n_ticks, 1),
+        "joints_at_stop": at_stop,
         "n_ticks": n_ticks,
         "trace": {
             "t": R[::TRACE_STRIDE, 0],
