@@ -283,3 +283,33 @@ def test_summary_rows_fit_the_schema(out, records, tmp_path):
     d = rows["damped"]
     assert d["n_reproductions"] == 0 and d["avoidance_rate"] is None
     assert d["status"].startswith("refused:")
+
+
+def test_media_replays_the_recorded_motion(records, tmp_path):
+    """The frames are the recorded configurations replayed: the rollout has the record's
+    q_path at k · path_dt, the palm's motion changes the picture, the two methods' end
+    states differ, and a record without a motion (refused) gets no frames or video."""
+    from experiments.humanoid_table3 import media
+
+    robot = run.robot_of(run.ROBOT)
+    rec = records["bayesian"]
+    plant = robot.plant()
+    try:
+        roll = media.record_rollout(rec, plant.joint_names)
+    finally:
+        plant.close()
+    np.testing.assert_array_equal(roll.q, np.asarray(rec["q_path"]))
+    assert roll.floating and roll.qd.shape == (roll.q.shape[0], roll.q.shape[1] - 1)
+    end = float(rec["path_dt"]) * (roll.q.shape[0] - 1)
+    np.testing.assert_allclose(roll.times[-1], end)
+    start, last = media.render(robot, rec, [0.0, end])
+    (before_last,) = media.render(robot, records["before"], [end])
+    assert start.shape == (media.HEIGHT, media.WIDTH, 3)
+    assert np.abs(start.astype(int) - last).mean() > 0.5  # the arm moved
+    assert np.abs(before_last.astype(int) - last).mean() > 0.2  # over the wall vs behind it
+    assert "q_path" not in records["damped"]
+    written = media.write_media(
+        robot, {"bayesian": rec, "damped": records["damped"]}, "bottle", tmp_path
+    )
+    assert [p.name for p in written] == ["frames_bottle.png", "bottle_bayesian.mp4"]
+    assert all(p.stat().st_size > 1000 for p in written)

@@ -106,6 +106,9 @@ class HumanoidTable3Config(ExperimentConfig):
     # the methods run with each of ablations (placo has no ProMP priorities: refused)
     ablation_methods: list[str] = field(default_factory=lambda: ["bayesian"])
     n_reproductions: int = 10  # per primitive and method
+    # the report's MuJoCo frames (frames_bottle.png) and videos (videos/) of rep 0 of each
+    # method, priority learned
+    media: bool = True
     dt: float = 0.004  # [s] control step
     settle: float = 0.2  # [s] simulated after the primitives end, before the final error
     condition_cov: float = 1.0e-6  # [m^2] noise of the conditioning on the target (1 mm sd)
@@ -137,7 +140,9 @@ class HumanoidTable3Config(ExperimentConfig):
 CELL_KEYS = ("primitive", "method", "priority", "rep")
 #: Keys that say which cells were asked for, not how one was made (not in a cell's key):
 #: never a variant label.
-NOT_IN_KEY = ("n_reproductions", "primitives", "methods", "ablations", "ablation_methods")
+NOT_IN_KEY = ("n_reproductions", "primitives", "methods", "ablations", "ablation_methods", "media")
+#: The primitive whose reproductions the report renders (media).
+MEDIA_PRIMITIVE = "bottle"
 #: A method the whole-body controller refuses is one cell per primitive, not one per rep.
 REFUSED_ONCE = ("damped",)
 
@@ -209,12 +214,31 @@ def make_report(cfg: DictConfig, runs: list[Run], out: Path) -> list[Path]:
     base = OmegaConf.to_container(cfg, resolve=True)
     summary = rep.write(out, groups, {"base": base})
     print("\n" + summary["markdown"])
-    return [
+    written = [
         out / "summary.json",
         out / "humanoid_table3.md",
         out / "humanoid_table3.png",
         *([out / rep.ABLATION_FIGURE] if summary["ablation_markdown"] else []),
     ]
+    if cfg.media:
+        from experiments.humanoid_table3 import media, run
+
+        shown = {
+            name: min(recs, key=lambda r: r["rep"])
+            for (prim, name, priority), recs in groups.items()
+            if prim == MEDIA_PRIMITIVE
+            and priority in (None, "learned")
+            and any("q_path" in r for r in recs)
+        }
+        order = list(run.methods_available())  # before, the solvers as registered, placo
+
+        def rank(name: str) -> tuple[int, str]:
+            head = name.split()[0]
+            return (order.index(head) if head in order else len(order), name)
+
+        shown = {k: shown[k] for k in sorted(shown, key=rank) if "q_path" in shown[k]}
+        written += media.write_media(run.robot_of(run.ROBOT), shown, MEDIA_PRIMITIVE, out)
+    return written
 
 
 def describe(r: Run) -> str:

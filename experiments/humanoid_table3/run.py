@@ -303,4 +303,8 @@ def reproduce(cfg: DictConfig) -> dict:
         "mean_solve_time_us": 1e6 * float(np.mean(roll.solve_time)),
         "path": path[::PATH_STRIDE],
         "com_path": roll.task_positions["com"][::PATH_STRIDE],
+        "path_dt": PATH_STRIDE * float(cfg.dt),
+        # rep 0: the configuration (floating base included) for the report's frames and
+        # videos (media.py)
+        **({"q_path": roll.q[::PATH_STRIDE]} if cfg.rep == 0 else {}),
     }
