@@ -35,9 +35,9 @@ reproduce: $(STAMP)
 	$(PY) -m experiments v_b
 	$(PY) -m experiments icub_v_b
 	$(PY) -m experiments v_c
-	$(PY) -m experiments v_d
+	$(PY) -m experiments v_d_fixed
 	$(PY) -m experiments humanoid_table3
-	$(PY) -m experiments v_d_standing
+	$(PY) -m experiments v_d
 	$(PY) -m experiments singularity
 	$(PY) -m experiments priority_models
 	$(PY) -m experiments lasa_demo

@@ -1,336 +1,289 @@
-"""Sec. V-D (Table II) reduced: one contact × object combination, fewer demonstrations.
-
-The qualitative result: the left hand touches the table while both hands end within a few
-centimetres of their targets (the paper: 2–4 cm). The priority ablation and the stochastic
-switch reach the solver. The experiment's cells, its schema and its report (every run in the
-folder, grouped by the config values that differ) are checked through ``EXPERIMENT``."""
+"""The standing V-D (experiments/v_d) and the contact switching it needs
+(WholeBodyController.set_active): a controller with inactive contacts against one built
+without them, the CoM margin against the closed form of a rectangle, one short reproduction
+with and without support at the same target, and the summary rows."""
 
 from __future__ import annotations
 
 import json
+import os
+from dataclasses import dataclass
 from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
-from hydra.errors import HydraException
-from omegaconf import OmegaConf
-from omegaconf.errors import OmegaConfBaseException
 
-from experiments._app import CONF_DIR, Run
-from experiments.v_d import EXPERIMENT, report, run, scene
-from wbc._io import _plain
+from experiments.v_d import report, reproduce, scene
+from wbc.control import WholeBodyController
 from wbc.errors import InvalidInputError, UnknownNameError
-from wbc.promp import PRIORITY_ABLATIONS
-from wbc.robots import get_robot
+from wbc.robots import ContactSet, PointContact, get_robot
+from wbc.solvers import available_solvers
+from wbc.tasks import Attractor, DefaultPrior, Posture
 
-BOUND_CM = 5.0  # both task errors at the end of the primitives
+DT = 0.004
+FEET = reproduce.FEET
+SOLVERS = [s for s in ("bayesian", "qp") if s in available_solvers()]
 
 
 @pytest.fixture(scope="module")
-def out(tmp_path_factory):
-    """One output folder for the module: the library is learned once."""
-    return tmp_path_factory.mktemp("v_d")
+def icub():
+    return get_robot("icub_standing")
 
 
-def _compose(*overrides):
-    """The v_d schema composed with the shared groups and ``overrides``, as the runner does."""
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-        return compose("v_d", overrides=list(overrides))
+def _moving(robot, seed=0):
+    rng = np.random.default_rng(seed)
+    q = robot.q_home.copy()
+    q[7:] += rng.uniform(-0.03, 0.03, q.size - 7)
+    return q, 0.05 * rng.standard_normal(robot.model.nv)
 
 
-def _cfg(tmp_path, *overrides):
-    return _compose(f"out={tmp_path}", "demos.n_demos=5", "n_reproductions=2", *overrides)
-
-
-def _run(cfg, record) -> Run:
-    conf = OmegaConf.to_container(cfg, resolve=True)
-    plain = json.loads(json.dumps(_plain(record), allow_nan=False))  # as saved
-    return Run(config=conf, record=plain, overrides=(), folder=Path("."), seconds=0.0, reused=False)
-
-
-def test_left_hand_touches_table_and_both_reach(out):
-    """Two reproductions, and the first filmed (a media cell, small and at a low rate
-    here): the same simulation, so the same errors; the report puts the cells in the
-    table, the frames in ``frames.png`` and copies the video unchanged."""
-    cells = [_cfg(out, "contact=blue", "object=marker", "solver=qp", f"rep={i}") for i in (0, 1)]
-    EXPERIMENT.prepare(cells[0])
-    records = [EXPERIMENT.run_cell(c, out) for c in cells]
-    for r in records:
-        assert r["failure"] == ""
-        assert r["hand_table_contact"], "the left hand never touched the table"
-        assert r["left_error_cm"] < BOUND_CM
-        assert r["right_error_cm"] < BOUND_CM
-        # the first touch is on the table top, at the contact location (within 3 cm)
-        p = np.asarray(r["first_contact_point"])
-        assert np.linalg.norm(p[:2] - scene.contact_target("blue")[:2]) < 0.03
-    assert records[0]["left_error_cm"] != records[1]["left_error_cm"]  # two starts
-    # the film of reproduction 0: deterministic, the same run as the reproduction cell
-    film = _cfg(out, "contact=blue", "object=marker", "solver=qp", "kind=media")
-    folder = out / "media_run"
-    rec = run.media(film, folder, 0, fps=4.0, size=(160, 120))
-    assert rec["left_error_cm"] == records[0]["left_error_cm"]
-    assert rec["right_error_cm"] == records[0]["right_error_cm"]
-    data = np.load(folder / "frames.npz")
-    assert data["frames"].shape == (len(run.MEDIA_TIMES), 120, 160, 3)
-    assert data["frames"].dtype == np.uint8
-    np.testing.assert_allclose(data["times"][:-1], run.MEDIA_TIMES[:-1])
-    assert data["times"][-1] <= run.MEDIA_TIMES[-1]
-    # the robot moved between the first and the last frame
-    assert np.abs(data["frames"][0].astype(int) - data["frames"][-1]).mean() > 1.0
-    # one video frame every 1/4 s of the run, from t = 0 to its last tick (about 2 s)
-    assert 1.9 < rec["end_s"] < 2.1
-    assert rec["n_video_frames"] == int(np.floor(rec["end_s"] * 4.0 + 1e-9)) + 1
-    video = (folder / "reproduction.mp4").read_bytes()
-    assert video[4:8] == b"ftyp"  # an MP4 container
-    # the report of these runs
-    runs = [_run(c, r) for c, r in zip(cells, records)]
-    media_run = _run(film, {"kind": "media", **rec})
-    runs.append(Run(media_run.config, media_run.record, (), folder, 0.0))
-    paths = EXPERIMENT.report(cells[0], runs, out / "report")
-    names = {p.relative_to(out / "report").as_posix() for p in paths}
-    assert names == {"table2.md", "paths.png", "frames.png", "videos/learned.mp4", "summary.json"}
-    assert (out / "report" / "videos" / "learned.mp4").read_bytes() == video
-    text = (out / "report" / "table2.md").read_text()
-    mean = np.mean([r["left_error_cm"] for r in records])
-    assert f"| Blue — Marker | {mean:.2f} ± " in text
-    assert "3 runs in 1 setup(s)" in text
-
-
-def test_library_is_keyed_by_what_it_is_learned_from(out):
-    base = _cfg(out)
-    assert run.library_folder(base) == run.library_folder(_cfg(out, "rep=3", "solver=qp"))
-    for change in ("demos.target_noise=0.02", "init_noise=0.03", "demos.duration=2.5"):
-        assert run.library_folder(_cfg(out, change)) != run.library_folder(base), change
-    assert _cfg(out, "init_noise=0.03").demos.start_noise == 0.03
-
-
-def test_cells_cover_every_variant_combination_and_reproduction(out):
-    n_variants = len(PRIORITY_ABLATIONS) + 1  # + the learned priorities sampled
-    cells = EXPERIMENT.cells(_cfg(out, "n_reproductions=3"), [])
-    # + the two priority traces + one film per variant
-    assert len(cells) == n_variants * 9 * 3 + 2 + n_variants
-    assert len({tuple(ov) for ov in cells}) == len(cells)
-    cells = EXPERIMENT.cells(_cfg(out, "n_reproductions=1"), [])
-    keys = set()
-    for ov in cells:
-        c = _compose(f"out={out}", *ov)  # every cell composes on the base config
-        keys.add((c.kind, c.priorities, c.stochastic, c.contact, c.object, c.rep))
-    assert len(keys) == len(cells)
-    assert {k[1:3] for k in keys if k[0] == "reproduction"} == {
-        *((p, False) for p in PRIORITY_ABLATIONS),
-        ("learned", True),
-    }
-    assert {k[1] for k in keys if k[0] == "trace"} == {"learned", "time_average"}
-    films = {k[1:] for k in keys if k[0] == "media"}
-    assert {k[:2] for k in films} == {k[1:3] for k in keys if k[0] == "reproduction"}
-    assert {k[2:] for k in films} == {("green", "ball", 0)}
-    only = ["n_reproductions=1", "ablations=[equal]", "sampled=false", "trace=false", "media=false"]
-    few = EXPERIMENT.cells(_cfg(out, *only), [])
-    assert len(few) == 9 and all("priorities=equal" in ov for ov in few)
-    with pytest.raises(UnknownNameError) as e:
-        EXPERIMENT.cells(_cfg(out, "ablations=[learned,greedy]"), [])
-    assert e.value.param == "ablations"
-    for key in ("n_reproductions", "ablations", "sampled", "trace", "media"):
-        assert key in EXPERIMENT.not_in_key
-
-
-def _problem(cfg, robot, prims, i=0, t=1.0):
-    ctrl = run._controller(cfg, robot, *run.build(cfg, prims, i))
-    return ctrl.problem(t, robot.q_home, np.zeros(robot.model.nv))
-
-
-def test_priority_ablation_and_sampling_change_what_the_solver_receives(out):
-    robot = get_robot("icub")
-    cell = ["contact=green", "object=cake", "dt=0.05"]  # no simulation: a coarse grid
-    base = _cfg(out, *cell)
-    prims = run.load_library(base, robot)
-    t = 1.0
-    covs = {}
-    for mode in ("learned", "time_average", "equal", "literal"):
-        p = _problem(_cfg(out, *cell, f"priorities={mode}"), robot, prims)
-        covs[mode] = {term.name: term.target.cov for term in p.tasks}
-        prior_cov = p.prior.cov
-        if mode == "learned":
-            ref_prior, ref_means = prior_cov, {term.name: term.target.mean for term in p.tasks}
-        # the prior is never ablated, the means never change
-        np.testing.assert_allclose(prior_cov, ref_prior)
-        for term in p.tasks:
-            np.testing.assert_allclose(term.target.mean, ref_means[term.name])
-    left = prims["left_green"]
-    from wbc.promp import ProMPController
-
-    ctrl = ProMPController(left, base.dt)
-    np.testing.assert_allclose(covs["learned"]["left"], ctrl.priority_cov(t))
-    np.testing.assert_allclose(covs["literal"]["left"], ctrl.command_cov(t))
-    np.testing.assert_allclose(covs["time_average"]["left"], ctrl.priority_series().mean(axis=0))
-    np.testing.assert_allclose(covs["equal"]["left"], covs["equal"]["right"])
-    np.testing.assert_allclose(covs["equal"]["left"], covs["equal"]["left"][0, 0] * np.eye(3))
-    for a, b in (("learned", "time_average"), ("learned", "equal"), ("learned", "literal")):
-        assert not np.allclose(covs[a]["left"], covs[b]["left"], rtol=0.1)
-    # sampled commands: seeded per reproduction, away from the mean command
-    s = _cfg(out, *cell, "stochastic=true")
-    m0 = _problem(s, robot, prims, 0).tasks[0].target.mean
-    m0_again = _problem(s, robot, prims, 0).tasks[0].target.mean
-    m1 = _problem(s, robot, prims, 1).tasks[0].target.mean
-    np.testing.assert_array_equal(m0, m0_again)
-    assert not np.allclose(m0, m1)
-    assert not np.allclose(m0, ref_means["left"])
-
-
-def test_markdown_counts_cells_above_the_paper():
-    rows = [
-        {
-            "contact": c,
-            "object": o,
-            "n_reproductions": 1,
-            "n_failed": 0,
-            "n_touched": 1,
-            "n_contact_at_end": 0,
-            "other_contacts": [],
-            "left_error_cm_mean": report.PAPER[(c, o)][0][0] + d,
-            "left_error_cm_std": 0.1,
-            "right_error_cm_mean": report.PAPER[(c, o)][1][0] - d,
-            "right_error_cm_std": 0.1,
-        }
-        for (c, o), d in zip(report.PAPER, (0.5, 0.5, -0.5, 0.5, 0.5, 0.5, 0.5, 0.5, -0.5))
+def _controller(robot, solver, frames, active=None, anchors=None):
+    model = robot.model
+    q0 = robot.q_home
+    model.update(q0, np.zeros(model.nv))
+    contacts = ContactSet([PointContact(f, 0.8) for f in frames], kp=100.0, kd=20.0)
+    contacts.hold(model, anchors)
+    left = model.frame_position("l_gripper") + [0.05, 0.0, -0.05]
+    tasks = [
+        Attractor("left", "l_gripper", left, kp=50.0, cov=1e-2),
+        Posture("posture", q0[7:], kp=100.0, cov=1.0),
     ]
-    assert "left 7/9, right 2/9 cells" in report.markdown(rows)
+    prior = DefaultPrior(kd=0.0, sigma=10.0)
+    return WholeBodyController(model, prior, tasks, solver, contacts=contacts, dt=DT, active=active)
 
 
-def _fake(cfg_overrides, left, right, tmp_path, failure=""):
-    """A finished reproduction run with the given errors [cm] (no simulation)."""
-    cfg = _cfg(tmp_path, *cfg_overrides)
-    t = np.linspace(0.0, 2.0, 5)
-    goal = scene.contact_target(cfg.contact)
-    path = np.linspace(goal + [0, 0, 0.2], goal, 5)
-    rec = {
-        "kind": "reproduction",
-        "failure": failure,
-        "left_error_cm": None if failure else left,
-        "right_error_cm": None if failure else right,
-        "hand_table_contact": not failure,
-        "contact_at_end": False,
-        "first_contact_s": None if failure else 1.5,
-        "first_contact_point": None if failure else path[-1],
-        "other_contacts": [],
-        "saturated_ticks": 0,
-    }
-    if not failure:
-        rec.update(times=t, left_path=path, right_path=path - [0, 0.4, 0])
-    return _run(cfg, rec)
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_inactive_contact_is_the_controller_without_it(icub, solver):
+    """Feet + a hand point with the hand inactive gives the q̈, τ and foot forces of a
+    controller built with the feet only (the hand's force exactly 0, its friction rows gone);
+    switched on, the q̈, τ and forces of a controller built with all nine active."""
+    q, qd = _moving(icub)
+    model = icub.model
+    model.update(icub.q_home, np.zeros(model.nv))
+    frames = (*FEET, "l_gripper")
+    anchors = np.array([model.frame_position(f) for f in frames])
+    feet_only = _controller(icub, solver, FEET, anchors=anchors[:8])
+    switching = _controller(icub, solver, frames, active=FEET, anchors=anchors)
+    assert switching.active == FEET
+    np.testing.assert_allclose(switching.f_static[:24], feet_only.f_static)
+    np.testing.assert_array_equal(switching.f_static[24:], 0.0)
+    a = feet_only.step(0.1, q, qd)
+    b = switching.step(0.1, q, qd)
+    scale = np.abs(a.tau).max()
+    np.testing.assert_allclose(b.qdd, a.qdd, atol=1e-7 * max(1.0, np.abs(a.qdd).max()))
+    np.testing.assert_allclose(b.tau, a.tau, atol=1e-7 * scale)
+    np.testing.assert_allclose(b.solution.info["forces"][:8], a.solution.info["forces"], atol=1e-6)
+    np.testing.assert_allclose(b.solution.info["forces"][8], 0.0, atol=1e-9)
+    if switching.mode == "limits":  # the hand's pyramid and normal-force rows are left out
+        p_feet = feet_only.problem(0.1, q, qd)
+        p_sw = switching.problem(0.1, q, qd)
+        n_tau = p_feet.limits.G.shape[0] - 8 * 5
+        assert p_sw.limits.G.shape[0] == 8 * 5 + n_tau
+    # switched on: the hand's anchor is where it is at the next tick
+    switching.set_active(frames)
+    all_on = _controller(icub, solver, frames, anchors=anchors)
+    model.update(q, qd)
+    anchors_now = anchors.copy()
+    anchors_now[8] = model.frame_position("l_gripper")
+    all_on.contacts.hold(model, anchors_now)
+    c = all_on.step(0.2, q, qd)
+    d = switching.step(0.2, q, qd)
+    np.testing.assert_allclose(switching.contacts.anchors, anchors_now, atol=1e-12)
+    np.testing.assert_allclose(d.qdd, c.qdd, atol=1e-7 * max(1.0, np.abs(c.qdd).max()))
+    np.testing.assert_allclose(d.solution.info["forces"], c.solution.info["forces"], atol=1e-6)
+    assert abs(d.solution.info["forces"][8, 2]) > 1e-3  # the hand now carries a force
 
 
-def test_report_keeps_every_run_grouped_by_the_values_that_differ(tmp_path):
-    """Runs of two seeds and two solvers in one folder: one setup per (seed, solver), each
-    its own Table II section and ablation rows; nothing dropped; the failed run counted."""
-    runs, lefts = [], {}
+def test_set_active_bad_input(icub):
+    ctrl = _controller(icub, "qp", (*FEET, "l_gripper"), active=FEET)
+    with pytest.raises(UnknownNameError) as exc:
+        ctrl.set_active(("nowhere",))
+    assert exc.value.param == "frames"
+    with pytest.raises(InvalidInputError):
+        ctrl.set_active(())
+    with pytest.raises(InvalidInputError):
+        ctrl.set_active("l_gripper")
+    with pytest.raises(UnknownNameError) as exc:
+        _controller(icub, "qp", FEET, active=("l_gripper",))
+    assert exc.value.param == "active"
+
+
+def test_polygon_margin_of_a_rectangle():
+    """The signed margin against the closed form for the rectangle [0, 2] x [0, 1]: inside
+    the distance to the nearest side, outside minus the distance to the rectangle."""
+    rect = np.array([[0, 0], [2, 0], [2, 1], [0, 1], [1, 0], [1, 1]], dtype=float)  # + edge pts
     rng = np.random.default_rng(0)
-    for seed in (0, 1):
-        for solver in ("bayesian", "qp"):
-            for i in range(3):
-                for prio in ("learned", "equal"):
-                    left, right = rng.uniform(1, 5, 2)
-                    ov = [f"seed={seed}", f"solver={solver}", f"priorities={prio}", f"rep={i}"]
-                    runs.append(_fake(ov, float(left), float(right), tmp_path))
-                    lefts.setdefault((seed, solver, prio), []).append(float(left))
-    runs.append(_fake(["seed=1", "solver=qp", "rep=3"], 0, 0, tmp_path, failure="SolverError"))
-    base = _cfg(tmp_path)
-    groups = report.group_runs(runs, base)
-    labels = [g["label"] for g in groups]
-    setups = [(s, v) for s in (0, 1) for v in ("bayesian", "qp")]
-    assert len(set(labels)) == len(setups)
-    label_of = {}
-    for s, v in setups:  # each setup's label names its seed and solver
-        (label,) = [x for x in labels if f"seed={s} " in x and f"solver.name={v}" in x]
-        label_of[(s, v)] = label
-    assert labels[0] == label_of[(0, "bayesian")]  # the base config's setup first
-    assert sum(g["n_runs"] for g in groups) == len(runs)
-    EXPERIMENT.report(base, runs, tmp_path)
+    for p in rng.uniform(-1.0, 3.0, (200, 2)):
+        dx = max(-p[0], 0.0, p[0] - 2.0)
+        dy = max(-p[1], 0.0, p[1] - 1.0)
+        outside = np.hypot(dx, dy)
+        expect = -outside if outside > 0 else min(p[0], 2 - p[0], p[1], 1 - p[1])
+        assert reproduce.polygon_margin(p, rect) == pytest.approx(expect, abs=1e-12)
+    assert len(reproduce.convex_hull(rect)) == 4
+
+
+@pytest.fixture(scope="module")
+def pair():
+    """One reproduction with support and one without, at the same target (short settle)."""
+    out = {}
+    for support in (True, False):
+        cfg = reproduce.default_config(support=support, settle=0.2, contact="blue")
+        out[support] = reproduce.reproduce(cfg)
+    return out
+
+
+def test_support_holds_and_no_support_falls(pair):
+    """With the left hand's support the robot does not fall, the hand is on the table at the
+    end carrying a real load (MuJoCo's force close to the commanded one); the same reach
+    without support falls, or at least takes the centre of mass out of the feet's polygon."""
+    sup, free = pair[True], pair[False]
+    assert not sup["fall"] and not sup["failure"], sup["fall_reason"]
+    assert sup["contact_at_end"] and sup["switched_at_s"] is not None
+    assert sup["support_force_n"] > 10.0
+    assert sup["support_force_cmd_n"] == pytest.approx(sup["support_force_n"], rel=0.3)
+    assert sup["left_error_cm"] < 6.0
+    assert free["fall"] or free["com_margin_feet_min_cm"] < 0.0
+    assert free["com_margin_feet_min_cm"] < sup["com_margin_feet_min_cm"]
+
+
+@dataclass(frozen=True)
+class _Run:
+    config: dict
+    record: dict
+    overrides: tuple
+    folder: Path
+    seconds: float = 0.0
+    reused: bool = False
+
+
+def test_summary_rows_fit_the_schema(pair, tmp_path):
+    runs = [
+        _Run(
+            {"seed": 0},
+            json.loads(json.dumps(r, default=lambda a: np.asarray(a).tolist())),
+            (),
+            tmp_path,
+        )
+        for r in pair.values()
+    ]
+    paths = report.report(reproduce.default_config(), runs, tmp_path)
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["n_runs"] == len(runs)
-    by_label = {s["label"]: s for s in summary["setups"]}
-    for (seed, solver, prio), values in lefts.items():
-        a = by_label[label_of[(seed, solver)]]["variants"][prio]["all"]
-        np.testing.assert_allclose(a["left_error_cm_mean"], np.mean(values))
-        failed = int((seed, solver, prio) == (1, "qp", "learned"))
-        assert a["n_reproductions"] == len(values) + failed
-    assert by_label[label_of[(1, "qp")]]["variants"]["learned"]["all"]["n_failed"] == 1
-    text = (tmp_path / "table2.md").read_text()
-    for label in labels:
-        assert f"## {label}: Table II" in text
-        assert sum(line.startswith(f"| {label} |") for line in text.splitlines()) == 2
-    # one setup only: no setup column, the solver in the header
-    assert EXPERIMENT.describe(runs[-1]).endswith("FAILED SolverError")
-    assert "left" in EXPERIMENT.describe(runs[0]) and "touched yes" in EXPERIMENT.describe(runs[0])
-    one = [r for r in runs if r.config["seed"] == 0 and r.config["solver"]["name"] == "qp"]
-    EXPERIMENT.report(base, one, tmp_path / "one")
-    text = (tmp_path / "one" / "table2.md").read_text()
-    assert "solver qp (backend=daqp)" in text and "| setup |" not in text
+    rows = summary.get("rows") or summary["data"]["rows"]
+    assert len(rows) == 2 and {r["support"] for r in rows} == {True, False}
+    keys = {
+        "contact": str,
+        "object": str,
+        "method": str,
+        "support": bool,
+        "fall_rate": float,
+        "n_reproductions": int,
+        "right_error_cm_mean": float,
+    }
+    for r in rows:
+        for k, t in keys.items():
+            assert isinstance(r[k], t), (k, r[k])
+        assert 0.0 <= r["fall_rate"] <= 1.0 and r["n_reproductions"] == 1
+        if r["support"]:
+            assert isinstance(r["left_error_cm_mean"], float)
+            assert r["contact_at_end_rate"] == 1.0
+        else:
+            assert r["left_error_cm_mean"] is None and r["contact"] == "none"
+    assert all(Path(p).exists() for p in paths)
 
 
-def test_bad_config_is_a_named_error(tmp_path):
-    # the schema's defaults compose, with any solver of the group
-    assert _compose("out=x").experiment == "v_d"
-    for solver in ("qp", "damped", "nullspace", "hqp"):
-        assert _compose("out=x", f"solver={solver}").solver.name == solver
-    for bad, param, error in (
-        ("contact=purple", "contact", UnknownNameError),
-        ("priorities=greedy", "priorities", UnknownNameError),
-        ("prior_demos=some", "prior_demos", UnknownNameError),
-        ("prior=flat", "prior", UnknownNameError),
-        ("kind=movie", "kind", UnknownNameError),
-        ("prior_scale=-1", "prior_scale", InvalidInputError),
-        ("rep=-1", "rep", InvalidInputError),
-        ("dt=0", "dt", InvalidInputError),
-        ("init_noise=-0.1", "init_noise", InvalidInputError),
-    ):
-        with pytest.raises(error) as e:
-            EXPERIMENT.run_cell(_cfg(tmp_path, bad), tmp_path)
-        assert e.value.param == param
-    # the types are the schema's: refused before anything runs
-    for bad in ("stochastic=often", "robust=maybe", "rep=1.5", "dt=abc", "contacts=blue"):
-        with pytest.raises((HydraException, OmegaConfBaseException)):
-            _cfg(tmp_path, bad)
+def test_cells():
+    cfg = reproduce.default_config(n_reproductions=2)
+    cells = report.cells(cfg, [])
+    assert len(cells) == (len(scene.CONTACTS) + 1) * len(scene.OBJECTS) * 2
+    assert len({tuple(c) for c in cells}) == len(cells)
+    assert sum("support=false" in c for c in cells) == len(scene.OBJECTS) * 2
 
 
-def test_own_prior_takes_each_arm_from_its_own_demonstrations(out):
-    """``prior_demos=own``: the left arm's joints move as the left primitive's joint ProMP
-    says and the right arm's as the right one's (same phase), and the torso is the Gaussian
-    of the two sets of demonstrations together (checked by sampling both primitives)."""
-    robot = get_robot("icub")
-    prims = run.load_library(_cfg(out), robot)
-    left, right = prims["joint_left_red"], prims["joint_right_ball"]
-    own = run.own_prior(left, right)
-    for z in (0.2, 0.6, 1.0):
-        m = own.mean(z * own.duration)[: robot.model.nv]
-        c = own.cov(z * own.duration)[: robot.model.nv, : robot.model.nv]
-        for pm, ix in ((left, run.LEFT_ARM), (right, run.RIGHT_ARM)):
-            np.testing.assert_allclose(m[ix], pm.mean(z * pm.duration)[ix], atol=1e-9)
-            cp = pm.cov(z * pm.duration)
-            np.testing.assert_allclose(c[np.ix_(ix, ix)], cp[np.ix_(ix, ix)], atol=1e-9)
-        # the two arms are independent in the prior
-        np.testing.assert_allclose(c[np.ix_(run.LEFT_ARM, run.RIGHT_ARM)], 0.0, atol=1e-12)
-    # torso: Monte-Carlo of the union of the two primitives (equal numbers of samples)
+def test_damper_bounds_are_consistent_and_keep_a_joint_inside():
+    """The velocity-damper bounds: lo <= hi for any state (inside, at, far beyond a limit), and
+    a double integrator pushed against a limit at full speed under them stays inside the
+    shrunk range and comes to rest at its edge (the closed form: q_max - margin), where the
+    one-step form of wbc.solvers.joint_limits asks for a stop of q̇ / dt in the last step."""
+    from experiments.v_d.limits import damper_velocity_bounds
+    from wbc.solvers import joint_limits
+
+    rng = np.random.default_rng(0)
+    q_min, q_max, vmax = np.full(200, -0.4), np.full(200, 0.4), np.full(200, 3.0)
+    q = rng.uniform(-2.0, 2.0, 200)
+    lo, hi = damper_velocity_bounds(q, 0 * q, q_min, q_max, vmax, horizon=0.1, margin=0.02)
+    assert np.all(lo <= hi) and np.all(np.abs(lo) <= vmax) and np.all(np.abs(hi) <= vmax)
+    far = q > 0.4 + 0.3 + 0.02  # beyond q_max by more than vmax * horizon
+    assert np.allclose(hi[far], -3.0) and np.allclose(lo[far], -3.0)
+    dt, x, v, peak = 0.004, np.zeros(1), np.full(1, 2.5), 0.0
+    for _ in range(500):
+        lo, hi = damper_velocity_bounds(x, v, [-0.4], [0.4], [3.0], horizon=0.1, margin=0.02)
+        a = np.clip(1e3, (lo - v) / dt, (hi - v) / dt)  # push up as hard as allowed
+        x, v = x + v * dt + 0.5 * a * dt**2, v + a * dt
+        peak = max(peak, float(x[0]))
+    assert peak <= 0.38 + 1e-12 and x[0] == pytest.approx(0.38, abs=1e-3)
+    one = joint_limits([0.396], [2.5], dt, q_min=[-0.4], q_max=[0.4])
+    assert one.qdd_max[0] < -2.5 / dt  # the one-step form: stop within a step
+
+
+def test_limit_form_checked():
+    with pytest.raises(InvalidInputError, match=r"limits\.form"):
+        reproduce.check(reproduce.default_config(**{"limits.form": "soft"}))
+
+
+def test_limit_damper_task_targets_the_bound_it_passes():
+    """LimitDamper: a joint between its damper bounds has no say (the idle variance, zero
+    mean); one past a bound is sent back onto it in one step, (v - q̇) / dt, with ``cov``."""
+    from experiments.v_d.limits import LimitDamper, damper_velocity_bounds
+
+    lim = dict(q_min=[-1.0, -1.0, -1.0], q_max=[1.0, 1.0, 1.0], qd_max=[5.0, 5.0, 5.0])
+    task = LimitDamper("lim", ["a", "b", "c"], dt=0.004, horizon=0.1, margin=0.02, cov=1e-4, **lim)
+    x, xd = np.array([0.0, 0.95, -0.97]), np.array([0.5, 0.5, -0.3])
+    g = task.compute_target(0.0, x, xd)
+    lo, hi = damper_velocity_bounds(x, xd, *lim.values(), horizon=0.1, margin=0.02)
+    assert hi[1] == pytest.approx(0.3) and lo[2] == pytest.approx(-0.1)
+    assert g.mean[0] == 0.0 and g.cov[0, 0] == 1e8
+    assert g.mean[1] == pytest.approx((0.3 - 0.5) / 0.004) and g.cov[1, 1] == 1e-4
+    assert g.mean[2] == pytest.approx((-0.1 + 0.3) / 0.004) and g.cov[2, 2] == 1e-4
+    with pytest.raises(InvalidInputError, match="q_max"):
+        LimitDamper(
+            "lim", ["a"], [0.0], [1.0, 2.0], [1.0], dt=0.004, horizon=0.1, margin=0.0, cov=1.0
+        )
+
+
+def test_nearest_inside_a_rectangle():
+    """The nearest point of the shrunk rectangle [0, 2] x [0, 1] (margin 0.1) in closed form:
+    the point clipped to [0.1, 1.9] x [0.1, 0.9]."""
+    from experiments.v_d.balance import nearest_inside
+
+    rect = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [0.0, 1.0]])
     rng = np.random.default_rng(3)
-    z, n, N = 0.6, 20000, left.n_basis
-    phi = left.psi(z * left.duration, (0,))[0, :N]  # position basis row of one dimension (N,)
-    samples = []
-    for pm in (left, right):
-        w = pm.sample(n, rng=rng)  # (n, d N)
-        samples.append(np.stack([w[:, j * N : (j + 1) * N] @ phi for j in run.TORSO], axis=1))
-    x = np.concatenate(samples)
-    mt = own.mean(z * own.duration)[run.TORSO]
-    ct = own.cov(z * own.duration)[np.ix_(run.TORSO, run.TORSO)]
-    np.testing.assert_allclose(x.mean(axis=0), mt, atol=0.05 * np.sqrt(np.diag(ct)).max())
-    np.testing.assert_allclose(np.cov(x, rowvar=False), ct, rtol=0.1, atol=0.05 * ct.max())
-    # reaches the solver: the prior of a run with prior_demos=own is this ProMP's
-    cfg = _cfg(out, "contact=red", "object=ball", "prior_demos=own", "dt=0.05")
-    prior, tasks = run.build(cfg, prims, 0)
-    assert prior.controller.promp.duration == own.duration
-    np.testing.assert_array_equal(prior.controller.promp.mean_w, own.mean_w)
-    assert all(t.controller.robust for t in tasks)  # the default: robust tracking
-    _, plain = run.build(
-        _cfg(out, "contact=red", "object=ball", "robust=false", "dt=0.05"), prims, 0
-    )
-    assert not any(t.controller.robust for t in plain)
+    for p in rng.uniform(-1.0, 3.0, (200, 2)):
+        expect = np.clip(p, [0.1, 0.1], [1.9, 0.9])
+        assert nearest_inside(p, rect, 0.1) == pytest.approx(expect, abs=1e-8)
+    with pytest.raises(InvalidInputError, match="margin"):
+        nearest_inside([0.0, 0.0], rect, 0.6)
+
+
+def test_balance_task_pulls_only_when_the_capture_point_leaves():
+    """SupportBalance on the standing iCub at rest (capture point = centre of mass): no say
+    with the feet's polygon around it; given a polygon behind it, a pull of kp (p - xi)
+    towards the polygon's nearest shrunk point, with its variance."""
+    from experiments.v_d.balance import SupportBalance, nearest_inside
+
+    robot = scene.robot(())
+    model = robot.model
+    model.update(robot.q_home, np.zeros(model.nv))
+    feet = lambda m: np.array([m.frame_position(f)[:2] for f in FEET])  # noqa: E731
+    task = SupportBalance("balance", feet, kp=10.0, cov=1e-2, margin=0.02)
+    term = task.compute_term(model, 0.0)
+    assert np.allclose(term.target.mean, 0.0) and np.allclose(np.diag(term.target.cov), 1e8)
+    behind = lambda m: feet(m) - [0.3, 0.0]  # noqa: E731
+    task = SupportBalance("balance", behind, kp=10.0, cov=1e-2, margin=0.02)
+    term = task.compute_term(model, 0.0)
+    c = model.com()[:2]
+    p = nearest_inside(c, behind(model), 0.02)
+    assert term.target.mean == pytest.approx(10.0 * (p - c))
+    assert term.target.mean[0] < 0 and np.allclose(np.diag(term.target.cov), 1e-2)
+    assert task.n_binding == 1

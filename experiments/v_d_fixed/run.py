@@ -1,12 +1,12 @@
 """One Table II reproduction: a contact location × an object, in MuJoCo.
 
-    python -m experiments v_d cell contact=green object=cake solver=qp rep=0
+    python -m experiments v_d_fixed cell contact=green object=cake solver=qp rep=0
 
 The teacher demonstrates one arm at a time (:mod:`wbc.demonstrations`: a smooth path from a
 start near home, scattered like the reproductions' start, through a via-point, turned into
 joint motion by inverse kinematics on the Pinocchio model, the other arm resting): 10
 demonstrations per contact location (the left hand's contact point,
-:data:`~experiments.v_d.tasks.LEFT_CONTACT_POINT`, from above onto the table) and per object
+:data:`~experiments.v_d_fixed.tasks.LEFT_CONTACT_POINT`, from above onto the table) and per object
 (right palm, ``r_gripper``), their end points scattered by ``demos.target_noise``. From them:
 one ProMP per task and one joint-space ProMP of all 60 demonstrations, the prior. A
 reproduction runs the two hand ProMPs together, prioritised by the solver over the joint
@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from experiments.v_d import scene
-from experiments.v_d.tasks import (
+from experiments.v_d_fixed import scene
+from experiments.v_d_fixed.tasks import (
     LEFT_CONTACT_FRAME,
     LEFT_CONTACT_POINT,
     HandPointModel,
@@ -57,7 +57,7 @@ HAND_GEOMS = ("l_hand_palm",)  # the left hand's geometry that must touch the ta
 def check_values(cfg: DictConfig) -> None:
     """The checks a typed schema cannot express (a name in a list, a value in a range):
     typed errors naming the key. The types themselves are the schema's
-    (:class:`experiments.v_d.VDConfig`)."""
+    (:class:`experiments.v_d_fixed.VDConfig`)."""
     names = {
         "contact": (cfg.contact, list(scene.CONTACTS)),
         "object": (cfg.object, list(scene.OBJECTS)),
@@ -100,7 +100,7 @@ def demonstrate(
 ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """``n`` single-arm demonstrations of ``frame`` reaching ``target`` [m]:
     ``(times, q, x)`` each, ``x`` the frame's path (T, 3), ``q`` (T, nv). ``cfg``: the
-    ``demos`` group (:class:`experiments.v_d.DemosConfig`). The left hand
+    ``demos`` group (:class:`experiments.v_d_fixed.DemosConfig`). The left hand
     (``LEFT_CONTACT_FRAME``) comes from above: a via-point ``approach_height`` over the
     contact location at ``approach_at`` of the duration, then down to the table."""
     model = HandPointModel(robot.model)

@@ -2,7 +2,7 @@
 learned contact primitive puts it on the table, where it becomes a support contact.
 
 The teacher demonstrates one arm at a time, in task space: 10 smooth paths per support
-location for the left hand's contact point (:data:`~experiments.v_d_standing.scene.
+location for the left hand's contact point (:data:`~experiments.v_d.scene.
 LEFT_CONTACT_FRAME`, from its home position over a via-point above the location, then down
 onto the table, ``demos.press`` below its top), 10 per object for the right palm; their end
 points scattered by ``demos.target_noise``. One ProMP per task
@@ -28,8 +28,8 @@ import math
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from experiments.v_d_standing import scene
-from experiments.v_d_standing.limits import LimitDamper, damper_limits
+from experiments.v_d import scene
+from experiments.v_d.limits import LimitDamper, damper_limits
 from wbc.control import WholeBodyController
 from wbc.demonstrations import smooth_path
 from wbc.errors import InvalidInputError, WbcError
@@ -225,7 +225,7 @@ def controller(cfg: DictConfig, robot, q0: np.ndarray, state: dict | None = None
             q_ref[names.index(name)] = value
     tasks.append(Posture("posture", q_ref, kp=kp, cov=cov))
     if cfg.balance.on and (cfg.support or cfg.balance.unsupported):
-        from experiments.v_d_standing.balance import SupportBalance
+        from experiments.v_d.balance import SupportBalance
 
         where = state.setdefault("support", [None])
 
@@ -435,14 +435,14 @@ def reproduce(cfg: DictConfig) -> dict:
 
 
 def default_config(**overrides) -> DictConfig:
-    """The configuration of :class:`~experiments.v_d_standing.StandingParams` with the base
+    """The configuration of :class:`~experiments.v_d.StandingParams` with the base
     keys the app adds (``seed``, ``solver``, ``out``) and ``overrides`` (dotted keys), for
     calling :func:`reproduce` directly."""
-    from experiments.v_d_standing.params import StandingParams
+    from experiments.v_d.params import StandingParams
 
     cfg = OmegaConf.structured(StandingParams)
     OmegaConf.set_struct(cfg, False)
-    cfg.experiment, cfg.out, cfg.seed = "v_d_standing", "results/v_d_standing", 0
+    cfg.experiment, cfg.out, cfg.seed = "v_d", "results/v_d", 0
     cfg.solver = {"name": "bayesian", "options": {"form": "one_step"}}
     for key, value in overrides.items():
         OmegaConf.update(cfg, key, value, merge=True)

@@ -33,7 +33,7 @@ class HoldParams:
 
 @dataclass
 class BalanceParams:
-    on: bool = True  # the balance task (experiments.v_d_standing.balance.SupportBalance):
+    on: bool = True  # the balance task (experiments.v_d.balance.SupportBalance):
     # the capture point of the centre of mass kept inside the support polygon (feet, and the
     # hand once down). On seed 1, 2 reproductions per row: with support 13/18 (bayesian) and
     # 18/18 (qp) reproductions stood with it and without it; without support all fell both
@@ -67,12 +67,12 @@ class DemoParams:
 
 @dataclass
 class LimitParams:
-    form: str = "damper"  # damper: velocity dampers (experiments.v_d_standing.limits);
+    form: str = "damper"  # damper: velocity dampers (experiments.v_d.limits);
     # one_step: wbc.solvers.joint_limits (the acceleration form over one control step)
     horizon: float = 0.1  # [s] damper: the velocity after a step <= the distance left / this
     margin: float = 0.02  # [rad] damper: the limits are kept this far inside the model's
     soft: bool = False  # damper, solvers without inequalities (bayesian): the dampers as a
-    # task (experiments.v_d_standing.limits.LimitDamper) of variance soft_cov (off: on seed 1,
+    # task (experiments.v_d.limits.LimitDamper) of variance soft_cov (off: on seed 1,
     # 2 reproductions per row, 11 of 18 supported reproductions stood with it, 13 without)
     soft_cov: float = 1e-4  # [rad^2/s^4]
     free: list = field(default_factory=lambda: ["l_wrist"])  # damper: joints (names containing

@@ -24,7 +24,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from experiments.v_d_standing.reproduce import convex_hull, polygon_margin
+from experiments.v_d.reproduce import convex_hull, polygon_margin
 from wbc._validation import as_positive
 from wbc.errors import InvalidInputError
 from wbc.solvers import Gaussian
