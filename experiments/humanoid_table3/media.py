@@ -14,36 +14,22 @@ from pathlib import Path
 
 import numpy as np
 
+from experiments._plots import path_rollout, render_path
 from experiments.humanoid_table3 import scene
-from wbc.control import Rollout
-from wbc.viz import frames_grid, render_rollout, save_video
+from wbc.viz import frames_grid, save_video
 
 WIDTH, HEIGHT = 400, 300  # [px] of a rendered frame
 VIDEO_FPS = 20.0  # [1/s] of simulated time
 #: Fractions of the recorded motion shown in the frames figure: the approach, over the
 #: wall (the avoidance primitive is precise at 35 % and 65 % of the movement), the end.
 FRAME_FRACTIONS = (0.2, 0.4, 0.6, 1.0)
-#: Offscreen rendering in software (no GPU): a small shadow map keeps a frame cheap.
-SHADOW_SIZE = 1024
 
 
-def record_rollout(record: dict, joint_names) -> Rollout:
+def record_rollout(record: dict, joint_names):
     """The recorded motion of a cell's ``record`` as a floating-base
-    :class:`wbc.control.Rollout`: the configurations ``q_path`` (K, 7 + n) at
-    ``k · path_dt`` [s], at rest (velocities, accelerations and torques: zeros)."""
-    q = np.asarray(record["q_path"], dtype=float)
-    k, n = q.shape[0], len(joint_names)
-    dt = float(record["path_dt"])
-    return Rollout(
-        times=dt * np.arange(k),
-        q=q,
-        qd=np.zeros((k, 6 + n)),
-        qdd=np.zeros((k, 6 + n)),
-        tau=np.zeros((k, n)),
-        joint_names=tuple(joint_names),
-        dt=dt,
-        floating=True,
-    )
+    :class:`wbc.control.Rollout` at rest: the configurations ``q_path`` (K, 7 + n) at
+    ``k · path_dt`` [s]."""
+    return path_rollout(record["q_path"], record["path_dt"], joint_names, floating=True)
 
 
 def render(robot, record: dict, times=None, *, fps: float = VIDEO_FPS) -> np.ndarray:
@@ -52,22 +38,18 @@ def render(robot, record: dict, times=None, *, fps: float = VIDEO_FPS) -> np.nda
     spec = scene.build_spec(
         robot, obstacle=True, primitive=record["primitive"], obj=np.asarray(record["object"])
     )
-    spec.visual.quality.shadowsize = SHADOW_SIZE
-    plant = robot.plant(spec=spec)
-    try:
-        roll = record_rollout(record, plant.joint_names)
-        return render_rollout(
-            plant,
-            roll,
-            times,
-            fps=fps,
-            camera=scene.CAMERA,
-            width=WIDTH,
-            height=HEIGHT,
-            contacts=True,
-        )
-    finally:
-        plant.close()
+    return render_path(
+        robot,
+        spec,
+        record["q_path"],
+        record["path_dt"],
+        times,
+        fps=fps,
+        camera=scene.CAMERA,
+        width=WIDTH,
+        height=HEIGHT,
+        floating=True,
+    )
 
 
 def write_media(robot, records: dict[str, dict], primitive: str, out: Path) -> list[Path]:
