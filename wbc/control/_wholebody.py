@@ -232,7 +232,7 @@ class WholeBodyController(Controller):
         if force_sigma is None:
             force_sigma = weight / nc
         self.force_sigma = as_positive("force_sigma", force_sigma)
-        self._f_cov = self.force_sigma**2 * np.eye(nf)
+        self._f_var = np.full(nf, self.force_sigma**2)  # the force prior's variances (nf,)
         self._torque_limits = bool(torque_limits)
         self._joint_limits = bool(joint_limits)
         nu = self._nu
@@ -328,7 +328,7 @@ class WholeBodyController(Controller):
         self._f_static = (mask[:, None] * (share * self._up)).reshape(-1)  # (nf,)
         if not self._sigma_given:  # one active contact's share of the weight
             self.force_sigma = self._weight / n_on
-            self._f_cov = self.force_sigma**2 * np.eye(self._contacts.nf)
+            self._f_var = np.full(self._contacts.nf, self.force_sigma**2)
         self._off = np.flatnonzero(~mask)
         self._g_rows = np.flatnonzero(mask[self._g_owner])
         self._groups_cache = self._groups(self._model)
@@ -583,11 +583,12 @@ class WholeBodyController(Controller):
         model = self._model
         g = self._prior.compute_prior(model, t)
         nv, nx = self._nv, self._nx
-        mean = np.concatenate((g.mean, self._f_static))
-        cov = np.zeros((nx, nx))
-        cov[:nv, :nv] = g.cov
-        cov[nv:, nv:] = self._f_cov
-        prior = Gaussian(mean, cov, name="prior")
+        if not isinstance(g, Gaussian):
+            raise InvalidInputError(
+                "prior", f"compute_prior returned {type(g).__name__}, expected a Gaussian"
+            )
+        # N((μ_q, f_static), [Σ_q, 0; 0, σ_f² I]): one compiled pass (Gaussian.join_diagonal)
+        prior = g.join_diagonal(self._f_static, self._f_var, name="prior")
         terms = []
         for task in self._tasks:
             if not task.is_active(t):

@@ -87,6 +87,65 @@ class Gaussian:
         """Dimension k."""
         return self.mean.shape[0]
 
+    def join_diagonal(self, mean2, var2, *, name: str = "gaussian") -> Gaussian:
+        """``N((mean, mean2), [cov, 0; 0, diag(var2)])`` (k + p,): this Gaussian joined by p
+        independent variables of means ``mean2`` (p,) and variances ``var2`` (p,) (e.g. the
+        prior over ``x = (q̈, f)`` from the prior over q̈ and the force prior).
+
+        The result needs no PSD check of its own: this Gaussian's covariance was checked
+        (symmetric, PSD to ``PSD_RTOL`` of its largest entry) when it was built and the new
+        block is a diagonal of variances ≥ 0, so the block-diagonal matrix is symmetric and
+        PSD to the same tolerance (its largest entry is no smaller). What is checked here,
+        in one compiled pass that also writes the arrays: the types and shapes of this
+        Gaussian's arrays (a changed Gaussian), and that ``mean2`` and ``var2`` are finite
+        float64 vectors of one length with ``var2 ≥ 0``; other inputs take
+        :class:`Gaussian`'s own check of the joined arrays.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError, NotPSDError, InvalidInputError
+            As :class:`Gaussian` (``"<name>.mean"``, ``"<name>.cov"``).
+        """
+        mean, cov = self.mean, self.cov
+        if (
+            type(mean) is _ND
+            and type(cov) is _ND
+            and type(mean2) is _ND
+            and type(var2) is _ND
+            and mean.ndim == 1
+            and cov.ndim == 2
+            and mean2.ndim == 1
+            and var2.ndim == 1
+            and (mean.dtype is _F8 or mean.dtype == _F8)
+            and (cov.dtype is _F8 or cov.dtype == _F8)
+            and (mean2.dtype is _F8 or mean2.dtype == _F8)
+            and (var2.dtype is _F8 or var2.dtype == _F8)
+        ):
+            n = mean.shape[0] + mean2.shape[0]
+            out_mean = np.empty(n)
+            out_cov = np.empty((n, n))
+            if _kernels.block_gaussian(mean, cov, mean2, var2, out_mean, out_cov) == 0:
+                g = _new(Gaussian)
+                g.mean = out_mean
+                g.cov = out_cov
+                return g
+        # other types, shapes or values: the arrays joined and checked as any Gaussian's
+        m2 = as_real_array(f"{name}.mean", mean2).reshape(-1)
+        v2 = as_real_array(f"{name}.cov", var2).reshape(-1)
+        if v2.shape != m2.shape:
+            raise ShapeError(
+                f"{name}.cov", f"expected {m2.shape[0]} variances, got shape {v2.shape}"
+            )
+        mean = as_vector(f"{name}.mean", mean)
+        k, p = mean.shape[0], m2.shape[0]
+        cov = as_matrix(f"{name}.cov", cov, k, k)
+        out_cov = np.zeros((k + p, k + p))
+        out_cov[:k, :k] = cov
+        out_cov[k:, k:] = np.diag(v2)
+        if np.any(v2 < 0):
+            raise InvalidInputError(f"{name}.cov", "expected variances >= 0")
+        return Gaussian(np.concatenate((mean, m2)), out_cov, name=name)
+
     def __repr__(self) -> str:
         return f"Gaussian(dim={self.dim})"
 
@@ -200,6 +259,18 @@ class Limits:
             if (M is None) != (v is None):
                 raise InvalidInputError(f"limits.{mat}", f"{mat} and {rhs} must be given together")
             if M is None:
+                continue
+            if (
+                type(M) is _ND
+                and type(v) is _ND
+                and (M.dtype is _F8 or M.dtype == _F8)
+                and (v.dtype is _F8 or v.dtype == _F8)
+                and M.ndim == 2
+                and v.shape == (M.shape[0],)
+                and M.flags.c_contiguous
+                and v.flags.c_contiguous
+                and _kernels.rows_finite(M, v)
+            ):  # float64 rows, finite: kept as given (one compiled pass; as below, no copy)
                 continue
             M = as_matrix(f"limits.{mat}", M)
             v = as_vector(f"limits.{rhs}", v, M.shape[0])

@@ -1,0 +1,115 @@
+"""The checked pieces a whole-body tick builds its Problem from, against a second
+formulation: ``Gaussian.join_diagonal`` (the prior over x = (q̈, f)) against the block
+matrix built by numpy and checked by ``Gaussian``; ``Limits``' compiled finiteness check
+(``_kernels.rows_finite``) against ``np.isfinite``, and its errors against the checked
+path of non-contiguous rows."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wbc.errors import InvalidInputError, NonFiniteError, ShapeError
+from wbc.solvers import Gaussian, Limits, _kernels
+
+
+def _gaussian(rng, k, diagonal=False):
+    B = rng.standard_normal((k, k))
+    cov = np.diag(rng.uniform(0.5, 2.0, k)) if diagonal else B @ B.T + 0.1 * np.eye(k)
+    return Gaussian(rng.standard_normal(k), cov)
+
+
+@pytest.mark.parametrize("diagonal", [False, True])
+def test_join_diagonal_is_the_block_gaussian(diagonal):
+    rng = np.random.default_rng(3)
+    g = _gaussian(rng, 7, diagonal)
+    m2, v2 = rng.standard_normal(5), rng.uniform(0.0, 3.0, 5)
+    v2[2] = 0.0  # a variance of zero is PSD
+    j = g.join_diagonal(m2, v2, name="prior")
+    cov = np.zeros((12, 12))
+    cov[:7, :7] = g.cov
+    cov[7:, 7:] = np.diag(v2)
+    ref = Gaussian(np.concatenate((g.mean, m2)), cov)
+    assert isinstance(j, Gaussian)
+    assert np.array_equal(j.mean, ref.mean) and np.array_equal(j.cov, ref.cov)
+    assert j.mean.flags.c_contiguous and j.cov.flags.c_contiguous
+    # a strided first block and lists for the new block: the same Gaussian
+    big = np.zeros((14, 14))
+    big[::2, ::2] = g.cov
+    g2 = Gaussian(np.repeat(g.mean, 2)[::2], big[::2, ::2])
+    j2 = g2.join_diagonal(m2.tolist(), v2.tolist())
+    assert np.array_equal(j2.mean, ref.mean) and np.array_equal(j2.cov, ref.cov)
+    # nothing new: the Gaussian's own arrays
+    j0 = g.join_diagonal(np.zeros(0), np.zeros(0))
+    assert np.array_equal(j0.cov, g.cov) and np.array_equal(j0.mean, g.mean)
+
+
+@pytest.mark.parametrize(
+    ("m2", "v2", "error", "param"),
+    [
+        ([0.0, np.nan], [1.0, 1.0], NonFiniteError, "prior.mean"),
+        ([0.0, 1.0], [1.0, np.inf], NonFiniteError, "prior.cov"),
+        ([0.0, 1.0], [1.0, -1e-3], InvalidInputError, "prior.cov"),
+        ([0.0, 1.0], [1.0, 1.0, 1.0], ShapeError, "prior.cov"),
+        (["a", 1.0], [1.0, 1.0], InvalidInputError, "prior.mean"),
+    ],
+)
+def test_join_diagonal_refuses_bad_blocks(m2, v2, error, param):
+    g = _gaussian(np.random.default_rng(0), 3)
+    for args in ((m2, v2), (np.asarray(m2), np.asarray(v2))):
+        if isinstance(m2[0], str) and args[0] is not m2:
+            continue
+        with pytest.raises(error) as exc:
+            g.join_diagonal(*args, name="prior")
+        assert exc.value.param == param
+
+
+def test_join_diagonal_refuses_a_changed_gaussian():
+    g = _gaussian(np.random.default_rng(1), 3)
+    g.cov = np.eye(4)  # reassigned after the check
+    with pytest.raises(ShapeError):
+        g.join_diagonal(np.zeros(2), np.ones(2))
+
+
+def test_rows_finite_matches_isfinite():
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        r, c, k = rng.integers(0, 12, 3)
+        A, v = rng.standard_normal((r, c)) * 1e300, rng.standard_normal(k)
+        for _ in range(rng.integers(0, 3)):
+            bad = rng.choice([np.nan, np.inf, -np.inf])
+            if rng.random() < 0.5 and A.size:
+                A.flat[rng.integers(A.size)] = bad
+            elif k:
+                v[rng.integers(k)] = bad
+        expected = bool(np.isfinite(A).all() and np.isfinite(v).all())
+        assert bool(_kernels.rows_finite(A, v)) == expected
+
+
+@pytest.mark.parametrize("which", ["G", "h", "A", "b"])
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+@pytest.mark.parametrize("contiguous", [True, False])
+def test_limits_rows_refuse_non_finite_entries(which, bad, contiguous):
+    rng = np.random.default_rng(2)
+    parts = {
+        "G": rng.standard_normal((98, 59)),
+        "h": rng.standard_normal(98),
+        "A": rng.standard_normal((18, 59)),
+        "b": rng.standard_normal(18),
+    }
+    ok = Limits(**parts)
+    for name in parts:  # float64 C-contiguous rows are kept as given
+        assert getattr(ok, name) is parts[name]
+    arr = parts[which]
+    arr.flat[arr.size // 2 + 1] = bad
+    if not contiguous:  # the checked path of other layouts: the same error
+        parts = {k: np.asfortranarray(v) if v.ndim == 2 else v[::-1] for k, v in parts.items()}
+    with pytest.raises(NonFiniteError) as exc:
+        Limits(**parts)
+    assert exc.value.param == f"limits.{which}"
+
+
+def test_limits_rows_of_a_wrong_length_are_refused():
+    with pytest.raises(ShapeError) as exc:
+        Limits(G=np.zeros((4, 3)), h=np.zeros(5))
+    assert exc.value.param == "limits.h"
