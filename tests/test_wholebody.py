@@ -15,7 +15,7 @@ import pytest
 from wbc.control import Controller, Rollout, WholeBodyController, simulate
 from wbc.errors import InvalidInputError, ShapeError
 from wbc.robots import ContactSet, PointContact, get_robot
-from wbc.solvers import Limits, available_solvers
+from wbc.solvers import Limits, TaskTerm, available_solvers
 from wbc.tasks import Attractor, ComAttractor, DefaultPrior, Posture
 
 SOLES = ("l_sole", "r_sole")
@@ -69,6 +69,25 @@ def _kkt(problem) -> np.ndarray:
     n, k = P.shape[0], A.shape[0]
     K = np.block([[P, A.T], [A, np.zeros((k, k))]])
     return np.linalg.solve(K, np.concatenate((r, b)))[:n]
+
+
+class _WideTask(Posture):
+    """A posture whose compute_term hands a term over x = (q̈, f) instead of q̈."""
+
+    def compute_term(self, model, t):
+        term = super().compute_term(model, t)
+        J = np.hstack((term.J, np.zeros((term.J.shape[0], 24))))
+        return TaskTerm(term.name, J, term.bias, term.target)
+
+
+def test_a_term_not_over_qdd_is_refused(icub):
+    """The controller pads terms over q̈ (nv columns) as the Problem stacks them; a term of
+    any other width is refused, not padded or taken as it is."""
+    ctrl = _controller(icub)
+    ctrl._tasks = (*ctrl._tasks, _WideTask("wide", icub.q_home[7:], kp=1.0))
+    with pytest.raises(ShapeError) as exc:
+        ctrl.problem(0.0, *_moving_state(icub))
+    assert exc.value.param == "tasks"
 
 
 def test_problem_over_x(icub):

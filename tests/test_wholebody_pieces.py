@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from wbc.errors import InvalidInputError, NonFiniteError, ShapeError
-from wbc.solvers import Gaussian, Limits, _kernels
+from wbc.solvers import Gaussian, Limits, Problem, TaskTerm, _kernels
 
 
 def _gaussian(rng, k, diagonal=False):
@@ -113,3 +113,45 @@ def test_limits_rows_of_a_wrong_length_are_refused():
     with pytest.raises(ShapeError) as exc:
         Limits(G=np.zeros((4, 3)), h=np.zeros(5))
     assert exc.value.param == "limits.h"
+
+
+def _term(rng, name, m, k):
+    B = rng.standard_normal((m, m))
+    target = Gaussian(rng.standard_normal(m), B @ B.T + 0.1 * np.eye(m))
+    return TaskTerm(name, rng.standard_normal((m, k)), rng.standard_normal(m), target)
+
+
+def test_padded_problem_equals_the_problem_of_padded_terms():
+    rng = np.random.default_rng(7)
+    n = 9
+    prior = _gaussian(rng, n)
+    terms = [_term(rng, "a", 3, 6), _term(rng, "b", 2, n), _term(rng, "c", 4, 6)]
+    padded = []
+    for t in terms:  # the padding done by hand: zero columns for the last variables
+        J = np.zeros((t.J.shape[0], n))
+        J[:, : t.J.shape[1]] = t.J
+        padded.append(TaskTerm(t.name, J, t.bias, t.target))
+    lim = Limits(A=rng.standard_normal((2, n)), b=rng.standard_normal(2))
+    p = Problem(prior, terms, lim, pad=True)
+    ref = Problem(prior, padded, lim)
+    for name in ("J", "b", "S", "offsets", "mu_q", "Sq"):
+        assert np.array_equal(getattr(p, name), getattr(ref, name)), name
+    assert p.task_names == ref.task_names and p.limits is lim
+    for t, r in zip(p.tasks, ref.tasks):
+        assert np.array_equal(t.J, r.J) and t.bias is r.bias and t.target is r.target
+        assert t.J.shape == (t.dim, n)
+        assert not t.J.flags.writeable or (t.J.shape[1] == n and t is terms[1])
+    with pytest.raises(ValueError):
+        p.tasks[0].J[0, 0] = 1.0  # the views are read only
+    assert np.array_equal(p.task_errors(np.ones(n))["c"], ref.task_errors(np.ones(n))["c"])
+
+
+def test_padded_problem_refuses_terms_over_more_variables():
+    rng = np.random.default_rng(8)
+    prior = _gaussian(rng, 5)
+    with pytest.raises(ShapeError) as exc:
+        Problem(prior, [_term(rng, "a", 2, 4), _term(rng, "b", 2, 6)], pad=True)
+    assert exc.value.param == "tasks[1].J"
+    with pytest.raises(ShapeError) as exc:  # without pad, fewer columns are refused too
+        Problem(prior, [_term(rng, "a", 2, 4)])
+    assert exc.value.param == "tasks[0].J"

@@ -589,14 +589,15 @@ class WholeBodyController(Controller):
             )
         # N((μ_q, f_static), [Σ_q, 0; 0, σ_f² I]): one compiled pass (Gaussian.join_diagonal)
         prior = g.join_diagonal(self._f_static, self._f_var, name="prior")
-        terms = []
-        for task in self._tasks:
-            if not task.is_active(t):
-                continue
-            term = task.compute_term(model, t)
-            J = np.zeros((term.J.shape[0], nx))
-            J[:, :nv] = term.J
-            terms.append(TaskTerm(term.name, J, term.bias, term.target))
+        # the terms over q̈ (nv columns); the Problem pads them with zeros for f as it stacks
+        # them (pad=True: no padded copies)
+        terms = [task.compute_term(model, t) for task in self._tasks if task.is_active(t)]
+        for term in terms:
+            if not (isinstance(term, TaskTerm) and term.J.shape[1] == nv):
+                raise ShapeError(
+                    "tasks",
+                    f"a term over q̈ ({nv} columns) expected, got {term!r} from compute_term",
+                )
         c1 = perf_counter()
         contacts = self._contacts
         if not self._anchored:
@@ -624,9 +625,9 @@ class WholeBodyController(Controller):
                 if hi > lo:
                     target = Gaussian(b[lo:hi], eps * np.eye(hi - lo), name=name)
                     eq.append(TaskTerm(name, A[lo:hi], np.zeros(hi - lo), target))
-            problem = Problem(prior, eq + terms)
+            problem = Problem(prior, eq + terms, pad=True)
         elif self._mode == "equalities":
-            problem = Problem(prior, terms, Limits(A=A, b=b))
+            problem = Problem(prior, terms, Limits(A=A, b=b), pad=True)
         else:
             g = self._g_rows
             ng = g.size
@@ -670,7 +671,7 @@ class WholeBodyController(Controller):
                         "limits", f"the limits are for {user.n} variables, x = (q̈, f) has {nx}"
                     )
                 lim = lim & user
-            problem = Problem(prior, terms, lim)
+            problem = Problem(prior, terms, lim, pad=True)
         b_all, mu = problem.b, problem.mu_q
         if not math.isfinite(sum(b_all.tolist()) + sum(mu.tolist())):
             self._diagnose(problem, t)

@@ -1524,3 +1524,44 @@ def _block_gaussian(mean, cov, mean2, var2, out_mean, out_cov):
 
 
 block_gaussian = _entry(_block_gaussian)
+
+
+@njit(types.int64(_M, _V, _M, types.int64, _MA, _VA, _VA, _MA), cache=True)
+def _put_task_padded(J, b, S, o0, Ji, bias, mean, cov):
+    """:func:`_put_task` for a term over the first ``k = Ji.shape[1] ≤ n`` variables: its
+    rows of ``J`` (M, n) get ``Ji`` (m, k) and zeros in the columns ``k:`` (the other
+    variables do not enter the task). The same codes."""
+    m = mean.shape[0]
+    n = J.shape[1]
+    k = Ji.shape[1]
+    M = S.shape[0]
+    if (
+        Ji.shape[0] != m
+        or k > n
+        or bias.shape[0] != m
+        or cov.shape[0] != m
+        or cov.shape[1] != m
+        or o0 + m > M
+    ):
+        return TERM_SHAPE
+    code = TERM_OK
+    for i in range(m):
+        r = o0 + i
+        for j in range(k):
+            J[r, j] = Ji[i, j]
+        for j in range(k, n):
+            J[r, j] = 0.0
+        v = mean[i] - bias[i]
+        b[r] = v
+        if not np.isfinite(v):
+            code = TERM_OVERFLOW
+        for j in range(o0):
+            S[r, j] = 0.0
+        for j in range(m):
+            S[r, o0 + j] = cov[i, j]
+        for j in range(o0 + m, M):
+            S[r, j] = 0.0
+    return code
+
+
+put_task_padded = _entry(_put_task_padded)

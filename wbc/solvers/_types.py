@@ -458,13 +458,15 @@ def _describe(*arrays) -> str:
     )
 
 
-def _refuse_term(code: int, i: int, t: TaskTerm, n: int) -> None:
-    """The typed error for a term :func:`_kernels.put_task` refused (``code``)."""
+def _refuse_term(code: int, i: int, t: TaskTerm, n: int, pad: bool = False) -> None:
+    """The typed error for a term :func:`_kernels.put_task` (``pad``: ``put_task_padded``)
+    refused (``code``)."""
     J, m = t.J, t.target.mean.shape[0]
     if code == _kernels.TERM_OVERFLOW:
         raise NonFiniteError(f"tasks[{i}]", f"the target mean − bias of task {t.name!r} overflows")
-    if J.shape[0] == m and J.shape[1] != n:
-        raise ShapeError(f"tasks[{i}].J", f"has {J.shape[1]} columns, the prior has n = {n}")
+    if J.shape[0] == m and (J.shape[1] > n if pad else J.shape[1] != n):
+        most = "at most " if pad else ""
+        raise ShapeError(f"tasks[{i}].J", f"has {J.shape[1]} columns, the prior has {most}n = {n}")
     raise ShapeError(
         f"tasks[{i}]",
         f"J {J.shape}, bias {t.bias.shape}, target mean {t.target.mean.shape} and cov "
@@ -501,6 +503,12 @@ class Problem:
     limits : Limits, optional
         ``qp`` and ``hqp`` enforce them all; ``bayesian`` holds equality limits
         (``A x = b``) exactly and refuses inequalities; the others raise if limits are given.
+    pad : bool, keyword-only
+        Whether a term may be over the first ``k < n`` variables only (``J`` (m, k), e.g. a
+        task over q̈ in a problem over ``x = (q̈, f)``): its rows of the stacked ``J`` get
+        zeros in the columns ``k:``, and ``tasks`` holds the padded terms, whose ``J`` are
+        read-only views of those rows (no copies: the entries are the checked term's and
+        zeros). Default False: every ``J`` must have n columns.
 
     The decision vector is whatever the caller makes it: ``qdd`` (n,) for a fixed-base
     robot, ``x = (q̈, f)`` (n_x,) with contact forces for a floating base (docs/architecture.md);
@@ -522,7 +530,12 @@ class Problem:
     __slots__ = ("J", "S", "Sq", "b", "limits", "mu_q", "offsets", "prior", "tasks")
 
     def __init__(
-        self, prior: Gaussian, tasks: Sequence[TaskTerm] = (), limits: Limits | None = None
+        self,
+        prior: Gaussian,
+        tasks: Sequence[TaskTerm] = (),
+        limits: Limits | None = None,
+        *,
+        pad: bool = False,
     ):
         if not isinstance(prior, Gaussian):
             raise InvalidInputError("prior", f"expected a Gaussian, got {type(prior).__name__}")
@@ -604,11 +617,24 @@ class Problem:
         J = np.empty((M, n))
         b = np.empty(M)
         S = np.empty((M, M))
+        put = _kernels.put_task_padded if pad else _kernels.put_task
         for i, t in enumerate(tasks):
             g = t.target
-            code = _kernels.put_task(J, b, S, offsets[i], t.J, t.bias, g.mean, g.cov)
+            code = put(J, b, S, offsets[i], t.J, t.bias, g.mean, g.cov)
             if code:
-                _refuse_term(code, i, t, n)
+                _refuse_term(code, i, t, n, pad)
+        if pad:  # the terms over n variables: their rows of the stacked J, read only
+            padded = []
+            for i, t in enumerate(tasks):
+                if t.J.shape[1] == n:
+                    padded.append(t)
+                    continue
+                Ji = J[offsets[i] : offsets[i + 1]]
+                Ji.setflags(write=False)
+                p = _new(TaskTerm)
+                p.name, p.J, p.bias, p.target = t.name, Ji, t.bias, t.target
+                padded.append(p)
+            self.tasks = tuple(padded)
         self.J = J
         self.b = b
         self.S = S
