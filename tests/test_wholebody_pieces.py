@@ -155,3 +155,41 @@ def test_padded_problem_refuses_terms_over_more_variables():
     with pytest.raises(ShapeError) as exc:  # without pad, fewer columns are refused too
         Problem(prior, [_term(rng, "a", 2, 4)])
     assert exc.value.param == "tasks[0].J"
+
+
+def test_with_mean_is_the_gaussian_of_that_mean():
+    rng = np.random.default_rng(9)
+    g = _gaussian(rng, 4)
+    mean = rng.standard_normal(4)
+    w = g.with_mean(mean)
+    ref = Gaussian(mean, g.cov)
+    assert np.array_equal(w.mean, ref.mean) and w.cov is g.cov
+    assert np.array_equal(g.with_mean([1, 2, 3, 4]).mean, [1.0, 2.0, 3.0, 4.0])  # converted
+    big = np.full(4, 1e308)  # finite entries whose sum overflows: the full check accepts
+    assert np.array_equal(g.with_mean(big).mean, big)
+    for bad in (np.nan, np.inf, -np.inf):
+        m = mean.copy()
+        m[2] = bad
+        with pytest.raises(NonFiniteError) as exc:
+            g.with_mean(m, name="law")
+        assert exc.value.param == "law.mean"
+    with pytest.raises(ShapeError):
+        g.with_mean(np.zeros(3), name="law")
+
+
+def test_a_fixed_task_covariance_is_read_only_and_its_target_checked():
+    from wbc.tasks import Attractor
+
+    task = Attractor("hand", "tip", np.zeros(3), kp=10.0, cov=[1e-3, 2e-3, 3e-3])
+    law_cov = task.cov(0.0)
+    assert not law_cov.flags.writeable
+    with pytest.raises(ValueError):
+        law_cov[0, 0] = -1.0  # a checked covariance cannot be changed in place
+    x, xd = np.array([0.1, -0.2, 0.3]), np.array([1.0, 0.0, -1.0])
+    g = task.compute_target(0.0, x, xd)
+    kd = 2.0 * np.sqrt(10.0)
+    np.testing.assert_array_equal(g.mean, 10.0 * (np.zeros(3) - x) - kd * xd)
+    np.testing.assert_array_equal(g.cov, np.diag([1e-3, 2e-3, 3e-3]))
+    with pytest.raises(NonFiniteError) as exc:  # a state that overflows the law
+        task.compute_target(0.0, np.array([1e308, 0.0, 0.0]) * -1, np.array([1e308, 0, 0]))
+    assert exc.value.param == "hand.target.mean"

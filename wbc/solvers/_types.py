@@ -10,6 +10,7 @@ a failure are computed only when that pass refuses.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -86,6 +87,35 @@ class Gaussian:
     def dim(self) -> int:
         """Dimension k."""
         return self.mean.shape[0]
+
+    def with_mean(self, mean, *, name: str = "gaussian") -> Gaussian:
+        """``N(mean, cov)``: this Gaussian's covariance (the same array, checked when this
+        Gaussian was built) with another mean (k,), of which only the finiteness and shape
+        are checked (a task law's target of one tick, under a fixed covariance). A mean that
+        is not a float64 (k,) array with a finite sum, or a changed Gaussian, takes
+        :class:`Gaussian`'s full check.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError, NotPSDError, InvalidInputError
+            As :class:`Gaussian` (``"<name>.mean"``, ``"<name>.cov"``).
+        """
+        cov = self.cov
+        if (
+            type(mean) is _ND
+            and type(cov) is _ND
+            and (mean.dtype is _F8 or mean.dtype == _F8)
+            and cov.ndim == 2
+            and mean.shape == (cov.shape[0],)
+            and cov.shape[1] == cov.shape[0]
+            and (cov.dtype is _F8 or cov.dtype == _F8)
+            and math.isfinite(sum(mean.tolist()))  # a NaN or ±inf makes the sum non-finite
+        ):
+            g = _new(Gaussian)
+            g.mean = mean
+            g.cov = cov
+            return g
+        return Gaussian(mean, cov, name=name)
 
     def join_diagonal(self, mean2, var2, *, name: str = "gaussian") -> Gaussian:
         """``N((mean, mean2), [cov, 0; 0, diag(var2)])`` (k + p,): this Gaussian joined by p

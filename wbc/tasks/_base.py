@@ -120,6 +120,7 @@ class CovarianceSpec:
         self._eye = np.eye(m)
         if self._fn is None:
             self._fixed = covariance(self._param, self._raw, m)
+            self._fixed.setflags(write=False)  # checked once: the tasks' laws rely on it
 
     @property
     def is_callable(self) -> bool:

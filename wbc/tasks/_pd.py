@@ -24,6 +24,7 @@ class _PDLaw:
         "_m",
         "_name",
         "_target",
+        "_template",
         "kd",
         "kp",
     )
@@ -36,6 +37,7 @@ class _PDLaw:
         self.kd = damping(self.kp, kd, "kd", None)
         self._cov = CovarianceSpec("cov", cov, label=f"{name}.cov")
         self._m = None
+        self._template = None
 
     def bind(self, m: int) -> None:
         self._target.bind(m)
@@ -46,6 +48,13 @@ class _PDLaw:
         self._kp_v = np.ascontiguousarray(np.broadcast_to(self.kp, (m,)), dtype=np.float64)
         self._kd_v = np.ascontiguousarray(np.broadcast_to(self.kd, (m,)), dtype=np.float64)
         self._m = m
+        # a fixed covariance (read only) is checked once, here: each tick's Gaussian is this
+        # one with the tick's mean (Gaussian.with_mean checks the mean)
+        self._template = (
+            None
+            if self._cov.is_callable
+            else Gaussian(np.zeros(m), self._cov(0.0), name=self._name)
+        )
 
     def target(self, t: float) -> np.ndarray:
         return self._target(t)
@@ -68,6 +77,8 @@ class _PDLaw:
             _kernels.pd_mean(self._kp_v, self._kd_v, target, x, xd, mean)
         else:  # another geometry's output: numpy's rules (the Gaussian checks the result)
             mean = self.kp * (target - x) - self.kd * xd
+        if self._template is not None:
+            return self._template.with_mean(mean, name=self._name)
         return Gaussian(mean, self._cov(t), name=self._name)
 
 
