@@ -478,3 +478,27 @@ def test_rows_from_the_joints_equal_the_contact_sets(icub):
         )
         np.testing.assert_allclose(A[:, : model.nv], At / norms[:, None], atol=1e-12)
         np.testing.assert_allclose(b, bt / norms, atol=1e-12 * np.abs(bt / norms).max())
+
+
+@pytest.mark.parametrize("n_active", [8, 4])
+def test_inequality_rows_are_the_friction_and_torque_rows(icub, n_active):
+    """``G x ≤ h`` of the qp Problem: the active contacts' friction rows, then ``τ(x) ≤
+    tau_max`` and ``−τ(x) ≤ tau_max`` for the joints with finite limits, against the rows
+    stacked by numpy from ``ContactSet.friction_rows`` and ``tau_A``, ``tau_b``."""
+    ctrl = _controller(icub)
+    frames = ctrl.contacts.frames
+    ctrl.set_active(frames[:n_active])
+    nv = icub.model.nv
+    q, qd = _moving_state(icub, seed=3)
+    p = ctrl.problem(0.0, q, qd)
+    rows = ctrl.last_rows
+    G_f, h_f = ctrl.contacts.friction_rows()
+    per = G_f.shape[0] // len(frames)  # rows per contact (the same cone for every corner)
+    keep = np.concatenate([np.arange(c * per, (c + 1) * per) for c in range(n_active)])
+    G_fx = np.hstack((np.zeros((G_f.shape[0], nv)), G_f))[keep]
+    i = np.flatnonzero(np.isfinite(icub.model.tau_max[6:]))
+    tm = icub.model.tau_max[6:][i]
+    G_ref = np.vstack((G_fx, rows.tau_A[i], -rows.tau_A[i]))
+    h_ref = np.concatenate((h_f[keep], tm - rows.tau_b[i], tm + rows.tau_b[i]))
+    np.testing.assert_array_equal(p.limits.G, G_ref)
+    np.testing.assert_array_equal(p.limits.h, h_ref)

@@ -86,6 +86,7 @@ EQUALITY_VARIANCE = 1e-10
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _NO_ANCHORS = np.zeros((0, 3))
+_NO_ROWS = np.zeros(0, dtype=np.int64)
 
 #: The entries of ``[r]×`` in the order of ``_prepare_reduction``'s cells: −z, y, z, −x, −y, x.
 _SKEW_AXES = np.array([2, 1, 2, 0, 1, 0])
@@ -634,20 +635,19 @@ class WholeBodyController(Controller):
             nt = self._tau_rows.size if self._torque_limits else 0
             G_all = np.empty((ng + 2 * nt, nx))  # [friction; τ(x) <= tau_max; −τ(x) <= tau_max]
             h_all = np.empty(ng + 2 * nt)
-            if ng == rows.G.shape[0]:  # every contact active: the rows as they are
-                G_all[:ng] = rows.G
-                h_all[:ng] = rows.h
-            else:
-                np.take(rows.G, g, axis=0, out=G_all[:ng])
-                np.take(rows.h, g, out=h_all[:ng])
-            if nt:
-                i = self._tau_rows
-                up = G_all[ng : ng + nt]
-                np.take(rows.tau_A, i, axis=0, out=up)
-                np.negative(up, out=G_all[ng + nt :])
-                tb, tm = rows.tau_b[i], self._tau_max[i]
-                np.subtract(tm, tb, out=h_all[ng : ng + nt])
-                np.add(tm, tb, out=h_all[ng + nt :])
+            code = _kernels.wb_inequalities(
+                rows.G,
+                rows.h,
+                g,
+                rows.tau_A,
+                rows.tau_b,
+                self._tau_rows if nt else _NO_ROWS,
+                self._tau_max,
+                G_all,
+                h_all,
+            )
+            if code:  # pragma: no cover - the controller's own arrays always fit
+                raise ShapeError("rows", "the friction or torque rows do not fit x = (q̈, f)")
             lo = hi = None
             if self._joint_limits:
                 nu, nq0 = self._nu, self._nu + 1 if self._nu else 0

@@ -1565,3 +1565,47 @@ def _put_task_padded(J, b, S, o0, Ji, bias, mean, cov):
 
 
 put_task_padded = _entry(_put_task_padded)
+
+
+@njit(types.int64(_MA, _VA, _I, _MA, _VA, _I, _VA, _M, _V), cache=True)
+def _wb_inequalities(Gf, hf, sel, tau_A, tau_b, tau_rows, tau_max, G, h):
+    """The inequality rows of a whole-body tick, ``G x ≤ h`` (ng + 2 nt, nx): the friction
+    rows ``Gf[sel]``, ``hf[sel]`` (ng of them), then ``tau_A[i] x ≤ tau_max[i] − tau_b[i]``
+    and ``−tau_A[i] x ≤ tau_max[i] + tau_b[i]`` for the nt torque rows ``i`` in
+    ``tau_rows``, written into ``G`` and ``h``. Returns 1 (nothing promised) where the shapes
+    do not fit, else 0."""
+    ng = sel.shape[0]
+    nt = tau_rows.shape[0]
+    nx = G.shape[1]
+    if (
+        G.shape[0] != ng + 2 * nt
+        or h.shape[0] != ng + 2 * nt
+        or Gf.shape[1] != nx
+        or tau_A.shape[1] != nx
+        or hf.shape[0] != Gf.shape[0]
+        or tau_b.shape[0] != tau_A.shape[0]
+        or tau_max.shape[0] != tau_A.shape[0]
+    ):
+        return 1
+    for r in range(ng):
+        s = sel[r]
+        if s < 0 or s >= Gf.shape[0]:
+            return 1
+        for j in range(nx):
+            G[r, j] = Gf[s, j]
+        h[r] = hf[s]
+    for k in range(nt):
+        i = tau_rows[k]
+        if i < 0 or i >= tau_A.shape[0]:
+            return 1
+        up, dn = ng + k, ng + nt + k
+        for j in range(nx):
+            a = tau_A[i, j]
+            G[up, j] = a
+            G[dn, j] = -a
+        h[up] = tau_max[i] - tau_b[i]
+        h[dn] = tau_max[i] + tau_b[i]
+    return 0
+
+
+wb_inequalities = _entry(_wb_inequalities)
