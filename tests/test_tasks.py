@@ -297,6 +297,12 @@ def test_default_prior(planar):
     ref = np.linspace(0, 1, 7)
     g = DefaultPrior(kd=1.0, kp=3.0, q_ref=ref).compute_prior(model, 0.0)
     np.testing.assert_allclose(g.mean, 3.0 * (ref - q) - qd)
+    # the fixed σ² I is checked once and read only; a mean that overflows is still refused
+    assert not g.cov.flags.writeable
+    model.update(q, np.full(7, 1e10))
+    with np.errstate(over="ignore"), pytest.raises(NonFiniteError) as err:
+        DefaultPrior(kd=1e300, sigma=0.5).compute_prior(model, 0.0)
+    assert err.value.param == "prior.mean"
 
 
 def test_active_windows(planar):

@@ -188,6 +188,7 @@ class DefaultPrior(Prior):
             self._q_ref.bind(n)
         self._cov = self.sigma**2 * np.eye(n)  # (n, n)
         self._var = self.sigma**2
+        self._fix_cov()
 
     def _bind_floating(self, model) -> None:
         nv, nb = int(model.nv), int(model.n_base)
@@ -221,6 +222,14 @@ class DefaultPrior(Prior):
             self._q_ref.bind(nq if self._ref_full else na)
         self._cov = self.sigma**2 * np.eye(nv)
         self._var = self.sigma**2
+        self._fix_cov()
+
+    def _fix_cov(self) -> None:
+        """The ``identity`` covariance σ² I, read only, in a Gaussian checked once: each
+        tick's prior is that Gaussian with the tick's mean (``Gaussian.with_mean`` checks the
+        mean)."""
+        self._cov.setflags(write=False)
+        self._template = Gaussian(np.zeros(self._cov.shape[0]), self._cov, name="prior")
 
     def _posture_error(self, model, t: float) -> np.ndarray:
         """Floating base: the velocity (nv,) from ``q`` to ``q_ref`` (on the manifold)."""
@@ -244,7 +253,7 @@ class DefaultPrior(Prior):
             else:
                 mean += self.kp * (self._q_ref(t) - model._q)
         if self.weighting == "identity":
-            cov = self._cov
+            return self._template.with_mean(mean, name="prior")
         else:
             Minv = np.linalg.inv(model.mass_matrix())
             cov = self._var * 0.5 * (Minv + Minv.T)
