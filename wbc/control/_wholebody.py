@@ -86,6 +86,7 @@ EQUALITY_VARIANCE = 1e-10
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _NO_ANCHORS = np.zeros((0, 3))
+_NO_ROWS = np.zeros(0, dtype=np.int64)
 
 #: The entries of ``[r]×`` in the order of ``_prepare_reduction``'s cells: −z, y, z, −x, −y, x.
 _SKEW_AXES = np.array([2, 1, 2, 0, 1, 0])
@@ -232,7 +233,7 @@ class WholeBodyController(Controller):
         if force_sigma is None:
             force_sigma = weight / nc
         self.force_sigma = as_positive("force_sigma", force_sigma)
-        self._f_cov = self.force_sigma**2 * np.eye(nf)
+        self._f_var = np.full(nf, self.force_sigma**2)  # the force prior's variances (nf,)
         self._torque_limits = bool(torque_limits)
         self._joint_limits = bool(joint_limits)
         nu = self._nu
@@ -328,7 +329,7 @@ class WholeBodyController(Controller):
         self._f_static = (mask[:, None] * (share * self._up)).reshape(-1)  # (nf,)
         if not self._sigma_given:  # one active contact's share of the weight
             self.force_sigma = self._weight / n_on
-            self._f_cov = self.force_sigma**2 * np.eye(self._contacts.nf)
+            self._f_var = np.full(self._contacts.nf, self.force_sigma**2)
         self._off = np.flatnonzero(~mask)
         self._g_rows = np.flatnonzero(mask[self._g_owner])
         self._groups_cache = self._groups(self._model)
@@ -583,19 +584,21 @@ class WholeBodyController(Controller):
         model = self._model
         g = self._prior.compute_prior(model, t)
         nv, nx = self._nv, self._nx
-        mean = np.concatenate((g.mean, self._f_static))
-        cov = np.zeros((nx, nx))
-        cov[:nv, :nv] = g.cov
-        cov[nv:, nv:] = self._f_cov
-        prior = Gaussian(mean, cov, name="prior")
-        terms = []
-        for task in self._tasks:
-            if not task.is_active(t):
-                continue
-            term = task.compute_term(model, t)
-            J = np.zeros((term.J.shape[0], nx))
-            J[:, :nv] = term.J
-            terms.append(TaskTerm(term.name, J, term.bias, term.target))
+        if not isinstance(g, Gaussian):
+            raise InvalidInputError(
+                "prior", f"compute_prior returned {type(g).__name__}, expected a Gaussian"
+            )
+        # N((μ_q, f_static), [Σ_q, 0; 0, σ_f² I]): one compiled pass (Gaussian.join_diagonal)
+        prior = g.join_diagonal(self._f_static, self._f_var, name="prior")
+        # the terms over q̈ (nv columns); the Problem pads them with zeros for f as it stacks
+        # them (pad=True: no padded copies)
+        terms = [task.compute_term(model, t) for task in self._tasks if task.is_active(t)]
+        for term in terms:
+            if not (isinstance(term, TaskTerm) and term.J.shape[1] == nv):
+                raise ShapeError(
+                    "tasks",
+                    f"a term over q̈ ({nv} columns) expected, got {term!r} from compute_term",
+                )
         c1 = perf_counter()
         contacts = self._contacts
         if not self._anchored:
@@ -623,29 +626,28 @@ class WholeBodyController(Controller):
                 if hi > lo:
                     target = Gaussian(b[lo:hi], eps * np.eye(hi - lo), name=name)
                     eq.append(TaskTerm(name, A[lo:hi], np.zeros(hi - lo), target))
-            problem = Problem(prior, eq + terms)
+            problem = Problem(prior, eq + terms, pad=True)
         elif self._mode == "equalities":
-            problem = Problem(prior, terms, Limits(A=A, b=b))
+            problem = Problem(prior, terms, Limits(A=A, b=b), pad=True)
         else:
             g = self._g_rows
             ng = g.size
             nt = self._tau_rows.size if self._torque_limits else 0
             G_all = np.empty((ng + 2 * nt, nx))  # [friction; τ(x) <= tau_max; −τ(x) <= tau_max]
             h_all = np.empty(ng + 2 * nt)
-            if ng == rows.G.shape[0]:  # every contact active: the rows as they are
-                G_all[:ng] = rows.G
-                h_all[:ng] = rows.h
-            else:
-                np.take(rows.G, g, axis=0, out=G_all[:ng])
-                np.take(rows.h, g, out=h_all[:ng])
-            if nt:
-                i = self._tau_rows
-                up = G_all[ng : ng + nt]
-                np.take(rows.tau_A, i, axis=0, out=up)
-                np.negative(up, out=G_all[ng + nt :])
-                tb, tm = rows.tau_b[i], self._tau_max[i]
-                np.subtract(tm, tb, out=h_all[ng : ng + nt])
-                np.add(tm, tb, out=h_all[ng + nt :])
+            code = _kernels.wb_inequalities(
+                rows.G,
+                rows.h,
+                g,
+                rows.tau_A,
+                rows.tau_b,
+                self._tau_rows if nt else _NO_ROWS,
+                self._tau_max,
+                G_all,
+                h_all,
+            )
+            if code:  # pragma: no cover - the controller's own arrays always fit
+                raise ShapeError("rows", "the friction or torque rows do not fit x = (q̈, f)")
             lo = hi = None
             if self._joint_limits:
                 nu, nq0 = self._nu, self._nu + 1 if self._nu else 0
@@ -669,7 +671,7 @@ class WholeBodyController(Controller):
                         "limits", f"the limits are for {user.n} variables, x = (q̈, f) has {nx}"
                     )
                 lim = lim & user
-            problem = Problem(prior, terms, lim)
+            problem = Problem(prior, terms, lim, pad=True)
         b_all, mu = problem.b, problem.mu_q
         if not math.isfinite(sum(b_all.tolist()) + sum(mu.tolist())):
             self._diagnose(problem, t)

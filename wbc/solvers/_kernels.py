@@ -1464,3 +1464,148 @@ def _wb_contact_rows(J6, VA, R, O, grp, local, qd, kd, kp, anchors, anchored):
 
 
 wb_contact_rows = _entry(_wb_contact_rows)
+
+
+@njit(types.boolean(_M, _V), cache=True, fastmath={"reassoc"})
+def _rows_finite(A, v):
+    """Whether every entry of ``A`` (r, c) and ``v`` (k,), both C-contiguous, is finite: one
+    pass without branches (``x · 0`` is 0 for a finite ``x`` and NaN for ±inf or NaN, and the
+    NaN survives the sum; reassociation lets the sum vectorise, no flag assumes finite
+    values), ≈ 4× faster than :func:`_all_finite` on the 98 × 59 rows of a whole-body tick."""
+    acc = 0.0
+    for i in range(A.shape[0]):
+        for j in range(A.shape[1]):
+            acc += A[i, j] * 0.0
+    for i in range(v.shape[0]):
+        acc += v[i] * 0.0
+    return acc == 0.0
+
+
+rows_finite = _entry(_rows_finite)
+
+
+@njit(types.int64(_VA, _MA, _VA, _VA, _V, _M), cache=True)
+def _block_gaussian(mean, cov, mean2, var2, out_mean, out_cov):
+    """``out_mean = (mean, mean2)`` (k + p,) and ``out_cov = [cov, 0; 0, diag(var2)]``
+    (k + p, k + p): the Gaussian ``N(mean, cov)`` (k,) joined by independent variables of
+    means ``mean2`` (p,) and variances ``var2`` (p,). Returns 1 (nothing promised) when the
+    shapes do not fit, 2 when an entry of ``mean2`` or ``var2`` is not finite or a variance
+    is negative, else 0. The first block is copied as it is (the caller's Gaussian was
+    checked when it was built)."""
+    k = mean.shape[0]
+    p = mean2.shape[0]
+    n = k + p
+    if (
+        cov.shape[0] != k
+        or cov.shape[1] != k
+        or var2.shape[0] != p
+        or out_mean.shape[0] != n
+        or out_cov.shape[0] != n
+        or out_cov.shape[1] != n
+    ):
+        return 1
+    code = 0
+    for i in range(k):
+        out_mean[i] = mean[i]
+        for j in range(k):
+            out_cov[i, j] = cov[i, j]
+        for j in range(k, n):
+            out_cov[i, j] = 0.0
+    for i in range(p):
+        r = k + i
+        m, v = mean2[i], var2[i]
+        if not (np.isfinite(m) and np.isfinite(v) and v >= 0.0):
+            code = 2
+        out_mean[r] = m
+        for j in range(n):
+            out_cov[r, j] = 0.0
+        out_cov[r, r] = v
+    return code
+
+
+block_gaussian = _entry(_block_gaussian)
+
+
+@njit(types.int64(_M, _V, _M, types.int64, _MA, _VA, _VA, _MA), cache=True)
+def _put_task_padded(J, b, S, o0, Ji, bias, mean, cov):
+    """:func:`_put_task` for a term over the first ``k = Ji.shape[1] ≤ n`` variables: its
+    rows of ``J`` (M, n) get ``Ji`` (m, k) and zeros in the columns ``k:`` (the other
+    variables do not enter the task). The same codes."""
+    m = mean.shape[0]
+    n = J.shape[1]
+    k = Ji.shape[1]
+    M = S.shape[0]
+    if (
+        Ji.shape[0] != m
+        or k > n
+        or bias.shape[0] != m
+        or cov.shape[0] != m
+        or cov.shape[1] != m
+        or o0 + m > M
+    ):
+        return TERM_SHAPE
+    code = TERM_OK
+    for i in range(m):
+        r = o0 + i
+        for j in range(k):
+            J[r, j] = Ji[i, j]
+        for j in range(k, n):
+            J[r, j] = 0.0
+        v = mean[i] - bias[i]
+        b[r] = v
+        if not np.isfinite(v):
+            code = TERM_OVERFLOW
+        for j in range(o0):
+            S[r, j] = 0.0
+        for j in range(m):
+            S[r, o0 + j] = cov[i, j]
+        for j in range(o0 + m, M):
+            S[r, j] = 0.0
+    return code
+
+
+put_task_padded = _entry(_put_task_padded)
+
+
+@njit(types.int64(_MA, _VA, _I, _MA, _VA, _I, _VA, _M, _V), cache=True)
+def _wb_inequalities(Gf, hf, sel, tau_A, tau_b, tau_rows, tau_max, G, h):
+    """The inequality rows of a whole-body tick, ``G x ≤ h`` (ng + 2 nt, nx): the friction
+    rows ``Gf[sel]``, ``hf[sel]`` (ng of them), then ``tau_A[i] x ≤ tau_max[i] − tau_b[i]``
+    and ``−tau_A[i] x ≤ tau_max[i] + tau_b[i]`` for the nt torque rows ``i`` in
+    ``tau_rows``, written into ``G`` and ``h``. Returns 1 (nothing promised) where the shapes
+    do not fit, else 0."""
+    ng = sel.shape[0]
+    nt = tau_rows.shape[0]
+    nx = G.shape[1]
+    if (
+        G.shape[0] != ng + 2 * nt
+        or h.shape[0] != ng + 2 * nt
+        or Gf.shape[1] != nx
+        or tau_A.shape[1] != nx
+        or hf.shape[0] != Gf.shape[0]
+        or tau_b.shape[0] != tau_A.shape[0]
+        or tau_max.shape[0] != tau_A.shape[0]
+    ):
+        return 1
+    for r in range(ng):
+        s = sel[r]
+        if s < 0 or s >= Gf.shape[0]:
+            return 1
+        for j in range(nx):
+            G[r, j] = Gf[s, j]
+        h[r] = hf[s]
+    for k in range(nt):
+        i = tau_rows[k]
+        if i < 0 or i >= tau_A.shape[0]:
+            return 1
+        up, dn = ng + k, ng + nt + k
+        for j in range(nx):
+            a = tau_A[i, j]
+            G[up, j] = a
+            G[dn, j] = -a
+        h[up] = tau_max[i] - tau_b[i]
+        h[dn] = tau_max[i] + tau_b[i]
+    return 0
+
+
+wb_inequalities = _entry(_wb_inequalities)

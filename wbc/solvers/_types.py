@@ -10,6 +10,7 @@ a failure are computed only when that pass refuses.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -86,6 +87,94 @@ class Gaussian:
     def dim(self) -> int:
         """Dimension k."""
         return self.mean.shape[0]
+
+    def with_mean(self, mean, *, name: str = "gaussian") -> Gaussian:
+        """``N(mean, cov)``: this Gaussian's covariance (the same array, checked when this
+        Gaussian was built) with another mean (k,), of which only the finiteness and shape
+        are checked (a task law's target of one tick, under a fixed covariance). A mean that
+        is not a float64 (k,) array with a finite sum, or a changed Gaussian, takes
+        :class:`Gaussian`'s full check.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError, NotPSDError, InvalidInputError
+            As :class:`Gaussian` (``"<name>.mean"``, ``"<name>.cov"``).
+        """
+        cov = self.cov
+        if (
+            type(mean) is _ND
+            and type(cov) is _ND
+            and (mean.dtype is _F8 or mean.dtype == _F8)
+            and cov.ndim == 2
+            and mean.shape == (cov.shape[0],)
+            and cov.shape[1] == cov.shape[0]
+            and (cov.dtype is _F8 or cov.dtype == _F8)
+            and math.isfinite(sum(mean.tolist()))  # a NaN or ±inf makes the sum non-finite
+        ):
+            g = _new(Gaussian)
+            g.mean = mean
+            g.cov = cov
+            return g
+        return Gaussian(mean, cov, name=name)
+
+    def join_diagonal(self, mean2, var2, *, name: str = "gaussian") -> Gaussian:
+        """``N((mean, mean2), [cov, 0; 0, diag(var2)])`` (k + p,): this Gaussian joined by p
+        independent variables of means ``mean2`` (p,) and variances ``var2`` (p,) (e.g. the
+        prior over ``x = (q̈, f)`` from the prior over q̈ and the force prior).
+
+        The result needs no PSD check of its own: this Gaussian's covariance was checked
+        (symmetric, PSD to ``PSD_RTOL`` of its largest entry) when it was built and the new
+        block is a diagonal of variances ≥ 0, so the block-diagonal matrix is symmetric and
+        PSD to the same tolerance (its largest entry is no smaller). What is checked here,
+        in one compiled pass that also writes the arrays: the types and shapes of this
+        Gaussian's arrays (a changed Gaussian), and that ``mean2`` and ``var2`` are finite
+        float64 vectors of one length with ``var2 ≥ 0``; other inputs take
+        :class:`Gaussian`'s own check of the joined arrays.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError, NotPSDError, InvalidInputError
+            As :class:`Gaussian` (``"<name>.mean"``, ``"<name>.cov"``).
+        """
+        mean, cov = self.mean, self.cov
+        if (
+            type(mean) is _ND
+            and type(cov) is _ND
+            and type(mean2) is _ND
+            and type(var2) is _ND
+            and mean.ndim == 1
+            and cov.ndim == 2
+            and mean2.ndim == 1
+            and var2.ndim == 1
+            and (mean.dtype is _F8 or mean.dtype == _F8)
+            and (cov.dtype is _F8 or cov.dtype == _F8)
+            and (mean2.dtype is _F8 or mean2.dtype == _F8)
+            and (var2.dtype is _F8 or var2.dtype == _F8)
+        ):
+            n = mean.shape[0] + mean2.shape[0]
+            out_mean = np.empty(n)
+            out_cov = np.empty((n, n))
+            if _kernels.block_gaussian(mean, cov, mean2, var2, out_mean, out_cov) == 0:
+                g = _new(Gaussian)
+                g.mean = out_mean
+                g.cov = out_cov
+                return g
+        # other types, shapes or values: the arrays joined and checked as any Gaussian's
+        m2 = as_real_array(f"{name}.mean", mean2).reshape(-1)
+        v2 = as_real_array(f"{name}.cov", var2).reshape(-1)
+        if v2.shape != m2.shape:
+            raise ShapeError(
+                f"{name}.cov", f"expected {m2.shape[0]} variances, got shape {v2.shape}"
+            )
+        mean = as_vector(f"{name}.mean", mean)
+        k, p = mean.shape[0], m2.shape[0]
+        cov = as_matrix(f"{name}.cov", cov, k, k)
+        out_cov = np.zeros((k + p, k + p))
+        out_cov[:k, :k] = cov
+        out_cov[k:, k:] = np.diag(v2)
+        if np.any(v2 < 0):
+            raise InvalidInputError(f"{name}.cov", "expected variances >= 0")
+        return Gaussian(np.concatenate((mean, m2)), out_cov, name=name)
 
     def __repr__(self) -> str:
         return f"Gaussian(dim={self.dim})"
@@ -200,6 +289,18 @@ class Limits:
             if (M is None) != (v is None):
                 raise InvalidInputError(f"limits.{mat}", f"{mat} and {rhs} must be given together")
             if M is None:
+                continue
+            if (
+                type(M) is _ND
+                and type(v) is _ND
+                and (M.dtype is _F8 or M.dtype == _F8)
+                and (v.dtype is _F8 or v.dtype == _F8)
+                and M.ndim == 2
+                and v.shape == (M.shape[0],)
+                and M.flags.c_contiguous
+                and v.flags.c_contiguous
+                and _kernels.rows_finite(M, v)
+            ):  # float64 rows, finite: kept as given (one compiled pass; as below, no copy)
                 continue
             M = as_matrix(f"limits.{mat}", M)
             v = as_vector(f"limits.{rhs}", v, M.shape[0])
@@ -387,13 +488,15 @@ def _describe(*arrays) -> str:
     )
 
 
-def _refuse_term(code: int, i: int, t: TaskTerm, n: int) -> None:
-    """The typed error for a term :func:`_kernels.put_task` refused (``code``)."""
+def _refuse_term(code: int, i: int, t: TaskTerm, n: int, pad: bool = False) -> None:
+    """The typed error for a term :func:`_kernels.put_task` (``pad``: ``put_task_padded``)
+    refused (``code``)."""
     J, m = t.J, t.target.mean.shape[0]
     if code == _kernels.TERM_OVERFLOW:
         raise NonFiniteError(f"tasks[{i}]", f"the target mean − bias of task {t.name!r} overflows")
-    if J.shape[0] == m and J.shape[1] != n:
-        raise ShapeError(f"tasks[{i}].J", f"has {J.shape[1]} columns, the prior has n = {n}")
+    if J.shape[0] == m and (J.shape[1] > n if pad else J.shape[1] != n):
+        most = "at most " if pad else ""
+        raise ShapeError(f"tasks[{i}].J", f"has {J.shape[1]} columns, the prior has {most}n = {n}")
     raise ShapeError(
         f"tasks[{i}]",
         f"J {J.shape}, bias {t.bias.shape}, target mean {t.target.mean.shape} and cov "
@@ -430,6 +533,12 @@ class Problem:
     limits : Limits, optional
         ``qp`` and ``hqp`` enforce them all; ``bayesian`` holds equality limits
         (``A x = b``) exactly and refuses inequalities; the others raise if limits are given.
+    pad : bool, keyword-only
+        Whether a term may be over the first ``k < n`` variables only (``J`` (m, k), e.g. a
+        task over q̈ in a problem over ``x = (q̈, f)``): its rows of the stacked ``J`` get
+        zeros in the columns ``k:``, and ``tasks`` holds the padded terms, whose ``J`` are
+        read-only views of those rows (no copies: the entries are the checked term's and
+        zeros). Default False: every ``J`` must have n columns.
 
     The decision vector is whatever the caller makes it: ``qdd`` (n,) for a fixed-base
     robot, ``x = (q̈, f)`` (n_x,) with contact forces for a floating base (docs/architecture.md);
@@ -451,7 +560,12 @@ class Problem:
     __slots__ = ("J", "S", "Sq", "b", "limits", "mu_q", "offsets", "prior", "tasks")
 
     def __init__(
-        self, prior: Gaussian, tasks: Sequence[TaskTerm] = (), limits: Limits | None = None
+        self,
+        prior: Gaussian,
+        tasks: Sequence[TaskTerm] = (),
+        limits: Limits | None = None,
+        *,
+        pad: bool = False,
     ):
         if not isinstance(prior, Gaussian):
             raise InvalidInputError("prior", f"expected a Gaussian, got {type(prior).__name__}")
@@ -533,11 +647,24 @@ class Problem:
         J = np.empty((M, n))
         b = np.empty(M)
         S = np.empty((M, M))
+        put = _kernels.put_task_padded if pad else _kernels.put_task
         for i, t in enumerate(tasks):
             g = t.target
-            code = _kernels.put_task(J, b, S, offsets[i], t.J, t.bias, g.mean, g.cov)
+            code = put(J, b, S, offsets[i], t.J, t.bias, g.mean, g.cov)
             if code:
-                _refuse_term(code, i, t, n)
+                _refuse_term(code, i, t, n, pad)
+        if pad:  # the terms over n variables: their rows of the stacked J, read only
+            padded = []
+            for i, t in enumerate(tasks):
+                if t.J.shape[1] == n:
+                    padded.append(t)
+                    continue
+                Ji = J[offsets[i] : offsets[i + 1]]
+                Ji.setflags(write=False)
+                p = _new(TaskTerm)
+                p.name, p.J, p.bias, p.target = t.name, Ji, t.bias, t.target
+                padded.append(p)
+            self.tasks = tuple(padded)
         self.J = J
         self.b = b
         self.S = S
