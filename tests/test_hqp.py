@@ -267,14 +267,38 @@ def test_a_level_leaves_the_directions_it_has_nearly_lost(seed):
 
 
 def band_problem(sigma: float) -> Problem:
-    """x (3,) ~ N(0, I); task ``a``: x0 = 1; task ``b``: x1 = 2 and sigma x2 = 3 (identity
-    covariances): on what ``a`` leaves free, ``b``'s rows have the singular values 1 and
-    ``sigma``; the exact step along x2 is 3 / sigma, and none leaves x2 to the prior (0)."""
+    """x (3,) ~ N(0, I); task ``a``: x0 = 1; task ``b``: x1 = 2 and
+    ``cos θ x0 + sin θ x2 = 3`` with ``sin θ = sigma`` (identity covariances, orthonormal
+    rows: with every direction free ``b``'s singular values are 1 and 1). On what ``a``
+    leaves free they are 1 and ``sigma``: ``a`` has nearly set ``b``'s second row (its
+    retention is ``sigma``). The exact step along x2 is ``(3 − cos θ) / sigma``; none leaves
+    x2 to the prior (0)."""
     prior = Gaussian(np.zeros(3), np.eye(3))
     a = TaskTerm("a", np.array([[1.0, 0.0, 0.0]]), [0.0], Gaussian([1.0], [[1.0]]))
-    Jb = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, sigma]])
+    Jb = np.array([[0.0, 1.0, 0.0], [np.sqrt(1.0 - sigma**2), 0.0, sigma]])
     b = TaskTerm("b", Jb, np.zeros(2), Gaussian([2.0, 3.0], np.eye(2)))
     return Problem(prior, [a, b])
+
+
+def band_exact(sigma: float) -> float:
+    """The exact (undamped) x2 of :func:`band_problem`."""
+    return (3.0 - np.sqrt(1.0 - sigma**2)) / sigma
+
+
+def test_a_task_s_own_uneven_covariance_is_not_a_lost_direction():
+    """A top-level task whose covariance is uneven (standard deviations 1e-3 apart) but
+    whose rows are independent and free loses nothing: hqp at its default ``rcond`` equals
+    ``nullspace`` and the exact cascade, no direction dropped or filtered (the retention
+    ``σ_j(C Z) / σ_j(C)`` is 1 whatever the task's own weighting)."""
+    prior = Gaussian(np.zeros(4), np.eye(4))
+    for cov in (np.diag([1e-6, 1e-2]), np.diag([1e-6, (1e-3 / 1.5e-2) ** 2])):
+        t = TaskTerm("t", np.eye(4)[:2], np.zeros(2), Gaussian([1.0, 1.0], cov))
+        p = Problem(prior, [t], Limits(qdd_min=-10 * np.ones(4), qdd_max=10 * np.ones(4)))
+        sol = get_solver("hqp").solve(p)
+        np.testing.assert_allclose(sol.qdd, [1.0, 1.0, 0.0, 0.0], atol=1e-8)
+        assert rel(sol.qdd, get_solver("hqp", rcond=0).solve(p).qdd) < STRICT_RTOL
+        (lv, _prior) = sol.info["levels"]
+        assert lv["dropped"] == 0 and lv["filtered"] == 0 and lv["rank"] == 2
 
 
 def test_near_singular_directions_enter_a_level_smoothly():
@@ -296,7 +320,7 @@ def test_near_singular_directions_enter_a_level_smoothly():
         u = min(max(s / rc - 1.0, 0.0), 1.0)
         phi = u * u * (3.0 - 2.0 * u)
         phi = phi if phi >= 1e-6 else 0.0
-        assert abs(x[2] - phi * 3.0 / s) <= 1e-6 * (1 + 3.0 / s), (s, x[2])
+        assert abs(x[2] - phi * band_exact(s)) <= 1e-6 * (1 + band_exact(s)), (s, x[2])
         exact = get_solver("nullspace").solve(p).qdd
         if s >= 2 * rc:
             assert rel(x, exact) < STRICT_RTOL
@@ -305,12 +329,13 @@ def test_near_singular_directions_enter_a_level_smoothly():
         assert levels["b"]["filtered"] == (1 if rc < s < 2 * rc else 0)
     x2 = np.array(x2)
     assert np.all(x2[sigmas <= rc] == 0.0)
-    assert np.all(np.abs(x2) <= 3.0 / sigmas + 1e-9)  # never past the exact step
-    # no jump: neighbouring sigmas (1 % of rcond apart) move x2 by at most 1.5 % of 1/rcond;
-    # the hard cut (a direction taken exactly as soon as it passes rcond) jumps by 3 / rcond
-    assert np.max(np.abs(np.diff(x2))) < 0.015 * 3.0 / rc
+    assert np.all(np.abs(x2) <= band_exact(sigmas) + 1e-9)  # never past the exact step
+    # no jump: neighbouring sigmas (1 % of rcond apart) move x2 by at most 1.5 % of the
+    # exact step at rcond; the hard cut (a direction taken exactly as soon as it passes
+    # rcond) jumps by all of it
+    assert np.max(np.abs(np.diff(x2))) < 0.015 * band_exact(rc)
     assert get_solver("hqp", rcond=0).solve(band_problem(0.5 * rc)).qdd[2] == pytest.approx(
-        3.0 / (0.5 * rc), rel=1e-6
+        band_exact(0.5 * rc), rel=1e-6
     )
 
 

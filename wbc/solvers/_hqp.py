@@ -20,13 +20,15 @@ as constraints, so rows that several levels (and the equalities) share cannot ma
 rank-deficient or inconsistent; a task the levels above set entirely (two tasks on the same
 rows of one frame) adds nothing and is skipped (``rank`` 0).
 
-A level's own numerical rank is decided on its own scale, ``σ_1(C_i Z)``, as ``lstsq``'s
-``rcond`` (``nullspace``'s ``rcond`` plays that part on its own scale): along a singular
-direction below ``rcond σ_1`` the level has lost rank (the levels above nearly set it) and
-takes no step; the direction stays free for the levels below. Between ``rcond σ_1`` and
-``2 rcond σ_1`` the level takes a fraction ``φ`` of the exact step, rising smoothly from 0 to 1
-(:func:`level_filter`; a damped least-squares step, ``λ_i² = σ_i² (1/φ_i − 1)``, as the
-singularity-robust task priority of Chiaverini 1997), and fixes the direction; above it the
+A level's own numerical rank is decided against its own rows: the j-th singular value of
+its rows on the free directions, ``σ_j(C_i Z)``, against the j-th of its rows with every
+direction free, ``σ_j(C_i)`` (the retention ``ρ_j ≤ 1``; a task's own uneven covariance is
+not a loss). Along a direction with ``ρ_j < rcond`` the level has lost rank (the levels above
+nearly set it) and takes no step; the direction stays free for the levels below. Between
+``ρ_j = rcond`` and ``2 rcond`` the level takes a fraction ``φ`` of the exact step, rising
+smoothly from 0 to 1 (:func:`level_filter`; a damped least-squares step,
+``λ_i² = σ_i² (1/φ_i − 1)``, as the singularity-robust task priority of Chiaverini 1997),
+and fixes the direction; above it the
 step is exact. Without it a strict cascade follows an algorithmic singularity (a lower task
 that the levels above nearly determine) with steps of ``1/σ_i``: on the standing humanoid
 (experiments/humanoid_table3) the posture level (legs, torso, left arm) keeps three singular
@@ -114,8 +116,9 @@ RELAX_TOL_DEFAULT = 1e-9
 #: (unit rows) are constants.
 RANK_RTOL = 1e-10
 
-#: A level's own numerical rank: singular values of its rows on the free directions below
-#: ``RCOND`` of the largest (``σ_1(C_i Z)``) are directions the level has lost (nearly set
+#: A level's own numerical rank: singular directions of its rows on the free directions that
+#: keep less than ``RCOND`` of the corresponding singular value of its rows with every
+#: direction free (``σ_j(C_i Z) / σ_j(C_i)``) are directions the level has lost (nearly set
 #: by the levels above): the level takes no step along them and leaves them free; from
 #: ``RCOND`` to ``2 RCOND`` the step rises smoothly from none to the exact one
 #: (:func:`level_filter`), so that no direction enters a level with a jump. Measured on the
@@ -127,22 +130,34 @@ RANK_RTOL = 1e-10
 RCOND = 1e-2
 #: Fractions of the exact step below this are no step (the direction is dropped).
 PHI_MIN = 1e-6
+#: Curvature, relative to the level's largest (1 after its scaling), of a task level's
+#: objective along the directions it leaves free: its answer is the one of the level's
+#: minimisers nearest to where the levels above left it (no drift along a flat direction).
+PROXIMAL = 1e-11
 
 
-def level_filter(s: np.ndarray, scale: float, rank_rtol: float, rcond: float) -> np.ndarray:
+def level_filter(
+    s: np.ndarray, s_free: np.ndarray, scale: float, rank_rtol: float, rcond: float
+) -> np.ndarray:
     """``φ`` (k,) in [0, 1]: the fraction of the exact step a level takes along each of its
-    singular directions, ``s`` (k,) its singular values on the free directions (descending),
-    ``scale`` ``‖C_i‖``. ``φ = 0`` at or below ``rank_rtol ‖C_i‖`` (set above) and below
-    ``rcond s_1`` (lost), ``1`` from ``2 rcond s_1`` up, and between them the C¹ step
-    ``3 u² − 2 u³``, ``u = s / (rcond s_1) − 1``; values below :data:`PHI_MIN` are 0."""
+    singular directions on the free directions, ``s`` (k,) their singular values
+    (``σ_j(C_i Z)``, descending) and ``s_free`` (≥ k,) those of the level's rows with every
+    direction free (``σ_j(C_i)``, descending), ``scale`` ``‖C_i‖``. A direction's retention
+    ``ρ_j = s_j / s_free_j`` ∈ [0, 1] (interlacing: ``σ_j(C Z) ≤ σ_j(C)``) is how much of the
+    level's j-th strength the levels above left it: the level's own weighting (an uneven task
+    covariance) does not count as a loss. ``φ = 0`` at or below ``rank_rtol ‖C_i‖`` (set
+    above) and for ``ρ < rcond`` (lost), ``1`` from ``ρ = 2 rcond`` up, and between them the
+    C¹ step ``3 u² − 2 u³``, ``u = ρ / rcond − 1``; values below :data:`PHI_MIN` are 0."""
     s = np.asarray(s, dtype=float)
     phi = np.zeros_like(s)
     if not s.size or not scale > 0.0:
         return phi
     kept = s > rank_rtol * scale
     phi[kept] = 1.0
-    if rcond > 0.0 and s[0] > 0.0:
-        u = np.clip(s / (rcond * s[0]) - 1.0, 0.0, 1.0)
+    if rcond > 0.0:
+        ref = np.asarray(s_free, dtype=float)[: s.size]
+        rho = np.divide(s, ref, out=np.zeros_like(s), where=ref > rank_rtol * scale)
+        u = np.clip(rho / rcond - 1.0, 0.0, 1.0)
         phi = np.where(kept, u * u * (3.0 - 2.0 * u), 0.0)
         phi[phi < PHI_MIN] = 0.0
     return phi
@@ -186,9 +201,10 @@ class HQPSolver(Solver):
         lower level may move it along them.
     rcond : float, 0 or in (0, 0.5), optional
         The level's own numerical rank (default :data:`RCOND`, 1e-2): along singular
-        directions of its rows on the free directions below ``rcond σ_1`` (``σ_1`` the
-        largest) it takes no step and leaves them free; from ``rcond σ_1`` to
-        ``2 rcond σ_1`` a fraction of the exact step that rises smoothly from 0 to 1
+        directions of its rows on the free directions that keep less than ``rcond`` of the
+        corresponding singular value of its rows with every direction free
+        (``σ_j(C_i Z) / σ_j(C_i)``) it takes no step and leaves them free; from ``rcond`` to
+        ``2 rcond`` a fraction of the exact step that rises smoothly from 0 to 1
         (:func:`level_filter`), above it the exact step. 0: the exact cascade (every
         direction above ``rank_rtol`` exactly, however near-singular).
 
@@ -292,11 +308,14 @@ class HQPSolver(Solver):
             if C is not None:
                 M = C @ Z  # (m, r): the task's rows on what the levels above leave free
                 _U, s, Vt = np.linalg.svd(M, full_matrices=True)
-                scale = float(np.linalg.norm(C, 2)) if C.size else 0.0
-                phi = level_filter(s, scale, self.rank_rtol, self.rcond)
-                k = int(np.count_nonzero(phi > 0.0))  # phi is non-increasing along s
+                s_free = np.linalg.svd(C, compute_uv=False)
+                scale = float(s_free[0]) if s_free.size else 0.0  # ‖C‖
+                phi = level_filter(s, s_free, scale, self.rank_rtol, self.rcond)
+                # the directions the level takes (phi > 0; not a prefix of s in general)
+                take = np.flatnonzero(phi > 0.0)
+                k = int(take.size)
                 dropped = int(np.count_nonzero(s > self.rank_rtol * scale)) - k
-                filtered = int(np.count_nonzero(phi[:k] < 1.0))
+                filtered = int(np.count_nonzero(phi[take] < 1.0))
                 if k == 0:  # the levels above (or nothing) set every direction of this task
                     report.append(
                         {
@@ -313,11 +332,15 @@ class HQPSolver(Solver):
                 # the level's objective on its k directions (right singular vectors v_i of
                 # M): ½ Σ_i (s_i² / φ_i) (v_iᵀ y)² − s_i (u_iᵀ e) (v_iᵀ y), whose minimiser
                 # takes φ_i of the exact step u_iᵀ e / s_i along v_i (φ_i = 1: exact)
-                Vk = Vt[:k]
-                hk = s[:k] ** 2 / phi[:k]
+                Vk = Vt[take]
+                hk = s[take] ** 2 / phi[take]
                 R = Vk * np.sqrt(hk / sc)[:, None]  # (k, r): H = RᵀR, a Gram matrix
                 H = R.T @ R
-                f = -Vk.T @ (s[:k] * (_U[:, :k].T @ e)) / sc
+                if k < r:  # the directions this level leaves free: stay put unless the
+                    # limits make room there (without it the backend may drift along them,
+                    # where the level's objective is flat, to a relaxed bound)
+                    H += PROXIMAL * (np.eye(r) - Vk.T @ Vk)
+                f = -Vk.T @ (s[take] * (_U[:, take].T @ e)) / sc
                 norm_H = float(np.sqrt(np.sum(hk**2)) / sc)  # ‖H‖_F
                 caller = self._task_qp
             else:
@@ -348,7 +371,8 @@ class HQPSolver(Solver):
                 entry["rank"] = k
                 entry["dropped"] = dropped
                 entry["filtered"] = filtered
-                Z = Z @ Vt[k:].T  # (n, r - k): fix the k directions this task sets
+                rest = np.setdiff1d(np.arange(r), take)  # the directions left free
+                Z = Z @ Vt[rest].T  # (n, r - k): fix the k directions this task sets
             else:
                 entry["rank"] = r
                 Z = Z[:, :0]
