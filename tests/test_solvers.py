@@ -418,3 +418,17 @@ def test_qp_with_a_near_exact_task_is_right_or_refuses(cov):
         _answer_or_refusal(get_solver("qp", backend=b), p, ref) for b in available_backends()
     ]
     assert answered[available_backends().index("daqp")]  # the default backend answers it
+
+
+def test_backward_error_refuses_a_row_that_overflows():
+    """A task row whose residual is NaN (inf − inf: an overflowing product) is not met: the
+    backward error of the covariance form's check is inf, never 0 (before: the NaN compared
+    false and the row counted as met)."""
+    from wbc.solvers import _kernels
+
+    J = np.array([[1e308, 1e308], [1.0, 0.0]])
+    x = np.array([10.0, -10.0])  # J x overflows to inf − inf in the first row
+    b, S, lam = np.zeros(2), np.eye(2), np.zeros(2)
+    assert _kernels._task_rows_eta(J, b, S, x, lam) == np.inf
+    x_ok = np.array([0.0, 0.0])
+    assert _kernels._task_rows_eta(J, b, S, x_ok, lam) == 0.0

@@ -51,6 +51,8 @@ def test_join_diagonal_is_the_block_gaussian(diagonal):
         ([0.0, 1.0], [1.0, np.inf], NonFiniteError, "prior.cov"),
         ([0.0, 1.0], [1.0, -1e-3], InvalidInputError, "prior.cov"),
         ([0.0, 1.0], [1.0, 1.0, 1.0], ShapeError, "prior.cov"),
+        ([0.0, 1.0], [[1.0], [1.0]], ShapeError, "prior.cov"),  # (2, 1): not flattened
+        ([[0.0, 1.0]], [1.0, 1.0], ShapeError, "prior.mean"),
         (["a", 1.0], [1.0, 1.0], InvalidInputError, "prior.mean"),
     ],
 )
@@ -193,3 +195,12 @@ def test_a_fixed_task_covariance_is_read_only_and_its_target_checked():
     with pytest.raises(NonFiniteError) as exc:  # a state that overflows the law
         task.compute_target(0.0, np.array([1e308, 0.0, 0.0]) * -1, np.array([1e308, 0, 0]))
     assert exc.value.param == "hand.target.mean"
+
+
+@pytest.mark.parametrize("pad", ["yes", 1, None])
+def test_pad_takes_only_a_bool(pad):
+    rng = np.random.default_rng(9)
+    prior = _gaussian(rng, 5)
+    with pytest.raises(InvalidInputError) as exc:
+        Problem(prior, [_term(rng, "a", 2, 5)], pad=pad)
+    assert exc.value.param == "pad"

@@ -231,8 +231,8 @@ def _task_rows_eta(J, b, S, x, lam):
             r -= v
             s += abs(v)
         e = abs(r)
-        if e > 0.0:
-            if s > 0.0:
+        if not e <= 0.0:  # NaN (an overflow, inf − inf) included: refused below
+            if s > 0.0 and e < np.inf:
                 if e > eta * s:
                     eta = e / s
             else:
@@ -938,10 +938,11 @@ def _eq_nullspace(mu_q, Sq, A, bA, J, b, S, x):
     covariance form on the whitened null space (:func:`_eq_reduce`), ``z = J_zᵀ λ``,
     ``λ = (S + J_z J_zᵀ)⁻¹ b_z``, and ``x = μ_q + L Q (y_1, z)`` written into ``x`` (n,).
 
-    Returns (status, eta, res): ``eta`` the backward error of the reduced optimality
+    Returns (status, eta, res): ``eta`` the larger backward error of the reduced optimality
     conditions ``J_z z + S λ = b_z`` (:func:`_task_rows_eta`; ``z = J_zᵀ λ`` holds by
-    construction), ``res`` the largest residual of an equality row at ``x`` relative to its
-    scale, ``|A_i x − bA_i| / (‖A_i‖ ‖x‖ + |bA_i|)`` (:func:`_limit_violation`'s measure).
+    construction) and of the task rows on the original data, ``J x + S λ = b``; ``res``
+    the largest residual of an equality row at ``x`` relative to its scale,
+    ``|A_i x − bA_i| / (‖A_i‖ ‖x‖ + |bA_i|)`` (:func:`_limit_violation`'s measure).
     Status as :func:`_eq_reduce`'s, or :data:`NOT_POSITIVE_DEFINITE` when ``S + J_z J_zᵀ``
     is not positive definite. Only scalars are returned.
     """
@@ -1007,6 +1008,9 @@ def _eq_nullspace(mu_q, Sq, A, bA, J, b, S, x):
             x[i] += s
     if not _finite(x):
         return NON_FINITE, np.inf, np.inf
+    # the task rows on the original data too, J x + S λ = b (J x − b = J_z z − b_z in exact
+    # arithmetic): a reduction that went wrong (J_z, b_z) cannot pass on its own check
+    eta = max(eta, _task_rows_eta(J, b, S, x, lam))
     xn = 0.0
     for c in range(n):
         xn += x[c] * x[c]
@@ -1019,9 +1023,9 @@ def _eq_nullspace(mu_q, Sq, A, bA, J, b, S, x):
             r += A[i, c] * x[c]
             an += A[i, c] * A[i, c]
         e = abs(r)
-        if e > 0.0:
+        if not e <= 0.0:  # NaN (an overflow) included
             s = np.sqrt(an) * xn + abs(bA[i])
-            if not s > 0.0:
+            if not (s > 0.0 and e < np.inf and s < np.inf):
                 return OK, eta, np.inf
             res = max(res, e / s)
     return OK, eta, res

@@ -160,8 +160,10 @@ class Gaussian:
                 g.cov = out_cov
                 return g
         # other types, shapes or values: the arrays joined and checked as any Gaussian's
-        m2 = as_real_array(f"{name}.mean", mean2).reshape(-1)
-        v2 = as_real_array(f"{name}.cov", var2).reshape(-1)
+        m2 = as_real_array(f"{name}.mean", mean2)
+        v2 = as_real_array(f"{name}.cov", var2)
+        if m2.ndim != 1:
+            raise ShapeError(f"{name}.mean", f"expected a vector (p,), got shape {m2.shape}")
         if v2.shape != m2.shape:
             raise ShapeError(
                 f"{name}.cov", f"expected {m2.shape[0]} variances, got shape {v2.shape}"
@@ -569,6 +571,8 @@ class Problem:
     ):
         if not isinstance(prior, Gaussian):
             raise InvalidInputError("prior", f"expected a Gaussian, got {type(prior).__name__}")
+        if not isinstance(pad, bool | np.bool_):
+            raise InvalidInputError("pad", f"expected True or False, got {pad!r}")
         mean, cov = prior.mean, prior.cov
         if not (type(mean) is _ND and (mean.dtype is _F8 or mean.dtype == _F8) and mean.ndim == 1):
             raise ShapeError("prior.mean", "expected a float64 array (n,) (a changed Gaussian)")
