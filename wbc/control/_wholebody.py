@@ -408,7 +408,11 @@ class WholeBodyController(Controller):
     def _prepare_rows(self) -> None:
         """The constant parts of :meth:`_rows`: the contact points grouped by the Pinocchio
         joint that carries them (their positions in its frame), the friction rows ``[0,
-        G_f]`` and ``h``; ``self._by_joint`` is None for a model without Pinocchio."""
+        G_f]`` and ``h``; ``self._by_joint`` is None for a model without Pinocchio.
+
+        With a Pinocchio model the contact rows are computed from these (one Jacobian per
+        joint, transported to the points), not by :meth:`ContactSet.rows`: a ``ContactSet``
+        subclass that overrides ``rows`` is not called then (its ``friction_rows`` are)."""
         model, contacts = self._model, self._contacts
         pm = getattr(model, "pin_model", None)
         self._by_joint = None
