@@ -662,18 +662,21 @@ TERM_OK, TERM_OVERFLOW, TERM_SHAPE = 0, 1, 2
 
 
 @njit(types.int64(_M, _V, _M, types.int64, _MA, _VA, _VA, _MA), cache=True)
-def _put_task(J, b, S, o0, Ji, bias, mean, cov):
-    """Write one task (``Ji`` (m, n), ``bias`` (m,), target ``mean`` (m,), ``cov`` (m, m))
+def _put_task_padded(J, b, S, o0, Ji, bias, mean, cov):
+    """Write one task (``Ji`` (m, k), ``bias`` (m,), target ``mean`` (m,), ``cov`` (m, m))
     into rows ``o0 : o0 + m`` of the stacked ``J`` (M, n), ``b`` (M,) = mean − bias and
-    ``S`` (M, M) (its rows there: the block, zeros elsewhere). Returns :data:`TERM_SHAPE`
-    (nothing written) when the shapes do not fit, :data:`TERM_OVERFLOW` when ``b``
-    overflows, else :data:`TERM_OK`."""
+    ``S`` (M, M) (its rows there: the block, zeros elsewhere), for a term over the first
+    ``k ≤ n`` variables: its rows of ``J`` get ``Ji`` and zeros in the columns ``k:`` (the
+    other variables do not enter the task). Returns :data:`TERM_SHAPE` (nothing written)
+    when the shapes do not fit, :data:`TERM_OVERFLOW` when ``b`` overflows, else
+    :data:`TERM_OK`."""
     m = mean.shape[0]
     n = J.shape[1]
+    k = Ji.shape[1]
     M = S.shape[0]
     if (
         Ji.shape[0] != m
-        or Ji.shape[1] != n
+        or k > n
         or bias.shape[0] != m
         or cov.shape[0] != m
         or cov.shape[1] != m
@@ -683,8 +686,10 @@ def _put_task(J, b, S, o0, Ji, bias, mean, cov):
     code = TERM_OK
     for i in range(m):
         r = o0 + i
-        for j in range(n):
+        for j in range(k):
             J[r, j] = Ji[i, j]
+        for j in range(k, n):
+            J[r, j] = 0.0
         v = mean[i] - bias[i]
         b[r] = v
         if not np.isfinite(v):
@@ -696,6 +701,15 @@ def _put_task(J, b, S, o0, Ji, bias, mean, cov):
         for j in range(o0 + m, M):
             S[r, j] = 0.0
     return code
+
+
+@njit(types.int64(_M, _V, _M, types.int64, _MA, _VA, _VA, _MA), cache=True)
+def _put_task(J, b, S, o0, Ji, bias, mean, cov):
+    """:func:`_put_task_padded` for a term over exactly the ``n`` variables of ``J``
+    (``Ji`` (m, n)); the same codes."""
+    if Ji.shape[1] != J.shape[1]:
+        return TERM_SHAPE
+    return _put_task_padded(J, b, S, o0, Ji, bias, mean, cov)
 
 
 check_gaussian = _entry(_check_gaussian)
@@ -1528,44 +1542,6 @@ def _block_gaussian(mean, cov, mean2, var2, out_mean, out_cov):
 
 
 block_gaussian = _entry(_block_gaussian)
-
-
-@njit(types.int64(_M, _V, _M, types.int64, _MA, _VA, _VA, _MA), cache=True)
-def _put_task_padded(J, b, S, o0, Ji, bias, mean, cov):
-    """:func:`_put_task` for a term over the first ``k = Ji.shape[1] ≤ n`` variables: its
-    rows of ``J`` (M, n) get ``Ji`` (m, k) and zeros in the columns ``k:`` (the other
-    variables do not enter the task). The same codes."""
-    m = mean.shape[0]
-    n = J.shape[1]
-    k = Ji.shape[1]
-    M = S.shape[0]
-    if (
-        Ji.shape[0] != m
-        or k > n
-        or bias.shape[0] != m
-        or cov.shape[0] != m
-        or cov.shape[1] != m
-        or o0 + m > M
-    ):
-        return TERM_SHAPE
-    code = TERM_OK
-    for i in range(m):
-        r = o0 + i
-        for j in range(k):
-            J[r, j] = Ji[i, j]
-        for j in range(k, n):
-            J[r, j] = 0.0
-        v = mean[i] - bias[i]
-        b[r] = v
-        if not np.isfinite(v):
-            code = TERM_OVERFLOW
-        for j in range(o0):
-            S[r, j] = 0.0
-        for j in range(m):
-            S[r, o0 + j] = cov[i, j]
-        for j in range(o0 + m, M):
-            S[r, j] = 0.0
-    return code
 
 
 put_task_padded = _entry(_put_task_padded)
